@@ -1,0 +1,15 @@
+"""Pure array functions: ORCA half-planes, linear programs, neighbour search, obstacles."""
+
+from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles, validate_polygon
+from orca_env.core.solver import SolverInputs, orca_lines, orca_velocities, solve, validate_inputs
+
+__all__ = [
+    "PreparedObstacles",
+    "SolverInputs",
+    "orca_lines",
+    "orca_velocities",
+    "prepare_obstacles",
+    "solve",
+    "validate_inputs",
+    "validate_polygon",
+]

@@ -1,0 +1,385 @@
+"""The ORCA solver: RVO2's ``Agent::computeNewVelocity`` for every agent, vectorised and compiled.
+
+:func:`orca_velocities` is the public entry point (validated, float64). The compiled kernel takes
+one snapshot of the state, so agent order never matters, exactly as RVO2's ``doStep`` computes
+every new velocity before integrating any.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from orca_env.core.linear_programs import linear_program2, linear_program3
+from orca_env.core.neighbors import agent_neighbors, query_obstacle_neighbors
+from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
+from orca_env.core.orca_lines import agent_line, obstacle_lines
+
+_NO_OBSTACLES = prepare_obstacles(())
+
+
+@njit(cache=True)
+def _solve_all(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    pref_velocities: np.ndarray,
+    radius: np.ndarray,
+    max_speed: np.ndarray,
+    share: np.ndarray,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    points: np.ndarray,
+    directions: np.ndarray,
+    next_vertex: np.ndarray,
+    prev_vertex: np.ndarray,
+    convex: np.ndarray,
+    tree_vertex: np.ndarray,
+    tree_left: np.ndarray,
+    tree_right: np.ndarray,
+    only_agent: int,
+    out: np.ndarray,
+) -> tuple[np.ndarray, int, np.ndarray]:
+    """Write every agent's new velocity into ``out`` (N, 2).
+
+    With ``only_agent >= 0`` just that agent is solved, and its lines, number of obstacle lines
+    and agent neighbours are returned (for inspection); otherwise empty arrays are returned.
+    """
+    n = positions.shape[0]
+    n_edges = points.shape[0]
+    nbr_idx, nbr_count = agent_neighbors(positions, neighbor_dist, max_neighbors)
+    k_cap = max(max_neighbors, 1)
+    m_cap = max(n_edges, 1)
+    tree_stack = np.empty(2 * m_cap, dtype=np.int64)
+    edge_idx = np.empty(m_cap, dtype=np.int64)
+    edge_dist = np.empty(m_cap, dtype=np.float64)
+    lines = np.empty((k_cap + n_edges, 4), dtype=np.float64)
+    scratch = np.empty((k_cap + n_edges, 4), dtype=np.float64)
+    inv_tau = 1.0 / time_horizon
+    inv_dt = 1.0 / time_step
+    inv_tau_obst = 1.0 / time_horizon_obst
+    num_lines = 0
+    num_obst = 0
+    for i in range(n):
+        if only_agent >= 0 and i != only_agent:
+            continue
+        px, py = positions[i, 0], positions[i, 1]
+        vx, vy = velocities[i, 0], velocities[i, 1]
+        num_obst = 0
+        if n_edges > 0:
+            reach = time_horizon_obst * max_speed[i] + radius[i]
+            num_edges = query_obstacle_neighbors(
+                px,
+                py,
+                reach * reach,
+                points,
+                next_vertex,
+                tree_vertex,
+                tree_left,
+                tree_right,
+                tree_stack,
+                edge_idx,
+                edge_dist,
+            )
+            num_obst = obstacle_lines(
+                px,
+                py,
+                vx,
+                vy,
+                radius[i],
+                inv_tau_obst,
+                edge_idx,
+                num_edges,
+                points,
+                directions,
+                next_vertex,
+                prev_vertex,
+                convex,
+                lines,
+            )
+        num_lines = num_obst
+        for k in range(nbr_count[i]):
+            j = nbr_idx[i, k]
+            lpx, lpy, ldx, ldy = agent_line(
+                positions[j, 0] - px,
+                positions[j, 1] - py,
+                vx - velocities[j, 0],
+                vy - velocities[j, 1],
+                vx,
+                vy,
+                radius[i] + radius[j],
+                inv_tau,
+                inv_dt,
+                share[j],
+                1.0 if i < j else -1.0,
+            )
+            lines[num_lines, 0] = lpx
+            lines[num_lines, 1] = lpy
+            lines[num_lines, 2] = ldx
+            lines[num_lines, 3] = ldy
+            num_lines += 1
+        fail, rx, ry = linear_program2(
+            lines, num_lines, max_speed[i], pref_velocities[i, 0], pref_velocities[i, 1], False
+        )
+        if fail < num_lines:
+            rx, ry = linear_program3(
+                lines, num_lines, num_obst, fail, max_speed[i], rx, ry, scratch
+            )
+        out[i, 0] = rx
+        out[i, 1] = ry
+    if only_agent < 0:
+        return lines[:0].copy(), 0, nbr_idx[0, :0].copy() if n > 0 else np.empty(0, np.int64)
+    neighbors = nbr_idx[only_agent, : nbr_count[only_agent]].copy()
+    return lines[:num_lines].copy(), num_obst, neighbors
+
+
+class SolverInputs(NamedTuple):
+    """Validated, contiguous float64 solver inputs (see :func:`orca_velocities` for units)."""
+
+    positions: NDArray[np.float64]
+    velocities: NDArray[np.float64]
+    pref_velocities: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    max_speed: NDArray[np.float64]
+    share: NDArray[np.float64]
+    time_step: float
+    neighbor_dist: float
+    max_neighbors: int
+    time_horizon: float
+    time_horizon_obst: float
+    obstacles: PreparedObstacles
+
+
+def _state_array(name: str, value: ArrayLike, n: int | None) -> NDArray[np.float64]:
+    try:
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a float array of shape (N, 2): {exc}") from None
+    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
+        expected = "(N, 2)" if n is None else f"({n}, 2)"
+        raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
+    finite = np.isfinite(arr)
+    if not finite.all():
+        agent = int(np.flatnonzero(~finite.all(axis=1))[0])
+        raise ValueError(f"{name} contains NaN or infinite values (first at agent {agent})")
+    return arr
+
+
+def _per_agent(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number or an array of shape (N,): {exc}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite")
+    if (arr < 0).any():
+        agent = int(np.flatnonzero(arr < 0)[0])
+        raise ValueError(f"{name} must be >= 0, got {arr[agent]} at agent {agent}")
+    return np.ascontiguousarray(arr)
+
+
+def _scalar(name: str, value: float, *, positive: bool) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x) or x < 0 or (positive and x == 0):
+        bound = "> 0" if positive else ">= 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return x
+
+
+def validate_inputs(
+    positions: ArrayLike,
+    velocities: ArrayLike,
+    pref_velocities: ArrayLike,
+    *,
+    radius: ArrayLike,
+    max_speed: ArrayLike,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    obstacles: PreparedObstacles | Iterable[ArrayLike] = (),
+    cooperative: ArrayLike | None = None,
+) -> SolverInputs:
+    """Check and convert :func:`orca_velocities` arguments (ValueError names the argument)."""
+    pos = _state_array("positions", positions, None)
+    n = pos.shape[0]
+    vel = _state_array("velocities", velocities, n)
+    pref = _state_array("pref_velocities", pref_velocities, n)
+    if isinstance(max_neighbors, (bool, np.bool_)) or not isinstance(
+        max_neighbors, (int, np.integer)
+    ):
+        raise ValueError(f"max_neighbors must be an int, got {max_neighbors!r}")
+    if max_neighbors < 0:
+        raise ValueError(f"max_neighbors must be >= 0, got {max_neighbors}")
+    if cooperative is None:
+        share = np.full(n, 0.5)
+    else:
+        coop = np.asarray(cooperative)
+        if coop.shape != (n,) or coop.dtype != np.bool_:
+            raise ValueError(
+                f"cooperative must be a bool array of shape ({n},), got {coop.dtype} {coop.shape}"
+            )
+        share = np.where(coop, 0.5, 1.0)
+    return SolverInputs(
+        pos,
+        vel,
+        pref,
+        _per_agent("radius", radius, n),
+        _per_agent("max_speed", max_speed, n),
+        share,
+        _scalar("time_step", time_step, positive=True),
+        _scalar("neighbor_dist", neighbor_dist, positive=False),
+        int(max_neighbors),
+        _scalar("time_horizon", time_horizon, positive=True),
+        _scalar("time_horizon_obst", time_horizon_obst, positive=True),
+        prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+    )
+
+
+def solve(inputs: SolverInputs) -> NDArray[np.float64]:
+    """New velocities (N, 2) for already validated inputs; the hot path for callers that loop."""
+    out = np.empty_like(inputs.positions)
+    obst = inputs.obstacles
+    _solve_all(
+        inputs.positions,
+        inputs.velocities,
+        inputs.pref_velocities,
+        inputs.radius,
+        inputs.max_speed,
+        inputs.share,
+        inputs.time_step,
+        inputs.neighbor_dist,
+        inputs.max_neighbors,
+        inputs.time_horizon,
+        inputs.time_horizon_obst,
+        obst.points,
+        obst.directions,
+        obst.next_vertex,
+        obst.prev_vertex,
+        obst.convex,
+        obst.tree_vertex,
+        obst.tree_left,
+        obst.tree_right,
+        -1,
+        out,
+    )
+    if not np.isfinite(out).all():  # pragma: no cover - guarded by the fallbacks above
+        agent = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+        raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
+    return out
+
+
+def orca_velocities(
+    positions: ArrayLike,
+    velocities: ArrayLike,
+    pref_velocities: ArrayLike,
+    *,
+    radius: ArrayLike,
+    max_speed: ArrayLike,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    obstacles: PreparedObstacles | Iterable[ArrayLike] = (),
+    cooperative: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """The velocity RVO2's ``Agent::computeNewVelocity`` chooses for every agent, in float64.
+
+    Args:
+        positions: (N, 2) agent positions, m.
+        velocities: (N, 2) current velocities, m/s (the ORCA lines are built from these).
+        pref_velocities: (N, 2) preferred velocities, m/s.
+        radius: agent radius, m; a scalar or (N,).
+        max_speed: the speed limit, m/s; a scalar or (N,).
+        time_step: simulation step, s; used when two discs already overlap (RVO2 then asks
+            them to separate within one step).
+        neighbor_dist: agents closer than this are considered, m.
+        max_neighbors: at most this many nearest agents are considered.
+        time_horizon: agent-agent horizon tau, s.
+        time_horizon_obst: agent-obstacle horizon, s; obstacle edges within
+            ``time_horizon_obst * max_speed + radius`` are considered.
+        obstacles: a sequence of (K, 2) vertex arrays, counter-clockwise (K = 2: a segment), or a
+            :class:`~orca_env.core.obstacles.PreparedObstacles` built once and reused. Clockwise,
+            self-intersecting or degenerate polygons are rejected with ValueError.
+        cooperative: (N,) bool, default all True. Agent i takes half of the escape vector u
+            against a cooperative neighbour (ORCA) and all of it against a non-cooperative one
+            (the paper's Eq. 5).
+
+    Returns:
+        (N, 2) float64 new velocities, m/s, each within its agent's max-speed disc.
+
+    Raises:
+        ValueError: a wrong shape, a NaN or infinite value, a negative radius or speed, a
+            non-positive time, or an invalid polygon; the message names the argument.
+    """
+    inputs = validate_inputs(
+        positions,
+        velocities,
+        pref_velocities,
+        radius=radius,
+        max_speed=max_speed,
+        time_step=time_step,
+        neighbor_dist=neighbor_dist,
+        max_neighbors=max_neighbors,
+        time_horizon=time_horizon,
+        time_horizon_obst=time_horizon_obst,
+        obstacles=obstacles,
+        cooperative=cooperative,
+    )
+    return solve(inputs)
+
+
+def orca_lines(
+    agent: int, inputs: SolverInputs
+) -> tuple[NDArray[np.float64], int, NDArray[np.int64]]:
+    """The half-planes agent ``agent`` solves over, for inspection and tests.
+
+    Returns:
+        lines: (L, 4) rows ``(px, py, dx, dy)``; the permitted side is left of the direction.
+        num_obstacle_lines: the first this many rows come from obstacles (kept hard by
+            linearProgram3), the rest from agents, nearest first.
+        neighbors: indices of the agents behind the agent rows, in the same order.
+    """
+    n = inputs.positions.shape[0]
+    if not 0 <= agent < n:
+        raise ValueError(f"agent must be in [0, {n}), got {agent}")
+    obst = inputs.obstacles
+    return _solve_all(
+        inputs.positions,
+        inputs.velocities,
+        inputs.pref_velocities,
+        inputs.radius,
+        inputs.max_speed,
+        inputs.share,
+        inputs.time_step,
+        inputs.neighbor_dist,
+        inputs.max_neighbors,
+        inputs.time_horizon,
+        inputs.time_horizon_obst,
+        obst.points,
+        obst.directions,
+        obst.next_vertex,
+        obst.prev_vertex,
+        obst.convex,
+        obst.tree_vertex,
+        obst.tree_left,
+        obst.tree_right,
+        agent,
+        np.empty_like(inputs.positions),
+    )
