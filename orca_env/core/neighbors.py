@@ -47,7 +47,7 @@ def build_agent_grid(
         cell = min(max(cell, neighbor_dist / 16.0), neighbor_dist)
     if not cell > 0.0:
         cell = 1.0
-    max_cells = 4 * n + 64
+    max_cells = 16 * n + 64
     nx = int(width / cell) + 1
     ny = int(height / cell) + 1
     while nx * ny > max_cells:
@@ -163,7 +163,7 @@ def agent_neighbors(
     return idx, count
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def query_obstacle_neighbors(
     px: float,
     py: float,
@@ -173,39 +173,43 @@ def query_obstacle_neighbors(
     tree_vertex: np.ndarray,
     tree_left: np.ndarray,
     tree_right: np.ndarray,
+    tree_bounds: np.ndarray,
     stack: np.ndarray,
+    sides: np.ndarray,
     nbr_idx: np.ndarray,
     nbr_dist: np.ndarray,
 ) -> int:
     """Fill ``nbr_idx[:k]`` with the visible edges in range of (px, py), nearest first.
 
     Walks RVO2's obstacle tree in RVO2's order (near side, this node, far side) so that edges at
-    equal distance come out in RVO2's order too. ``stack`` needs 2 * len(tree_vertex) entries.
+    equal distance come out in RVO2's order too, skipping subtrees whose bounding box is out of
+    range. ``stack`` (int64) and ``sides`` (float64) need len(tree_vertex) + 1 entries.
     """
-    if tree_vertex.shape[0] == 0:
+    if tree_vertex.shape[0] == 0 or not _in_range(tree_bounds, 0, px, py, range_sq):
         return 0
     count = 0
-    top = 0
-    stack[0] = 0  # entries: 2 * node + phase; phase 1 means "near side done"
+    # Entries are 2 * node + phase; phase 1 means the near side is done, and ``sides`` keeps the
+    # node's leftOf value for it.
+    stack[0] = 0
     top = 1
     while top > 0:
         top -= 1
         node = stack[top] >> 1
-        phase = stack[top] & 1
         k = tree_vertex[node]
         ax, ay = points[k, 0], points[k, 1]
         b = next_vertex[k]
         ex, ey = points[b, 0] - ax, points[b, 1] - ay
-        left_of = (ax - px) * ey - (ay - py) * ex
-        near = tree_left[node] if left_of >= 0.0 else tree_right[node]
-        far = tree_right[node] if left_of >= 0.0 else tree_left[node]
-        if phase == 0:
+        if stack[top] & 1 == 0:
+            left_of = (ax - px) * ey - (ay - py) * ex
+            sides[top] = left_of
             stack[top] = 2 * node + 1
             top += 1
-            if near >= 0:
+            near = tree_left[node] if left_of >= 0.0 else tree_right[node]
+            if near >= 0 and _in_range(tree_bounds, near, px, py, range_sq):
                 stack[top] = 2 * near
                 top += 1
             continue
+        left_of = sides[top]
         if left_of * left_of / (ex * ex + ey * ey) < range_sq:
             if left_of < 0.0:
                 # The agent is on the outside face of this edge: RVO2's insertObstacleNeighbor.
@@ -219,7 +223,16 @@ def query_obstacle_neighbors(
                 d = dx * dx + dy * dy
                 if d < range_sq:
                     count = _insert_sorted(nbr_idx, nbr_dist, count, nbr_idx.shape[0], k, d)
-            if far >= 0:
+            far = tree_right[node] if left_of >= 0.0 else tree_left[node]
+            if far >= 0 and _in_range(tree_bounds, far, px, py, range_sq):
                 stack[top] = 2 * far
                 top += 1
     return count
+
+
+@njit(cache=True, inline="always")
+def _in_range(bounds: np.ndarray, node: int, px: float, py: float, range_sq: float) -> bool:
+    """Whether the subtree's bounding box comes closer to (px, py) than sqrt(range_sq)."""
+    bx = max(bounds[node, 0] - px, px - bounds[node, 2], 0.0)
+    by = max(bounds[node, 1] - py, py - bounds[node, 3], 0.0)
+    return bx * bx + by * by < range_sq

@@ -35,6 +35,9 @@ class PreparedObstacles:
         convex: (M,) whether the vertex is convex (always True for segments and split points).
         tree_vertex, tree_left, tree_right: (M,) RVO2's obstacle k-d tree; node 0 is the root,
             ``tree_vertex[node]`` the edge splitting it, -1 marks a missing child.
+        tree_bounds: (M, 4) ``(x_min, y_min, x_max, y_max)`` of every edge in a node's subtree,
+            so the query can skip subtrees out of range (RVO2 has no such bounds; skipping a
+            subtree that holds nothing in range leaves the result and its order unchanged).
     """
 
     polygons: tuple[NDArray[np.float64], ...]
@@ -46,6 +49,7 @@ class PreparedObstacles:
     tree_vertex: NDArray[np.int64]
     tree_left: NDArray[np.int64]
     tree_right: NDArray[np.int64]
+    tree_bounds: NDArray[np.float64]
 
     @property
     def num_edges(self) -> int:
@@ -210,12 +214,16 @@ def _build_rvo2_obstacle_tree(
     node_right: list[int] = []
     # (edge ids, parent node, True when this is the parent's left child)
     stack: list[tuple[list[int], int, bool]] = [(list(range(len(points))), -1, True)]
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    nxt_arr = np.asarray(nxt, dtype=np.int64)
     while stack:
         ids, parent, is_left = stack.pop()
         if not ids:
             continue
-        pts = np.asarray(points)
-        left, right = _split_counts(pts, np.asarray(nxt), np.asarray(ids))
+        if len(points) != pts.shape[0]:  # splits happened: refresh the array views
+            pts = np.asarray(points, dtype=np.float64)
+            nxt_arr = np.asarray(nxt, dtype=np.int64)
+        left, right = _split_counts(pts, nxt_arr, np.asarray(ids))
         key = np.maximum(left, right) * (len(ids) + 1) + np.minimum(left, right)
         i = ids[int(np.argmin(key))]
         node = len(node_vertex)
@@ -227,17 +235,18 @@ def _build_rvo2_obstacle_tree(
         a, b = pts[i], pts[nxt[i]]
         left_ids: list[int] = []
         right_ids: list[int] = []
-        for j in ids:
+        ids_arr = np.asarray(ids)
+        side1 = _left_of(a, b, pts[ids_arr])
+        side2 = _left_of(a, b, pts[nxt_arr[ids_arr]])
+        for j, l1, l2 in zip(ids, side1.tolist(), side2.tolist(), strict=True):
             if j == i:
                 continue
-            j1, j2 = np.asarray(points[j]), np.asarray(points[nxt[j]])
-            l1 = float(_left_of(a, b, j1))
-            l2 = float(_left_of(a, b, j2))
             if l1 >= -RVO_EPSILON and l2 >= -RVO_EPSILON:
                 left_ids.append(j)
             elif l1 <= RVO_EPSILON and l2 <= RVO_EPSILON:
                 right_ids.append(j)
             else:
+                j1, j2 = pts[j], pts[nxt[j]]
                 ab = b - a
                 t = (ab[0] * (j1 - a)[1] - ab[1] * (j1 - a)[0]) / (
                     ab[0] * (j1 - j2)[1] - ab[1] * (j1 - j2)[0]
@@ -269,6 +278,9 @@ def prepare_obstacles(
 ) -> PreparedObstacles:
     """Validate polygons (see :func:`validate_polygon`) and build RVO2's edge list with its splits.
 
+    The result is immutable and can be passed to every solver call. A plain sequence whose
+    content was prepared recently is served from a small cache.
+
     Args:
         obstacles: a sequence of (K, 2) vertex arrays in metres, counter-clockwise; a
             :class:`PreparedObstacles` is returned unchanged.
@@ -282,7 +294,29 @@ def prepare_obstacles(
         items = list(obstacles)
     except TypeError:
         raise ValueError(f"{name} must be a sequence of (K, 2) vertex arrays") from None
+    try:
+        raw = [np.asarray(p, dtype=np.float64) for p in items]
+        key: tuple | None = tuple((p.shape, p.tobytes()) for p in raw)
+    except (TypeError, ValueError):
+        key = None  # validation below says what is wrong
+    cached = _PREPARED_CACHE.get(key) if key is not None else None
+    if cached is not None:
+        return cached
     polygons = tuple(validate_polygon(p, f"{name}[{k}]") for k, p in enumerate(items))
+    prepared = _prepare(polygons)
+    if len(_PREPARED_CACHE) >= _CACHE_SIZE:
+        _PREPARED_CACHE.pop(next(iter(_PREPARED_CACHE)))
+    _PREPARED_CACHE[key] = prepared
+    return prepared
+
+
+_CACHE_SIZE = 16
+_PREPARED_CACHE: dict[tuple, PreparedObstacles] = {}
+"""Recently prepared (so already valid) obstacle sets by content: a plain sequence passed every
+step costs a conversion and a dictionary look-up, not a validation and a tree build."""
+
+
+def _prepare(polygons: tuple[NDArray[np.float64], ...]) -> PreparedObstacles:
     points, directions, nxt, prv, convex = _rvo2_edge_lists(polygons)
     tree = _build_rvo2_obstacle_tree(points, directions, nxt, prv, convex)
     arrays = (
@@ -293,6 +327,28 @@ def prepare_obstacles(
         np.asarray(convex, dtype=np.bool_),
         *(np.asarray(t, dtype=np.int64) for t in tree),
     )
-    for arr in arrays:
+    bounds = _subtree_bounds(arrays[0], arrays[2], *arrays[5:8])
+    for arr in (*arrays, bounds):
         arr.setflags(write=False)
-    return PreparedObstacles(polygons, *arrays)
+    return PreparedObstacles(polygons, *arrays, bounds)
+
+
+def _subtree_bounds(
+    points: NDArray[np.float64],
+    next_vertex: NDArray[np.int64],
+    tree_vertex: NDArray[np.int64],
+    tree_left: NDArray[np.int64],
+    tree_right: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    """(M, 4) bounding box of the edges in each node's subtree."""
+    m = tree_vertex.shape[0]
+    a = points[tree_vertex]
+    b = points[next_vertex[tree_vertex]]
+    bounds = np.column_stack([np.minimum(a, b), np.maximum(a, b)]).reshape(m, 4)
+    # Children are created after their parent, so a reverse sweep sees children first.
+    for node in range(m - 1, -1, -1):
+        for child in (tree_left[node], tree_right[node]):
+            if child >= 0:
+                bounds[node, :2] = np.minimum(bounds[node, :2], bounds[child, :2])
+                bounds[node, 2:] = np.maximum(bounds[node, 2:], bounds[child, 2:])
+    return bounds

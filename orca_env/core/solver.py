@@ -44,6 +44,7 @@ def _solve_all(
     tree_vertex: np.ndarray,
     tree_left: np.ndarray,
     tree_right: np.ndarray,
+    tree_bounds: np.ndarray,
     only_agent: int,
     out: np.ndarray,
 ) -> tuple[np.ndarray, int, np.ndarray]:
@@ -57,7 +58,8 @@ def _solve_all(
     nbr_idx, nbr_count = agent_neighbors(positions, neighbor_dist, max_neighbors)
     k_cap = max(max_neighbors, 1)
     m_cap = max(n_edges, 1)
-    tree_stack = np.empty(2 * m_cap, dtype=np.int64)
+    tree_stack = np.empty(m_cap + 1, dtype=np.int64)
+    tree_sides = np.empty(m_cap + 1, dtype=np.float64)
     edge_idx = np.empty(m_cap, dtype=np.int64)
     edge_dist = np.empty(m_cap, dtype=np.float64)
     lines = np.empty((k_cap + n_edges, 4), dtype=np.float64)
@@ -84,7 +86,9 @@ def _solve_all(
                 tree_vertex,
                 tree_left,
                 tree_right,
+                tree_bounds,
                 tree_stack,
+                tree_sides,
                 edge_idx,
                 edge_dist,
             )
@@ -251,22 +255,11 @@ def validate_inputs(
     )
 
 
-def solve(inputs: SolverInputs) -> NDArray[np.float64]:
-    """New velocities (N, 2) for already validated inputs; the hot path for callers that loop."""
-    out = np.empty_like(inputs.positions)
+def _kernel_args(inputs: SolverInputs) -> tuple:
+    """The leading arguments of the compiled kernel, in its order."""
     obst = inputs.obstacles
-    _solve_all(
-        inputs.positions,
-        inputs.velocities,
-        inputs.pref_velocities,
-        inputs.radius,
-        inputs.max_speed,
-        inputs.share,
-        inputs.time_step,
-        inputs.neighbor_dist,
-        inputs.max_neighbors,
-        inputs.time_horizon,
-        inputs.time_horizon_obst,
+    return (
+        *inputs[:11],
         obst.points,
         obst.directions,
         obst.next_vertex,
@@ -275,9 +268,14 @@ def solve(inputs: SolverInputs) -> NDArray[np.float64]:
         obst.tree_vertex,
         obst.tree_left,
         obst.tree_right,
-        -1,
-        out,
+        obst.tree_bounds,
     )
+
+
+def solve(inputs: SolverInputs) -> NDArray[np.float64]:
+    """New velocities (N, 2) for already validated inputs; the hot path for callers that loop."""
+    out = np.empty_like(inputs.positions)
+    _solve_all(*_kernel_args(inputs), -1, out)
     if not np.isfinite(out).all():  # pragma: no cover - guarded by the fallbacks above
         agent = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
         raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
@@ -359,27 +357,4 @@ def orca_lines(
     n = inputs.positions.shape[0]
     if not 0 <= agent < n:
         raise ValueError(f"agent must be in [0, {n}), got {agent}")
-    obst = inputs.obstacles
-    return _solve_all(
-        inputs.positions,
-        inputs.velocities,
-        inputs.pref_velocities,
-        inputs.radius,
-        inputs.max_speed,
-        inputs.share,
-        inputs.time_step,
-        inputs.neighbor_dist,
-        inputs.max_neighbors,
-        inputs.time_horizon,
-        inputs.time_horizon_obst,
-        obst.points,
-        obst.directions,
-        obst.next_vertex,
-        obst.prev_vertex,
-        obst.convex,
-        obst.tree_vertex,
-        obst.tree_left,
-        obst.tree_right,
-        agent,
-        np.empty_like(inputs.positions),
-    )
+    return _solve_all(*_kernel_args(inputs), agent, np.empty_like(inputs.positions))

@@ -1,0 +1,113 @@
+"""The ``orca-env`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def _cmd_perf(args: argparse.Namespace) -> int:
+    from orca_env.perf import format_table, growth, rows_as_dicts, run_perf, startup_seconds
+
+    use_pyrvo = not args.no_pyrvo
+    if use_pyrvo:
+        try:
+            import pyrvo  # noqa: F401
+        except ImportError:
+            print("pyrvo not installed (pip install --no-deps pyrvo==0.4.3): timing ours only")
+            use_pyrvo = False
+    warm_inner, warm_wall = startup_seconds(cold=False)
+    rows = run_perf(
+        sizes=tuple(args.sizes),
+        layouts=tuple(args.layouts),
+        obstacle_modes=(False, True) if args.obstacles == "both" else (args.obstacles == "yes",),
+        repeats=args.repeats,
+        use_pyrvo=use_pyrvo,
+    )
+    print(format_table(rows))
+    for line in growth(rows):
+        print(line)
+    print(
+        f"fresh process, warm on-disk cache: first solve {warm_inner:.2f} s after start of "
+        f"imports, {warm_wall:.2f} s for the whole process"
+    )
+    report = {"rows": rows_as_dicts(rows), "startup_warm_s": warm_inner}
+    if args.cold:
+        cold_inner, cold_wall = startup_seconds(cold=True)
+        print(f"cold compile (empty cache): {cold_inner:.2f} s ({cold_wall:.2f} s process)")
+        report["startup_cold_s"] = cold_inner
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
+    return 0
+
+
+def _cmd_example(args: argparse.Namespace) -> int:
+    from orca_env.reference.rvo2_examples import EXAMPLES, run_example
+
+    example = EXAMPLES[args.name]()
+    print(
+        "| example | solver | seed | agents | finished | finish time (s) | mean arrival (s) "
+        "| min separation (m) | wall (s) | ms/step |\n"
+        "|---|---|---:|---:|---|---:|---:|---:|---:|---:|"
+    )
+    for seed in range(args.seed, args.seed + args.seeds):
+        result = run_example(example, seed, args.solver, record=args.plot is not None)
+        finish = "-" if result.finish_time is None else f"{result.finish_time:.2f}"
+        print(
+            f"| {example.name} | {args.solver} | {seed} | {example.starts.shape[0]} | "
+            f"{result.finished} | {finish} | {result.mean_arrival_time():.1f} | "
+            f"{result.min_separation:.3f} | {result.wall_time:.2f} | "
+            f"{1e3 * result.wall_time / max(result.steps, 1):.3f} |"
+        )
+        if args.plot is not None and seed == args.seed:
+            from orca_env.plotting import plot_trajectories
+
+            out = plot_trajectories(
+                result.trajectory,
+                args.plot,
+                obstacles=example.obstacles,
+                goals=example.goals,
+                title=f"RVO2 {example.name} example, {args.solver}, seed {seed}",
+            )
+            print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``orca-env``."""
+    parser = argparse.ArgumentParser(prog="orca-env", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    perf = sub.add_parser("perf", help="solver milliseconds per step against pyrvo (RVO2)")
+    perf.add_argument("--sizes", type=int, nargs="+", default=[12, 100, 1000, 5000])
+    perf.add_argument(
+        "--layouts", nargs="+", choices=["random", "circle"], default=["random", "circle"]
+    )
+    perf.add_argument("--obstacles", choices=["both", "yes", "no"], default="both")
+    perf.add_argument("--repeats", type=int, default=None, help="timed steps per case")
+    perf.add_argument("--no-pyrvo", action="store_true", help="time orca_env only")
+    perf.add_argument("--cold", action="store_true", help="also time a compile from scratch")
+    perf.add_argument("--json", type=str, default=None, help="write the figures to this file")
+    perf.set_defaults(func=_cmd_perf)
+
+    example = sub.add_parser("example", help="run RVO2's Circle or Blocks example")
+    example.add_argument("name", choices=["circle", "blocks"])
+    example.add_argument("--solver", choices=["orca_env", "pyrvo"], default="orca_env")
+    example.add_argument("--seed", type=int, default=0)
+    example.add_argument("--seeds", type=int, default=1, help="number of consecutive seeds")
+    example.add_argument("--plot", type=str, default=None, help="trajectory figure path")
+    example.set_defaults(func=_cmd_example)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``orca-env`` script."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,232 @@
+"""Solver speed against RVO2 (pyrvo 0.4.3), side by side in one process on the same states.
+
+Each case builds one state, then alternates timed steps of both solvers on it: ours is
+``orca_velocities`` (validation included) plus the position update, RVO2's is ``do_step`` (its
+k-d tree build, neighbour search, solve and update), with the state written back into the
+simulator, untimed, before every step. The figure reported is the median over repetitions, and
+the ratio is ours / pyrvo. Start-up (imports plus loading the compiled code from numba's on-disk
+cache) and a cold compile are measured in fresh subprocesses.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.core.solver import orca_velocities
+
+PARAMS: dict[str, float | int] = {
+    "radius": 0.5,
+    "max_speed": 2.0,
+    "time_step": 0.25,
+    "neighbor_dist": 10.0,
+    "max_neighbors": 10,
+    "time_horizon": 5.0,
+    "time_horizon_obst": 5.0,
+}
+"""Agent parameters of every case (RVO2's Blocks example, with radius 0.5 m)."""
+
+
+@dataclass
+class PerfRow:
+    """One benchmark case: milliseconds per step for both solvers."""
+
+    n: int
+    layout: str
+    obstacles: int
+    ours_ms: float
+    pyrvo_ms: float | None
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.pyrvo_ms is None else self.ours_ms / self.pyrvo_ms
+
+
+def make_state(
+    n: int, layout: str, with_obstacles: bool, seed: int = 0
+) -> tuple[NDArray, NDArray, NDArray, list[NDArray]]:
+    """(positions, velocities, pref_velocities, obstacles) of one benchmark case.
+
+    ``random``: uniform in a square with 12 m² per agent, random velocities and preferences.
+    ``circle``: on a ring 3 m apart, heading for the antipode at half speed. Obstacles: squares
+    of 2 m on a lattice, one per 50 agents (at least 4), taking agents off them.
+    """
+    rng = np.random.default_rng(seed)
+    if layout == "random":
+        side = math.sqrt(12.0 * n)
+        pos = rng.uniform(-side / 2, side / 2, (n, 2))
+        pref = rng.uniform(-1.0, 1.0, (n, 2)) * 2.0
+        vel = rng.uniform(-1.0, 1.0, (n, 2))
+        extent = side / 2
+    elif layout == "circle":
+        ring = max(3.0 * n / (2 * math.pi), 3.0)
+        angle = np.arange(n) * 2 * math.pi / max(n, 1)
+        pos = ring * np.column_stack([np.cos(angle), np.sin(angle)])
+        pref = -pos / np.linalg.norm(pos, axis=1, keepdims=True) * 2.0
+        vel = pref * 0.5
+        extent = ring
+    else:
+        raise ValueError(f"layout must be 'random' or 'circle', got {layout!r}")
+    obstacles: list[NDArray] = []
+    if with_obstacles:
+        count = max(4, n // 50)
+        per_row = math.ceil(math.sqrt(count))
+        centres = np.linspace(-0.8 * extent, 0.8 * extent, per_row)
+        square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+        for cx in centres:
+            for cy in centres:
+                if len(obstacles) < count:
+                    obstacles.append(square + np.array([cx, cy]))
+        clear = np.ones(n, dtype=bool)
+        for poly in obstacles:
+            lo, hi = poly.min(axis=0) - 0.6, poly.max(axis=0) + 0.6
+            clear &= ~((pos > lo) & (pos < hi)).all(axis=1)
+        pos, vel, pref = pos[clear], vel[clear], pref[clear]
+    return pos, vel, pref, obstacles
+
+
+def _time_case(n: int, layout: str, with_obstacles: bool, repeats: int, use_pyrvo: bool) -> PerfRow:
+    pos, vel, pref, obstacles = make_state(n, layout, with_obstacles)
+    dt = float(PARAMS["time_step"])
+
+    def ours() -> float:
+        start = time.perf_counter()
+        new_vel = orca_velocities(pos, vel, pref, obstacles=obstacles, **PARAMS)
+        _ = pos + new_vel * dt
+        return time.perf_counter() - start
+
+    ours()  # compile or load from the cache
+    sim = None
+    if use_pyrvo:
+        from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
+
+        sim = make_simulator(pos, vel, obstacles=obstacles, **PARAMS)
+        set_pref_velocities(sim, pref)
+        xy = [(float(x), float(y)) for x, y in pos]
+        uv = [(float(x), float(y)) for x, y in vel]
+
+    def theirs() -> float:
+        for i in range(len(xy)):
+            sim.set_agent_position(i, xy[i])
+            sim.set_agent_velocity(i, uv[i])
+        start = time.perf_counter()
+        sim.do_step()
+        return time.perf_counter() - start
+
+    ours_t, theirs_t = [], []
+    for _ in range(repeats):
+        ours_t.append(ours())
+        if sim is not None:
+            theirs_t.append(theirs())
+    return PerfRow(
+        n=int(pos.shape[0]),
+        layout=layout,
+        obstacles=len(obstacles),
+        ours_ms=statistics.median(ours_t) * 1e3,
+        pyrvo_ms=statistics.median(theirs_t) * 1e3 if theirs_t else None,
+    )
+
+
+_STARTUP_SNIPPET = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+import orca_env
+p = np.random.default_rng(0).uniform(-5, 5, (20, 2))
+orca_env.orca_velocities(p, np.zeros_like(p), -p, radius=0.3, max_speed=1.0, time_step=0.1,
+    neighbor_dist=3.0, max_neighbors=5, time_horizon=2.0, time_horizon_obst=2.0,
+    obstacles=[[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)]])
+print(time.perf_counter() - t0)
+"""
+
+
+def startup_seconds(cold: bool = False) -> tuple[float, float]:
+    """(import-to-first-solve seconds inside the process, whole process wall seconds).
+
+    ``cold`` points numba at an empty cache directory, so everything compiles.
+    """
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory() as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache
+        start = time.perf_counter()
+        out = subprocess.run(
+            [sys.executable, "-c", _STARTUP_SNIPPET],
+            env=env,
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        wall = time.perf_counter() - start
+    return float(out.stdout.strip().splitlines()[-1]), wall
+
+
+def run_perf(
+    sizes: tuple[int, ...] = (12, 100, 1000, 5000),
+    layouts: tuple[str, ...] = ("random", "circle"),
+    obstacle_modes: tuple[bool, ...] = (False, True),
+    repeats: int | None = None,
+    use_pyrvo: bool = True,
+) -> list[PerfRow]:
+    """Time every size x layout x obstacle case; ``repeats`` defaults to more for small N."""
+    rows = []
+    for n in sizes:
+        reps = repeats if repeats is not None else max(15, min(400, 20000 // max(n, 1)))
+        for layout in layouts:
+            for with_obst in obstacle_modes:
+                rows.append(_time_case(n, layout, with_obst, reps, use_pyrvo))
+    return rows
+
+
+def format_table(rows: list[PerfRow]) -> str:
+    """A markdown table of the rows."""
+    lines = [
+        "| N | layout | obstacles | orca_env ms/step | pyrvo ms/step | ratio ours/pyrvo |",
+        "|---:|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        theirs = "n/a" if r.pyrvo_ms is None else f"{r.pyrvo_ms:.3f}"
+        ratio = "n/a" if r.ratio is None else f"{r.ratio:.2f}"
+        lines.append(
+            f"| {r.n} | {r.layout} | {r.obstacles} | {r.ours_ms:.3f} | {theirs} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+def growth(rows: list[PerfRow], small: int = 1000, large: int = 5000) -> list[str]:
+    """Lines saying how ours grows from ``small`` to ``large`` agents, per layout and obstacles."""
+    out = []
+    by_key = {(r.layout, r.obstacles > 0, _size_class(r.n)): r for r in rows}
+    for (layout, obst, size), row in sorted(by_key.items()):
+        if size != small:
+            continue
+        big = by_key.get((layout, obst, large))
+        if big is not None:
+            out.append(
+                f"{layout}{' + obstacles' if obst else ''}: N {small} -> {large}: "
+                f"ours x{big.ours_ms / row.ours_ms:.1f}"
+                + (f", pyrvo x{big.pyrvo_ms / row.pyrvo_ms:.1f}" if row.pyrvo_ms else "")
+            )
+    return out
+
+
+def _size_class(n: int) -> int:
+    """The requested size a case belongs to (obstacle cases drop the agents standing on them)."""
+    for size in (12, 100, 1000, 5000, 10000):
+        if n <= size and n >= 0.8 * size:
+            return size
+    return n
+
+
+def rows_as_dicts(rows: list[PerfRow]) -> list[dict]:
+    """JSON-ready rows with the ratio included."""
+    return [{**asdict(r), "ratio": r.ratio} for r in rows]
