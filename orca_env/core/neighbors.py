@@ -48,12 +48,11 @@ def build_agent_grid(
     if not cell > 0.0:
         cell = 1.0
     max_cells = 16 * n + 64
+    # Counted in floats: a tiny neighbor_dist over a wide area would overflow int64.
+    while (width / cell + 1.0) * (height / cell + 1.0) > max_cells:
+        cell *= 1.5
     nx = int(width / cell) + 1
     ny = int(height / cell) + 1
-    while nx * ny > max_cells:
-        cell *= 1.5
-        nx = int(width / cell) + 1
-        ny = int(height / cell) + 1
     cell_of = np.empty(n, dtype=np.int64)
     cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
     for i in range(n):

@@ -124,7 +124,7 @@ def validate_polygon(vertices: ArrayLike, name: str = "obstacles[0]") -> NDArray
     if k > 2:
         x, y = poly[:, 0], poly[:, 1]
         twice_area = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-        if twice_area == 0.0:
+        if (_left_of(poly[0], poly[1], poly[2:]) == 0.0).all():
             raise ValueError(f"{name}: the polygon has zero area (all vertices collinear)")
         if k > 3:
             start, end = poly, np.roll(poly, -1, axis=0)
@@ -137,7 +137,7 @@ def validate_polygon(vertices: ArrayLike, name: str = "obstacles[0]") -> NDArray
                 raise ValueError(
                     f"{name}: the polygon is self-intersecting (edges {e1} and {e2} meet)"
                 )
-        if twice_area < 0.0:
+        if twice_area <= 0.0:
             raise ValueError(
                 f"{name}: the polygon is clockwise; give its vertices counter-clockwise "
                 "(RVO2's convention for solid obstacles), or use 2-vertex segments for walls"

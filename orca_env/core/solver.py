@@ -23,6 +23,31 @@ from orca_env.core.orca_lines import agent_line, obstacle_lines
 _NO_OBSTACLES = prepare_obstacles(())
 
 
+OBSTACLE_SLACK = 1e-6
+"""m/s: how far a velocity may break a hard obstacle line before the stop fallback applies."""
+
+
+@njit(cache=True, _nrt=False)
+def _stop_if_obstacles_broken(
+    lines: np.ndarray, num_obst: int, rx: float, ry: float
+) -> tuple[float, float]:
+    """Zero velocity instead of ``(rx, ry)`` when that breaks an obstacle line and zero does not.
+
+    Only reached when linearProgram2 failed on an obstacle line, i.e. the obstacle lines alone
+    are (numerically) infeasible: typically several lines through the origin, where v = 0 is
+    the only safe velocity and rounding decides what RVO2's linearProgram3 returns.
+    """
+    worst_result = 0.0
+    worst_zero = 0.0
+    for k in range(num_obst):
+        px, py, dx, dy = lines[k, 0], lines[k, 1], lines[k, 2], lines[k, 3]
+        worst_result = max(worst_result, dx * (py - ry) - dy * (px - rx))
+        worst_zero = max(worst_zero, dx * py - dy * px)
+    if worst_result > OBSTACLE_SLACK and worst_zero <= OBSTACLE_SLACK:
+        return 0.0, 0.0
+    return rx, ry
+
+
 @njit(cache=True)
 def _solve_all(
     positions: np.ndarray,
@@ -136,6 +161,13 @@ def _solve_all(
             rx, ry = linear_program3(
                 lines, num_lines, num_obst, fail, max_speed[i], rx, ry, scratch
             )
+            if fail < num_obst:
+                rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
+        # linearProgram3 can leave the disc by ~1e-7 through rounding: put it back.
+        speed_sq = rx * rx + ry * ry
+        if speed_sq > max_speed[i] * max_speed[i]:
+            scale = max_speed[i] / math.sqrt(speed_sq)
+            rx, ry = rx * scale, ry * scale
         out[i, 0] = rx
         out[i, 1] = ry
     if only_agent < 0:

@@ -23,7 +23,7 @@ from orca_env.core.solver import orca_lines, validate_inputs
 
 pytest.importorskip("pyrvo")
 
-from orca_env.reference.pyrvo_adapter import (  # noqa: E402
+from orca_env.reference.pyrvo_adapter import (
     make_simulator,
     pyrvo_velocities,
     set_pref_velocities,
@@ -32,7 +32,7 @@ from orca_env.reference.pyrvo_adapter import (  # noqa: E402
 Array = NDArray[np.float64]
 
 TOL = 1e-4  # m/s: agreement threshold (Euclidean norm of the difference)
-SCENES_PER_KIND = 220
+SCENES_PER_KIND = 1000
 MIN_AGENTS = 10_000
 MIN_FRACTION = 0.999
 CLEARANCE = 1e-3  # m: kept agents are this much clear of each other and of obstacles
@@ -308,6 +308,8 @@ def _classify(scene: Scene, sim: Any, agent: int, mine: Array, theirs: Array) ->
             objective is flat and float32 rounding moves RVO2's point.
         lp2: our linearProgram2 is feasible and we return its exact optimum; RVO2's float32
             linearProgram2 gave up (its answer breaks a line or is further from the preference).
+        near-tie: the lines differ because two neighbours (agents or obstacle edges) are closer
+            to equally far than float32 resolves, so RVO2 takes them in another order.
         degenerate: the obstacle lines alone admit a single point (feasible when relaxed by 1e-9,
             empty when tightened by 1e-9: lines of several obstacles meeting at v = 0), so whether
             linearProgram1 finds it is decided by rounding; here RVO2 found it and we did not.
@@ -321,9 +323,12 @@ def _classify(scene: Scene, sim: Any, agent: int, mine: Array, theirs: Array) ->
     )
     lines, num_obst, _ = orca_lines(agent, inputs)
     theirs_lines = rvo2_lines(sim, agent)
-    assert theirs_lines.shape == lines.shape, "the difference is not in the linear programs"
-    if len(lines):
-        assert np.abs(theirs_lines - lines).max() <= TOL, "the difference is in the lines"
+    same = theirs_lines.shape == lines.shape and (
+        not len(lines) or np.abs(theirs_lines - lines).max() <= TOL
+    )
+    if not same:
+        assert has_distance_ties(scene, inputs.obstacles, agent), "the lines differ"
+        return "near-tie"
     max_speed = float(inputs.max_speed[agent])
     pref = inputs.pref_velocities[agent]
     fail, _, _ = linear_program2(lines, len(lines), max_speed, pref[0], pref[1], False)
@@ -351,7 +356,7 @@ def _classify(scene: Scene, sim: Any, agent: int, mine: Array, theirs: Array) ->
 
 @pytest.mark.parametrize("with_obstacles", KINDS)
 def test_mismatches_are_explained(with_obstacles: bool) -> None:
-    """Every mismatch is an ill-conditioned linear program, never a different line."""
+    """Every mismatch is an ill-conditioned linear program or a float32 near-tie (see kinds)."""
     comp = comparison(with_obstacles)
     kinds: dict[str, int] = {}
     sims: dict[int, Any] = {}
@@ -373,7 +378,7 @@ def test_overlapping_states(with_obstacles: bool) -> None:
     nothing is asserted about RVO2 here.
     """
     agents = agree = overlapping = 0
-    for seed in range(40):
+    for seed in range(100):
         scene = make_scene(seed, with_obstacles, overlap=True)
         prepared = prepared_or_none(scene)
         if prepared is None or scene.n < 2:
@@ -381,7 +386,7 @@ def test_overlapping_states(with_obstacles: bool) -> None:
         mine = ours(scene, prepared)
         theirs = rvo2(scene)
         assert np.isfinite(mine).all()
-        assert (np.hypot(*mine.T) <= scene.params["max_speed"] + 1e-9).all()
+        assert (np.hypot(*mine.T) <= scene.params["max_speed"] * (1 + 1e-12) + 1e-12).all()
         gaps = np.hypot(*(scene.positions[:, None] - scene.positions[None]).T)
         r = scene.params["radius"]
         gaps = gaps - r[:, None] - r[None]
@@ -418,9 +423,7 @@ def test_no_agents(with_obstacles: bool) -> None:
 
 @pytest.mark.parametrize("max_neighbors", [0, 10])
 @pytest.mark.parametrize("max_speed", [0.0, 0.5, 2.0])
-@pytest.mark.parametrize(
-    "pref", [(0.0, 0.0), (0.3, -0.2), (3.0, 4.0), (-10.0, 0.001), (0.0, -0.5)]
-)
+@pytest.mark.parametrize("pref", [(0.0, 0.0), (0.3, -0.2), (3.0, 4.0), (-10.0, 0.001), (0.0, -0.5)])
 def test_single_agent(pref: tuple[float, float], max_speed: float, max_neighbors: int) -> None:
     """N = 1 without obstacles: the preferred velocity clipped to the max-speed disc."""
     p = f32(np.array([pref]))
@@ -453,11 +456,39 @@ def test_prepared_obstacles_match_plain_sequence(seed: int) -> None:
     assert np.array_equal(ours(scene, tuple(scene.polygons)), plain)
 
 
-def _has_distance_ties(scene: Scene, agent: int) -> bool:
-    """Whether two candidate neighbours of ``agent`` are (nearly) equally far away."""
-    d = np.sort(np.sum((scene.positions - scene.positions[agent]) ** 2, axis=1))[1:]
-    d = d[: scene.params["max_neighbors"] + 1]
-    return bool(len(d) > 1 and (np.diff(d) <= 1e-6 * d[1:]).any())
+def _near_ties(values: Array) -> bool:
+    """Whether two values differ, but by less than float32 can resolve (relative 1e-6)."""
+    v = np.sort(values)
+    gaps = np.diff(v)
+    return bool(((gaps > 0) & (gaps <= 1e-6 * np.abs(v[1:]))).any())
+
+
+def has_distance_ties(scene: Scene, prepared: orca_env.PreparedObstacles, agent: int) -> bool:
+    """Whether RVO2's float32 may order ``agent``'s neighbours differently from our float64.
+
+    True when two candidate agent neighbours, or two obstacle edges, are nearly (not exactly)
+    equally far away. Exact ties (two edges meeting at the nearest vertex) are not counted: both
+    solvers compute the same number for them and order them the same way.
+    """
+    p = scene.positions[agent]
+    d = np.sort(np.sum((scene.positions - p) ** 2, axis=1))[1:][: scene.params["max_neighbors"] + 1]
+    if len(d) > 1 and (np.diff(d) <= 1e-6 * d[1:]).any():
+        return True
+    if prepared.num_edges == 0:
+        return False
+    a = prepared.points
+    edge = prepared.points[prepared.next_vertex] - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, edge) / np.einsum("ij,ij->i", edge, edge), 0, 1)
+    dist_sq = np.sum((a + t[:, None] * edge - p) ** 2, axis=1)
+    reach = scene.params["time_horizon_obst"] * _of(scene, "max_speed", agent)
+    reach += _of(scene, "radius", agent)
+    outside = (a[:, 0] - p[0]) * edge[:, 1] - (a[:, 1] - p[1]) * edge[:, 0] < 0
+    return _near_ties(dist_sq[outside & (dist_sq < reach**2 * (1 + 1e-6))])
+
+
+def _of(scene: Scene, name: str, agent: int) -> float:
+    """Agent ``agent``'s value of the scalar-or-(N,) parameter ``name``."""
+    return float(np.broadcast_to(scene.params[name], (scene.n,))[agent])
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -474,7 +505,7 @@ def test_lines_match_rvo2(seed: int, with_obstacles: bool) -> None:
     sim = rvo2_simulator(scene)
     compared = 0
     for agent in range(scene.n):
-        if _has_distance_ties(scene, agent):
+        if has_distance_ties(scene, prepared, agent):
             continue
         lines, num_obst, neighbors = orca_lines(agent, inputs)
         theirs = rvo2_lines(sim, agent)
