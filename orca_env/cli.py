@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -45,34 +46,72 @@ def _cmd_perf(args: argparse.Namespace) -> int:
 
 
 def _cmd_example(args: argparse.Namespace) -> int:
+    import statistics
+
     from orca_env.reference.rvo2_examples import EXAMPLES, run_example
 
     example = EXAMPLES[args.name]()
+    solvers = ["orca_env", "pyrvo"] if args.compare else [args.solver]
     print(
         "| example | solver | seed | agents | finished | finish time (s) | mean arrival (s) "
-        "| min separation (m) | wall (s) | ms/step |\n"
-        "|---|---|---:|---:|---|---:|---:|---:|---:|---:|"
+        "| min separation (m) | deepest in obstacle (m) | wall (s) | ms/step |\n"
+        "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"
     )
-    for seed in range(args.seed, args.seed + args.seeds):
-        result = run_example(example, seed, args.solver, record=args.plot is not None)
-        finish = "-" if result.finish_time is None else f"{result.finish_time:.2f}"
-        print(
-            f"| {example.name} | {args.solver} | {seed} | {example.starts.shape[0]} | "
-            f"{result.finished} | {finish} | {result.mean_arrival_time():.1f} | "
-            f"{result.min_separation:.3f} | {result.wall_time:.2f} | "
-            f"{1e3 * result.wall_time / max(result.steps, 1):.3f} |"
-        )
-        if args.plot is not None and seed == args.seed:
-            from orca_env.plotting import plot_trajectories
-
-            out = plot_trajectories(
-                result.trajectory,
-                args.plot,
-                obstacles=example.obstacles,
-                goals=example.goals,
-                title=f"RVO2 {example.name} example, {args.solver}, seed {seed}",
+    results: dict[str, list] = {s: [] for s in solvers}
+    for solver in solvers:
+        for seed in range(args.seed, args.seed + args.seeds):
+            record = args.plot is not None and seed == args.seed and solver == solvers[0]
+            result = run_example(example, seed, solver, record=record)
+            results[solver].append(result)
+            finish = "-" if result.finish_time is None else f"{result.finish_time:.2f}"
+            depth = result.max_obstacle_penetration
+            print(
+                f"| {example.name} | {solver} | {seed} | {example.starts.shape[0]} | "
+                f"{result.finished} | {finish} | {result.mean_arrival_time():.1f} | "
+                f"{result.min_separation:.3f} | {'-' if depth == -math.inf else f'{depth:.3f}'} "
+                f"| {result.wall_time:.2f} | {1e3 * result.wall_time / max(result.steps, 1):.3f} |"
             )
-            print(f"wrote {out}")
+            if record:
+                from orca_env.plotting import plot_trajectories
+
+                out = plot_trajectories(
+                    result.trajectory,
+                    args.plot,
+                    obstacles=example.obstacles,
+                    goals=example.goals,
+                    title=f"RVO2 {example.name} example, {solver}, seed {seed}",
+                )
+                print(f"wrote {out}")
+    print(
+        "\n| solver | runs finished | median of mean arrival (s) | closest approach (m) "
+        "| deepest in obstacle (m) |\n|---|---:|---:|---:|---:|"
+    )
+    for solver, rs in results.items():
+        depth = max(r.max_obstacle_penetration for r in rs)
+        print(
+            f"| {solver} | {sum(r.finished for r in rs)} of {len(rs)} | "
+            f"{statistics.median(r.mean_arrival_time() for r in rs):.1f} | "
+            f"{min(r.min_separation for r in rs):.4f} | "
+            f"{'-' if depth == -math.inf else f'{depth:.4f}'} |"
+        )
+    return 0
+
+
+def _cmd_perf_env(args: argparse.Namespace) -> int:
+    from orca_env.perf import env_steps_per_second, pyrvo_loop_steps_per_second
+
+    figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
+    print("| what | robot-steps per second |\n|---|---:|")
+    print(
+        f"| {args.scene} parallel env, {figures['robots']} robots, ORCA for every robot "
+        f"| {figures['with_orca']:,.0f} |"
+    )
+    print(f"| {args.scene} parallel env alone (zero commands) | {figures['env_only']:,.0f} |")
+    try:
+        loop = pyrvo_loop_steps_per_second(figures["robots"], steps=args.steps)
+        print(f"| bare Python loop around pyrvo, {figures['robots']} agents | {loop:,.0f} |")
+    except ImportError:
+        print("| bare Python loop around pyrvo | pyrvo not installed |")
     return 0
 
 
@@ -93,12 +132,21 @@ def build_parser() -> argparse.ArgumentParser:
     perf.add_argument("--json", type=str, default=None, help="write the figures to this file")
     perf.set_defaults(func=_cmd_perf)
 
+    perf_env = sub.add_parser("perf-env", help="environment robot-steps per second")
+    perf_env.add_argument("--scene", default="scene3")
+    perf_env.add_argument("--steps", type=int, default=3000)
+    perf_env.add_argument("--seed", type=int, default=0)
+    perf_env.set_defaults(func=_cmd_perf_env)
+
     example = sub.add_parser("example", help="run RVO2's Circle or Blocks example")
     example.add_argument("name", choices=["circle", "blocks"])
     example.add_argument("--solver", choices=["orca_env", "pyrvo"], default="orca_env")
     example.add_argument("--seed", type=int, default=0)
     example.add_argument("--seeds", type=int, default=1, help="number of consecutive seeds")
     example.add_argument("--plot", type=str, default=None, help="trajectory figure path")
+    example.add_argument(
+        "--compare", action="store_true", help="run both orca_env and pyrvo on the same seeds"
+    )
     example.set_defaults(func=_cmd_example)
     return parser
 

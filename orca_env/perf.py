@@ -230,3 +230,65 @@ def _size_class(n: int) -> int:
 def rows_as_dicts(rows: list[PerfRow]) -> list[dict]:
     """JSON-ready rows with the ratio included."""
     return [{**asdict(r), "ratio": r.ratio} for r in rows]
+
+
+def env_steps_per_second(
+    scene: str = "scene3", steps: int = 3000, seed: int = 0
+) -> dict[str, float]:
+    """Robot-steps per second of the parallel env with ORCA commands for every robot.
+
+    One solver call per step computes every robot's command from the true state
+    (:func:`orca_env.env.single_agent.orca_on_true_state`); no rendering. Episodes are reset
+    when they end. Returns robot-steps/s with and without the solver, and the robot count.
+    """
+    from orca_env.env.parallel import parallel_env
+    from orca_env.env.single_agent import orca_on_true_state
+
+    env = parallel_env(scene)
+    n = env.scene.num_robots
+
+    def run(use_solver: bool) -> float:
+        env.reset(seed=seed)
+        zero = np.zeros(2)
+        robot_steps = 0
+        start = time.perf_counter()
+        for _ in range(steps):
+            if not env.agents:
+                env.reset()
+            commands = orca_on_true_state(env) if use_solver else None
+            actions = {
+                a: (commands[env.agent_name_mapping[a]] if use_solver else zero) for a in env.agents
+            }
+            robot_steps += len(actions)
+            env.step(actions)
+        return robot_steps / (time.perf_counter() - start)
+
+    run(True)  # warm-up: compile or load the solver
+    return {"robots": n, "with_orca": run(True), "env_only": run(False)}
+
+
+def pyrvo_loop_steps_per_second(num_agents: int = 12, steps: int = 3000) -> float:
+    """Agent-steps per second of a bare Python loop around pyrvo (set preferences, do_step)."""
+    from orca_env.reference.pyrvo_adapter import make_simulator
+
+    angle = np.arange(num_agents) * 2 * math.pi / num_agents
+    pos = 2.0 * np.column_stack([np.cos(angle), np.sin(angle)])
+    sim = make_simulator(
+        pos,
+        np.zeros_like(pos),
+        radius=0.1,
+        max_speed=0.94,
+        time_step=0.05,
+        neighbor_dist=4.0,
+        max_neighbors=10,
+        time_horizon=2.0,
+        time_horizon_obst=2.0,
+    )
+    goals = [(-float(x), -float(y)) for x, y in pos]
+    start = time.perf_counter()
+    for _ in range(steps):
+        for i in range(num_agents):
+            p = sim.get_agent_position(i).to_tuple()
+            sim.set_agent_pref_velocity(i, (goals[i][0] - p[0], goals[i][1] - p[1]))
+        sim.do_step()
+    return num_agents * steps / (time.perf_counter() - start)
