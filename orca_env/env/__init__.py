@@ -1,0 +1,14 @@
+"""PettingZoo and Gymnasium environments over the world and scenes."""
+
+from orca_env.env.observations import Measurement, observation_size
+from orca_env.env.parallel import OrcaParallelEnv, env, parallel_env
+from orca_env.env.single_agent import SingleAgentOrcaEnv
+
+__all__ = [
+    "Measurement",
+    "OrcaParallelEnv",
+    "SingleAgentOrcaEnv",
+    "env",
+    "observation_size",
+    "parallel_env",
+]

@@ -1,0 +1,178 @@
+"""Animations of episodes: GIF (matplotlib's PillowWriter) or MP4 (FFMpegWriter, needs ffmpeg)."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+SUFFIXES = (".gif", ".mp4")
+"""File suffixes :func:`save_animation` can write."""
+
+Policy = Callable[[dict[str, Any], dict[str, dict]], Mapping[str, Any]]
+"""``policy(obs, infos) -> actions``, each a dict keyed by the agents still acting."""
+
+
+def _check_suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise ValueError(
+            f"cannot write an animation with suffix {path.suffix!r} ({path}); use .gif or .mp4"
+        )
+    return suffix
+
+
+def _ffmpeg() -> str:
+    """The ffmpeg executable matplotlib will run; RuntimeError if there is none."""
+    import matplotlib
+
+    exe = shutil.which(str(matplotlib.rcParams["animation.ffmpeg_path"]))
+    if exe is None:
+        raise RuntimeError(
+            "writing .mp4 needs an ffmpeg executable on PATH (or matplotlib's "
+            "rcParams['animation.ffmpeg_path']); install ffmpeg or save as .gif"
+        )
+    return exe
+
+
+class _AnimationFile:
+    """Streams (H, W, 3) uint8 frames into a GIF or MP4 file; frames all have the first's size.
+
+    The format follows the suffix of ``path``; ``fps`` is frames per second of playback.
+    """
+
+    def __init__(self, path: str | Path, fps: float) -> None:
+        self.path = Path(path)
+        self.suffix = _check_suffix(self.path)
+        if not np.isfinite(fps) or fps <= 0:
+            raise ValueError(f"fps must be > 0, got {fps!r}")
+        self.fps = float(fps)
+        if self.suffix == ".mp4":
+            _ffmpeg()
+        self._writer: Any = None
+        self._image: Any = None
+        self._shape: tuple[int, ...] | None = None
+        self.frames = 0
+
+    def add(self, frame: NDArray[np.uint8]) -> None:
+        """Append one frame (H, W, 3) or (H, W, 4) uint8."""
+        a = np.asarray(frame)
+        if a.ndim != 3 or a.shape[2] not in (3, 4) or a.dtype != np.uint8:
+            raise ValueError(f"a frame must be (H, W, 3) uint8, got {a.shape} {a.dtype}")
+        if a.shape[2] == 3:  # RGBA uint8 is what matplotlib composites fastest
+            a = np.concatenate([a, np.full((*a.shape[:2], 1), 255, np.uint8)], axis=2)
+        if self._writer is None:
+            self._open(a)
+        elif a.shape != self._shape:
+            raise ValueError(
+                f"frame {self.frames} has shape {a.shape[:2]}, the first {self._shape[:2]}"
+            )
+        else:
+            self._image.set_data(a)
+        self._writer.grab_frame()
+        self.frames += 1
+
+    def _open(self, first: NDArray[np.uint8]) -> None:
+        from matplotlib import animation
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        h, w = first.shape[:2]
+        dpi = 100.0
+        fig = Figure(figsize=((w + 1e-3) / dpi, (h + 1e-3) / dpi), dpi=dpi)
+        FigureCanvasAgg(fig)
+        # A figure image is pasted pixel for pixel (no resampling), unlike imshow.
+        self._image = fig.figimage(first, xo=0, yo=0, origin="upper", resize=False)
+        if self.suffix == ".gif":
+            writer: Any = animation.PillowWriter(fps=self.fps)
+        else:
+            writer = animation.FFMpegWriter(
+                fps=self.fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"]
+            )
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        writer.setup(fig, str(self.path), dpi=dpi)
+        self._writer, self._shape = writer, first.shape
+
+    def close(self) -> Path:
+        """Finish the file; ValueError if no frame was added."""
+        if self._writer is None:
+            raise ValueError("no frames to write")
+        self._writer.finish()
+        self._writer = self._image = None
+        return self.path
+
+
+def save_animation(
+    frames: Sequence[NDArray[np.uint8]] | Iterable[NDArray[np.uint8]], path: str | Path, fps: float
+) -> Path:
+    """Write ``frames`` (each (H, W, 3) uint8, same size) to ``path`` at ``fps`` frames per s.
+
+    ``.gif`` uses matplotlib's PillowWriter; ``.mp4`` (H.264) its FFMpegWriter.
+
+    Returns the path written.
+
+    Raises:
+        ValueError: another suffix, no frames, or frames of different shapes.
+        RuntimeError: ``.mp4`` without an ffmpeg executable.
+    """
+    out = _AnimationFile(path, fps)
+    try:
+        for frame in frames:
+            out.add(frame)
+    finally:
+        if out.frames:
+            out.close()
+    if not out.frames:
+        raise ValueError("no frames to write")
+    return out.path
+
+
+def record_episode(
+    env: Any,
+    policy: Policy,
+    path: str | Path,
+    seed: int | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """Run one episode of ``env`` with ``policy`` and write its animation to ``path``.
+
+    ``env`` (an ``OrcaParallelEnv`` made with ``render_mode="rgb_array"``) is reset with
+    ``seed``; every step ``policy(obs, infos)`` gets the observations and infos of the agents
+    still acting and returns their actions. One frame is rendered at reset and after each step,
+    streamed to the file (played back at ``env.metadata["render_fps"]``, real time). Stops when
+    the episode ends or after ``max_steps`` steps.
+
+    Returns the ``"episode"`` metrics of the last infos (``{}`` if the episode did not end).
+
+    Raises:
+        ValueError: ``env.render_mode`` is not ``"rgb_array"``, or a bad suffix.
+        RuntimeError: ``.mp4`` without ffmpeg (checked before the episode runs).
+    """
+    if getattr(env, "render_mode", None) != "rgb_array":
+        raise ValueError(
+            f"record_episode needs an env made with render_mode='rgb_array', "
+            f"got {getattr(env, 'render_mode', None)!r}"
+        )
+    if max_steps is not None and max_steps < 0:
+        raise ValueError(f"max_steps must be >= 0 or None, got {max_steps!r}")
+    out = _AnimationFile(path, env.metadata.get("render_fps", 20))
+    obs, infos = env.reset(seed=seed)
+    steps = 0
+    try:
+        out.add(env.render())
+        while env.agents and (max_steps is None or steps < max_steps):
+            live = list(env.agents)
+            actions = policy({a: obs[a] for a in live}, {a: infos[a] for a in live})
+            obs, _, _, _, infos = env.step({a: v for a, v in actions.items() if a in live})
+            steps += 1
+            out.add(env.render())
+    finally:
+        out.close()
+    for info in infos.values():
+        if "episode" in info:
+            return dict(info["episode"])
+    return {}

@@ -1,0 +1,466 @@
+"""Frames and figures of an :class:`~orca_env.env.parallel.OrcaParallelEnv`, from its true state.
+
+:class:`Renderer` draws the current state: static polygons (grey), robots (one colour each,
+faded once done), dynamic obstacles (red), starts, goals and the orbit ring (faint), the robots'
+trails and the time. It keeps one Agg figure and only updates the moving artists over a cached
+background (blitting), so a frame costs a few milliseconds. ``"human"`` shows the same frames in
+a matplotlib window when an interactive backend is available and is a no-op otherwise.
+
+:func:`trajectory_figure` writes the paper-style figure (Figs. 5-6) of the episode so far.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.plotting import (
+    DYNAMIC_COLOUR,
+    OBSTACLE_EDGE,
+    OBSTACLE_FACE,
+    plot_scene_trajectories,
+    robot_colours,
+)
+
+DONE_ALPHA = 0.3
+"""Opacity of a robot that has completed its task (1 while active)."""
+_NON_INTERACTIVE = frozenset(
+    {
+        "agg",
+        "cairo",
+        "pdf",
+        "pgf",
+        "ps",
+        "svg",
+        "template",
+        "module://matplotlib_inline.backend_inline",
+    }
+)
+
+
+def _interactive_backend() -> bool:
+    """Whether pyplot can open a window here (an interactive backend and, on Linux, a display)."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        return False
+    import matplotlib.pyplot as plt
+
+    return plt.get_backend().lower() not in _NON_INTERACTIVE
+
+
+TOP_BAND = 0.07
+"""Fraction of the frame height kept free at the top for the time and scene labels."""
+
+
+def _bounds(points: NDArray[np.float64], aspect: float, margin: float) -> tuple[float, ...]:
+    """``(x0, x1, y0, y1)`` in m around ``points`` (P, 2), padded by ``margin`` m, widened to
+    the width / height ratio ``aspect``, with a free band of ``TOP_BAND`` at the top."""
+    lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
+    (cx, cy), (w, h) = (lo + hi) / 2.0, np.maximum(hi - lo, 1e-3)
+    h_full = max(h / (1.0 - TOP_BAND), w / aspect)
+    w = h_full * aspect
+    y0 = cy - h / 2.0 - (h_full * (1.0 - TOP_BAND) - h) / 2.0
+    return cx - w / 2.0, cx + w / 2.0, y0, y0 + h_full
+
+
+class _DynamicHistory:
+    """Dynamic obstacle positions, one row per env step seen (complete only if rendered each
+    step)."""
+
+    def __init__(self) -> None:
+        self.steps: list[int] = []
+        self.positions: list[NDArray[np.float64]] = []
+
+    def clear(self) -> None:
+        self.steps, self.positions = [], []
+
+    def record(self, step: int, positions: NDArray[np.float64]) -> None:
+        """Keep ``positions`` (M, 2) m as those of env step ``step`` (once per step)."""
+        if step < (self.steps[-1] if self.steps else -1):
+            self.clear()
+        if not self.steps or step > self.steps[-1]:
+            self.steps.append(step)
+            self.positions.append(np.array(positions, dtype=np.float64))
+
+    def complete(self, num_steps: int) -> NDArray[np.float64] | None:
+        """(T + 1, M, 2) m if every step 0..``num_steps`` was recorded, else None."""
+        if self.steps == list(range(num_steps + 1)):
+            return np.array(self.positions)
+        return None
+
+
+class Renderer:
+    """Draws ``env`` (an ``OrcaParallelEnv``) from its true state.
+
+    Args:
+        env: the environment; read, never modified.
+        width, height: frame size, pixels.
+    """
+
+    def __init__(self, env: Any, width: int = 480, height: int = 480) -> None:
+        if width < 16 or height < 16:
+            raise ValueError(f"frame size must be at least 16x16 pixels, got {width}x{height}")
+        self.env = env
+        self.width, self.height = int(width), int(height)
+        self.history = _DynamicHistory()
+        self._fig: Any = None
+        self._episode: tuple[Any, Any] | None = None  # the (starts, goals) arrays drawn
+        self._step = -1
+        self._limits: tuple[float, ...] = (0.0, 1.0, 0.0, 1.0)
+        self._window: Any = None
+        self._window_image: Any = None
+        self._last_shown = 0.0
+        self._warned = False
+
+    # -- public -------------------------------------------------------------------------------
+
+    def render(self, mode: str | None = "rgb_array") -> NDArray[np.uint8] | None:
+        """``"rgb_array"``: the (height, width, 3) uint8 frame; ``"human"``: show it, None."""
+        if mode not in ("rgb_array", "human"):
+            raise ValueError(f"render mode must be 'rgb_array' or 'human', got {mode!r}")
+        if mode == "human":
+            self._show()
+            return None
+        return self._frame()
+
+    def close(self) -> None:
+        """Close the window (if any) and free the figure."""
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window)
+            self._window = self._window_image = None
+        self._fig = None
+        self._episode, self._step = None, -1
+
+    def dynamic_trajectory(self) -> NDArray[np.float64] | None:
+        """(T + 1, M, 2) m, the dynamic obstacles' positions this episode, when recorded at
+        every step (by the env, or by rendering every step); else None."""
+        recorded = getattr(self.env, "dynamic_trajectory", None)
+        if recorded is not None:
+            return np.asarray(recorded, dtype=np.float64)
+        return self.history.complete(len(self.env.trajectory) - 1)
+
+    # -- drawing ------------------------------------------------------------------------------
+
+    def _frame(self) -> NDArray[np.uint8]:
+        env, world = self.env, self.env.world
+        traj = np.asarray(env.trajectory, dtype=np.float64)
+        if traj.ndim != 3 or traj.shape[0] == 0:
+            traj = np.asarray(world.positions, dtype=np.float64)[None]
+        step = traj.shape[0] - 1
+        dyn_pos = np.asarray(world.dynamic.positions, dtype=np.float64).reshape(-1, 2)
+        # A new episode: the step count went back, or new starts / goals (random layouts).
+        key = (world.starts, world.goals)
+        new_episode = (
+            self._episode is None
+            or step < self._step
+            or any(a is not b for a, b in zip(key, self._episode, strict=True))
+        )
+        if new_episode:
+            self.history.clear()
+        self.history.record(step, dyn_pos)
+        if self._fig is None or new_episode or self._escaped(traj[-1], dyn_pos):
+            self._build(traj, dyn_pos)
+        self._episode, self._step = key, step
+        self._update(traj, dyn_pos)
+        canvas, ax = self._fig.canvas, self._ax
+        canvas.restore_region(self._background)
+        for artist in self._animated:
+            ax.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())
+        return np.array(rgba[: self.height, : self.width, :3], dtype=np.uint8)
+
+    def _escaped(self, robots: NDArray[np.float64], dyn: NDArray[np.float64]) -> bool:
+        """Whether something left the view (the view is then rebuilt, larger)."""
+        x0, x1, y0, y1 = self._limits
+        pts = np.concatenate([np.asarray(robots, dtype=np.float64).reshape(-1, 2), dyn])
+        if pts.size == 0:
+            return False
+        return bool(
+            ((pts[:, 0] < x0) | (pts[:, 0] > x1) | (pts[:, 1] < y0) | (pts[:, 1] > y1)).any()
+        )
+
+    def _scene_points(self, traj: NDArray[np.float64], dyn: NDArray[np.float64]) -> NDArray:
+        """(P, 2) m: every point the view must contain."""
+        env, world = self.env, self.env.world
+        scene, task = env.scene, env.scene.task
+        pts = [traj.reshape(-1, 2), dyn, np.asarray(world.starts, dtype=np.float64)]
+        if world.goals is not None:
+            pts.append(np.asarray(world.goals, dtype=np.float64))
+        pts.extend(np.asarray(p, dtype=np.float64) for p in scene.obstacles)
+        if task.kind == "approach_orbit_return":
+            c, r = np.asarray(task.center, dtype=np.float64), float(task.orbit_radius)
+            pts.append(np.array([c - r, c + r]))
+        if task.kind == "waypoints" and task.waypoints is not None:
+            pts.append(np.asarray(task.waypoints, dtype=np.float64).reshape(-1, 2))
+        for spec in getattr(scene, "dynamic_obstacles", ()):
+            pts.append(np.asarray(spec.start, dtype=np.float64).reshape(-1, 2))
+            if spec.points is not None:
+                pts.append(np.asarray(spec.points, dtype=np.float64).reshape(-1, 2))
+            if spec.area is not None:
+                x0, y0, x1, y1 = np.asarray(spec.area, dtype=np.float64)
+                pts.append(np.array([[x0, y0], [x1, y1]]))
+        return np.concatenate([p for p in pts if p.size])
+
+    def _build(self, traj: NDArray[np.float64], dyn: NDArray[np.float64]) -> None:
+        """A new figure: the static background, cached, and the moving artists."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
+        from matplotlib.figure import Figure
+        from matplotlib.patches import Circle
+
+        env, world = self.env, self.env.world
+        scene, task = env.scene, env.scene.task
+        n = traj.shape[1]
+        dpi = 100.0
+        # A hair over the size, so that the Agg canvas (which truncates) is exactly width x height.
+        fig = Figure(
+            figsize=((self.width + 1e-3) / dpi, (self.height + 1e-3) / dpi),
+            dpi=dpi,
+            facecolor="white",
+        )
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+        ax.set_axis_off()
+        radius = np.broadcast_to(np.asarray(world.radius, dtype=np.float64), (n,))
+        points = self._scene_points(traj, dyn)
+        span = float(np.ptp(points, axis=0).max())
+        margin = max(2.0 * float(radius.max(initial=scene.radius)) + 0.3, 0.06 * span)
+        self._limits = _bounds(points, self.width / self.height, margin)
+        x0, x1, y0, y1 = self._limits
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)  # equal scales: the limits have the frame's aspect ratio
+
+        colours = robot_colours(n)
+        self._colours = colours
+        if scene.obstacles:
+            ax.add_collection(
+                PolyCollection(
+                    [np.asarray(p) for p in scene.obstacles],
+                    facecolors=OBSTACLE_FACE,
+                    edgecolors=OBSTACLE_EDGE,
+                    linewidths=0.8,
+                    zorder=1,
+                )
+            )
+        if task.kind == "approach_orbit_return":
+            c = tuple(np.asarray(task.center, dtype=np.float64))
+            ax.add_patch(
+                Circle(c, float(task.orbit_ring), fill=False, ls=":", lw=1.0, ec="0.55", zorder=1)
+            )
+            ax.add_patch(
+                Circle(c, float(task.orbit_radius), fill=False, ls="--", lw=0.6, ec="0.8", zorder=1)
+            )
+        starts = np.asarray(world.starts, dtype=np.float64)
+        faint = colours.copy()
+        faint[:, 3] = 0.45
+        ax.scatter(
+            starts[:, 0],
+            starts[:, 1],
+            s=14,
+            facecolors="none",
+            edgecolors=faint,
+            linewidths=0.8,
+            zorder=2,
+        )
+        if world.goals is not None:
+            goals = np.asarray(world.goals, dtype=np.float64)
+            ax.scatter(
+                goals[:, 0],
+                goals[:, 1],
+                s=22,
+                marker="x",
+                color=faint[: len(goals)],
+                linewidths=1.0,
+                zorder=2,
+            )
+        if task.kind == "waypoints" and task.waypoints is not None:
+            wp = np.asarray(task.waypoints, dtype=np.float64)
+            ax.scatter(
+                wp[..., 0].ravel(),
+                wp[..., 1].ravel(),
+                s=10,
+                marker="+",
+                color=np.repeat(faint, wp.shape[1], axis=0),
+                zorder=2,
+            )
+
+        self._dyn_trail = LineCollection(
+            [],
+            colors=[(*DYNAMIC_COLOUR, 0.35)],
+            linewidths=0.8,
+            linestyles="--",
+            zorder=3,
+            animated=True,
+        )
+        self._trails = LineCollection(
+            [], colors=colours, linewidths=1.0, alpha=0.6, zorder=3, animated=True
+        )
+        m = dyn.shape[0]
+        dyn_r = np.asarray(world.dynamic.radii, dtype=np.float64).reshape(m)
+        self._dynamic = EllipseCollection(
+            2 * dyn_r,
+            2 * dyn_r,
+            np.zeros(m),
+            units="xy",
+            offsets=dyn if m else np.zeros((0, 2)),
+            offset_transform=ax.transData,
+            facecolors=[(*DYNAMIC_COLOUR, 0.85)],
+            edgecolors=[(0.45, 0.0, 0.0, 1.0)],
+            linewidths=0.6,
+            zorder=4,
+            animated=True,
+        )
+        self._robots = EllipseCollection(
+            2 * radius,
+            2 * radius,
+            np.zeros(n),
+            units="xy",
+            offsets=traj[-1],
+            offset_transform=ax.transData,
+            facecolors=colours,
+            edgecolors="0.15",
+            linewidths=0.5,
+            zorder=5,
+            animated=True,
+        )
+        self._text = ax.text(
+            0.02,
+            0.985,
+            "",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=9,
+            family="monospace",
+            zorder=6,
+            animated=True,
+        )
+        ax.text(
+            0.98,
+            0.98,
+            str(scene.id),
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=8,
+            color="0.4",
+            zorder=6,
+        )
+        for artist in (self._dyn_trail, self._trails, self._dynamic, self._robots):
+            ax.add_collection(artist)
+        self._animated = (self._dyn_trail, self._trails, self._dynamic, self._robots, self._text)
+        fig.canvas.draw()  # animated artists are skipped: this is the background
+        self._background = fig.canvas.copy_from_bbox(fig.bbox)
+        self._fig, self._ax = fig, ax
+
+    def _update(self, traj: NDArray[np.float64], dyn: NDArray[np.float64]) -> None:
+        """Move the animated artists to the current state."""
+        world = self.env.world
+        self._trails.set_segments(np.transpose(traj, (1, 0, 2)))
+        self._robots.set_offsets(traj[-1])
+        faces = self._colours.copy()
+        done = np.asarray(world.task_state.done, dtype=bool)
+        faces[done, 3] = DONE_ALPHA
+        self._robots.set_facecolors(faces)
+        if dyn.shape[0]:
+            self._dynamic.set_offsets(dyn)
+            hist = self.history.positions
+            if len(hist) > 1:
+                self._dyn_trail.set_segments(np.transpose(np.array(hist), (1, 0, 2)))
+            else:
+                self._dyn_trail.set_segments([])
+        self._text.set_text(f"t = {float(world.time):6.2f} s   done {int(done.sum())}/{done.size}")
+
+    # -- human --------------------------------------------------------------------------------
+
+    def _show(self) -> None:
+        """Show the frame in a window, paced to ``render_fps``; a no-op without a display."""
+        if not _interactive_backend():
+            if not self._warned:
+                warnings.warn(
+                    "render_mode='human' needs a display and an interactive matplotlib "
+                    "backend; nothing is shown (use 'rgb_array')",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+                self._warned = True
+            return
+        import matplotlib.pyplot as plt
+
+        frame = self._frame()
+        try:
+            if self._window is None or not plt.fignum_exists(self._window.number):
+                dpi = 100.0
+                self._window = plt.figure(figsize=(self.width / dpi, self.height / dpi), dpi=dpi)
+                self._window.canvas.manager.set_window_title(str(self.env.scene.id))
+                ax = self._window.add_axes((0.0, 0.0, 1.0, 1.0))
+                ax.set_axis_off()
+                self._window_image = ax.imshow(frame, interpolation="nearest")
+                self._window.show()  # non-blocking, and without pyplot's global plt.ion()
+            else:
+                self._window_image.set_data(frame)
+            # Run this figure's event loop (not plt.pause: it would update whichever figure is
+            # active and raise the window) until the frame is due at render_fps.
+            canvas = self._window.canvas
+            canvas.draw_idle()
+            fps = float(self.env.metadata.get("render_fps", 20))
+            wait = 1.0 / fps - (time.perf_counter() - self._last_shown)
+            canvas.start_event_loop(max(wait, 1e-3))
+            self._last_shown = time.perf_counter()
+        except Exception as err:  # a backend that cannot open a window here
+            if not self._warned:
+                warnings.warn(
+                    f"render_mode='human' could not open a window ({err}); nothing is shown",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+                self._warned = True
+            if self._window is not None:
+                plt.close(self._window)
+            self._window = self._window_image = None
+
+
+def trajectory_figure(env: Any, path: str | Path, title: str | None = None) -> Path:
+    """Write the paper-style figure of the episode so far (Figs. 5-6) to ``path``.
+
+    Every robot's whole path (``env.trajectory``), the static polygons, start and goal markers,
+    the orbit ring, and the dynamic obstacles' paths when they were recorded at every step (by
+    the env as ``env.dynamic_trajectory``, or by rendering every step). The format follows the
+    suffix (png, pdf, svg). Returns the path written.
+    """
+    renderer = getattr(env, "_renderer", None)
+    if isinstance(renderer, Renderer):
+        dyn = renderer.dynamic_trajectory()
+    else:
+        recorded = getattr(env, "dynamic_trajectory", None)
+        dyn = None if recorded is None else np.asarray(recorded, dtype=np.float64)
+    world, scene = env.world, env.scene
+    m = len(np.asarray(world.dynamic.radii).reshape(-1))
+    if dyn is None and m:
+        dyn = np.asarray(world.dynamic.positions, dtype=np.float64).reshape(1, m, 2)
+    task = scene.task
+    orbit = None
+    if task.kind == "approach_orbit_return":
+        orbit = (np.asarray(task.center, dtype=np.float64), float(task.orbit_ring))
+    t = float(world.time)
+    return plot_scene_trajectories(
+        np.asarray(env.trajectory, dtype=np.float64),
+        path,
+        obstacles=scene.obstacles,
+        goals=world.goals,
+        radius=np.asarray(world.radius, dtype=np.float64),
+        title=f"{scene.id}, t = {t:.1f} s" if title is None else title,
+        dynamic_trajectory=dyn if m else None,
+        dynamic_radii=np.asarray(world.dynamic.radii, dtype=np.float64) if m else None,
+        orbit=orbit,
+    )

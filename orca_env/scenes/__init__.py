@@ -1,0 +1,21 @@
+"""Scenes as validated data files: the paper's three scenes and the benchmark's own.
+
+``load_scene(name_or_path, **options)`` returns a :class:`Scene`; ``list_scenes()`` names the
+built-in ones; :mod:`orca_env.scenes.layouts` holds the layout generators (including the
+per-reset draw of ``random_layout`` scenes). The file format is documented in
+:mod:`orca_env.scenes.loader`.
+"""
+
+from orca_env.scenes import layouts
+from orca_env.scenes.loader import list_scenes, load_scene
+from orca_env.scenes.spec import DynamicObstacleSpec, OrcaParams, Scene, TaskSpec
+
+__all__ = [
+    "DynamicObstacleSpec",
+    "OrcaParams",
+    "Scene",
+    "TaskSpec",
+    "layouts",
+    "list_scenes",
+    "load_scene",
+]

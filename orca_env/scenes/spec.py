@@ -1,0 +1,144 @@
+"""A scene as plain data: what :func:`orca_env.scenes.load_scene` returns and the world consumes.
+
+Every field has a unit in its docstring. Scenes are immutable; options such as the number of
+robots or the noise are applied with :func:`dataclasses.replace` (see ``load_scene``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+TaskKind = Literal["approach_orbit_return", "goto", "waypoints"]
+MotionKind = Literal["bounce", "back_and_forth", "waypoints", "random_waypoints", "pursue"]
+DynamicsKind = Literal["holonomic", "holonomic_accel", "unicycle"]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """What each robot is asked to do; the task turns it into a preferred velocity every step.
+
+    Attributes:
+        kind: ``approach_orbit_return`` (the paper's scenes 1 and 3: approach ``center``, orbit it
+            ``orbit_turns`` times inside ``orbit_radius``, return to the start), ``goto`` (go to
+            ``goals``), ``waypoints`` (visit ``waypoints`` in order).
+        center: (2,) m, the point to orbit.
+        orbit_radius: m, the orbit phase starts once a robot is closer than this to the centre.
+        orbit_ring: m, the radius the orbiting robots are steered to (below ``orbit_radius``).
+        orbit_speed: m/s, tangential speed while orbiting (counter-clockwise).
+        orbit_turns: revolutions to complete before returning.
+        goals: (N, 2) m, goto targets (ignored by the other kinds).
+        waypoints: (N, W, 2) m, per-robot waypoint lists (``waypoints`` kind).
+        goal_tolerance: m, a goal counts as reached within this distance.
+    """
+
+    kind: TaskKind
+    center: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    orbit_radius: float = 1.1
+    orbit_ring: float = 0.8
+    orbit_speed: float = 0.5
+    orbit_turns: float = 1.0
+    goals: NDArray[np.float64] | None = None
+    waypoints: NDArray[np.float64] | None = None
+    goal_tolerance: float = 0.05
+
+
+@dataclass(frozen=True)
+class DynamicObstacleSpec:
+    """A disc that does not run ORCA and ignores the robots (except ``pursue``).
+
+    Attributes:
+        motion: ``bounce`` (constant ``velocity``, reflected by the walls of ``area``),
+            ``back_and_forth`` (between ``points[0]`` and ``points[1]``), ``waypoints`` (loop
+            through ``points``), ``random_waypoints`` (random targets inside ``area``),
+            ``pursue`` (heads for the nearest robot).
+        radius: m.
+        max_speed: m/s (may exceed the robots').
+        start: (2,) m.
+        velocity: (2,) m/s, initial velocity of ``bounce``.
+        points: (P, 2) m.
+        area: (4,) ``(x_min, y_min, x_max, y_max)`` in m, for ``bounce`` and ``random_waypoints``.
+    """
+
+    motion: MotionKind
+    radius: float
+    max_speed: float
+    start: NDArray[np.float64]
+    velocity: NDArray[np.float64] | None = None
+    points: NDArray[np.float64] | None = None
+    area: NDArray[np.float64] | None = None
+
+
+@dataclass(frozen=True)
+class OrcaParams:
+    """The ORCA parameters the scene was designed for (used by the ``orca`` baselines).
+
+    Attributes: neighbor_dist (m), max_neighbors, time_horizon (s), time_horizon_obst (s).
+    """
+
+    neighbor_dist: float = 2.0
+    max_neighbors: int = 10
+    time_horizon: float = 2.0
+    time_horizon_obst: float = 2.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One scene, validated.
+
+    Attributes:
+        id: the scene name, e.g. ``"scene3"``; the registered id is ``orca_env/{id}-v{version}``.
+        version: bumped whenever the scene changes what it measures.
+        description: one paragraph.
+        source: the file it was read from.
+        time_step: s.
+        max_cycles: steps before truncation.
+        starts: (N, 2) m, robot start positions.
+        radius: m, robot radius.
+        max_speed: m/s, robot speed limit (the paper: 0.94).
+        task: what the robots do.
+        obstacles: counter-clockwise static polygons, m.
+        dynamic_obstacles: non-cooperative moving discs.
+        orca: ORCA parameters for the baselines.
+        noise_std: m, standard deviation per axis of position measurements (the paper: 0.01,
+            that is a variance of 1 cm²).
+        sensing_range: m, entities farther than this are not measured (inf: everything).
+        dynamics: ``holonomic`` (RVO2's model), ``holonomic_accel`` or ``unicycle``.
+        max_accel: m/s², for ``holonomic_accel``.
+        max_angular_speed: rad/s, for ``unicycle``.
+        random_layout: for the ``random`` scene: starts and goals are drawn at every reset
+            inside ``random_area`` (4,) at the density the robot count implies.
+        random_area: (4,) m.
+        random_min_gap: m, smallest free gap between two drawn robot discs (and between a
+            drawn disc and a static obstacle) in ``random_layout`` scenes; see
+            :func:`orca_env.scenes.layouts.random_scene_layout`.
+    """
+
+    id: str
+    version: int
+    description: str
+    source: str
+    time_step: float
+    max_cycles: int
+    starts: NDArray[np.float64]
+    radius: float
+    max_speed: float
+    task: TaskSpec
+    obstacles: tuple[NDArray[np.float64], ...] = ()
+    dynamic_obstacles: tuple[DynamicObstacleSpec, ...] = ()
+    orca: OrcaParams = field(default_factory=OrcaParams)
+    noise_std: float = 0.01
+    sensing_range: float = float("inf")
+    dynamics: DynamicsKind = "holonomic"
+    max_accel: float = 2.0
+    max_angular_speed: float = 4.0
+    random_layout: bool = False
+    random_area: NDArray[np.float64] | None = None
+    random_min_gap: float = 0.0
+
+    @property
+    def num_robots(self) -> int:
+        return int(self.starts.shape[0])

@@ -1,0 +1,135 @@
+"""The true state of a scene and its step: robots, static polygons, dynamic obstacles.
+
+The step is two-phase, like RVO2's ``doStep``: every command is given from one snapshot, then
+robots and dynamic obstacles are integrated together (explicit Euler, ``time_step``), contacts
+are detected on the new true state, and the task advances. A robot that has finished its task
+stays where it is, motionless, and is still an obstacle to the others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.core.obstacles import prepare_obstacles
+from orca_env.scenes import tasks
+from orca_env.scenes.layouts import random_scene_layout
+from orca_env.scenes.spec import Scene
+from orca_env.world import dynamics as dyn
+from orca_env.world.collisions import CollisionTracker, ContactCounts, StaticMap
+from orca_env.world.dynamic_obstacles import DynamicObstacles
+
+
+@dataclass
+class StepResult:
+    """What one step did: contact events and clearances, and who finished."""
+
+    contacts: ContactCounts
+    clearance: NDArray[np.float64]
+    finished: NDArray[np.bool_]
+
+
+class World:
+    """The simulation of one scene. It owns all true state; nothing else should mutate it.
+
+    Attributes:
+        scene: the validated scene.
+        positions, velocities: (N, 2) robots, m and m/s (true).
+        headings: (N,) rad (used by the unicycle model).
+        commands: (N, 2) m/s, the last commands as given (the robots' odometry).
+        starts, goals: (N, 2) m, this episode's (random scenes draw them at reset).
+        time: s since reset.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        n = scene.num_robots
+        self.radius = np.full(n, scene.radius)
+        self.max_speed = np.full(n, scene.max_speed)
+        self.static_map = StaticMap(scene.obstacles)
+        self.prepared_obstacles = prepare_obstacles(scene.obstacles)
+        self.dynamic = DynamicObstacles(scene.dynamic_obstacles)
+        self.tracker = CollisionTracker(n, self.static_map.num_polygons, len(self.dynamic))
+        self.positions = np.zeros((n, 2))
+        self.velocities = np.zeros((n, 2))
+        self.headings = np.zeros(n)
+        self.commands = np.zeros((n, 2))
+        self.starts = np.asarray(scene.starts, dtype=np.float64).copy()
+        goals = scene.task.goals
+        self.goals = None if goals is None else np.asarray(goals, dtype=np.float64).copy()
+        self.task_state = tasks.new_state(scene.task, self.starts)
+        self.time = 0.0
+
+    @property
+    def num_robots(self) -> int:
+        return self.scene.num_robots
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Back to the start (a new random layout for random scenes), drawing from ``rng``."""
+        scene = self.scene
+        if scene.random_layout:
+            self.starts, self.goals = random_scene_layout(scene, rng)
+        self.positions = self.starts.copy()
+        self.velocities[...] = 0.0
+        self.commands[...] = 0.0
+        to_target = (
+            tasks.targets(
+                scene.task,
+                tasks.new_state(scene.task, self.starts),
+                self.starts,
+                self.starts,
+                self.goals,
+            )
+            - self.starts
+        )
+        self.headings = np.arctan2(to_target[:, 1], to_target[:, 0])
+        self.task_state = tasks.new_state(scene.task, self.starts)
+        self.dynamic.reset(rng)
+        self.tracker.reset()
+        self.tracker.update(
+            self.positions, self.radius, self.static_map, self.dynamic.positions, self.dynamic.radii
+        )
+        self.time = 0.0
+
+    def entity_positions(self) -> NDArray[np.float64]:
+        """(N + M, 2) true positions, robots first, then dynamic obstacles."""
+        return np.concatenate([self.positions, self.dynamic.positions])
+
+    def entity_radii(self) -> NDArray[np.float64]:
+        return np.concatenate([self.radius, self.dynamic.radii])
+
+    def step(self, commands: NDArray[np.float64], rng: np.random.Generator) -> StepResult:
+        """Integrate one step with these (N, 2) commands (m/s, already validated)."""
+        scene = self.scene
+        dt = scene.time_step
+        done = self.task_state.done
+        commands = np.where(done[:, None], 0.0, commands)
+        self.commands = commands
+        if scene.dynamics == "holonomic":
+            vel = dyn.holonomic(commands, self.max_speed)
+        elif scene.dynamics == "holonomic_accel":
+            vel = dyn.holonomic_accel(
+                commands, self.velocities, self.max_speed, scene.max_accel, dt
+            )
+        else:
+            vel, self.headings = dyn.unicycle(
+                commands, self.headings, self.max_speed, scene.max_angular_speed, dt
+            )
+        robots_before = self.positions
+        self.velocities = vel
+        self.positions = self.positions + vel * dt
+        self.dynamic.step(dt, robots_before, rng)
+        self.time += dt
+        contacts, clearance = self.tracker.update(
+            self.positions,
+            self.radius,
+            self.static_map,
+            self.dynamic.positions,
+            self.dynamic.radii,
+        )
+        finished = tasks.advance(
+            scene.task, self.task_state, self.positions, self.starts, self.goals, self.time
+        )
+        return StepResult(contacts, clearance, finished)
