@@ -89,36 +89,81 @@ def plot_scene_trajectories(
     ax = fig.add_subplot()
     colours = robot_colours(n)
     for poly in obstacles:
-        ax.add_patch(Polygon(np.asarray(poly), closed=True, facecolor=OBSTACLE_FACE,
-                             edgecolor=OBSTACLE_EDGE, zorder=1))
+        ax.add_patch(
+            Polygon(
+                np.asarray(poly),
+                closed=True,
+                facecolor=OBSTACLE_FACE,
+                edgecolor=OBSTACLE_EDGE,
+                zorder=1,
+            )
+        )
     if orbit is not None:
         centre, ring = orbit
-        ax.add_patch(Circle(tuple(np.asarray(centre, dtype=float)), float(ring), fill=False,
-                            linestyle=":", edgecolor="0.4", lw=0.8, zorder=1))
+        ax.add_patch(
+            Circle(
+                tuple(np.asarray(centre, dtype=float)),
+                float(ring),
+                fill=False,
+                linestyle=":",
+                edgecolor="0.4",
+                lw=0.8,
+                zorder=1,
+            )
+        )
     if dynamic_trajectory is not None:
         dyn = np.asarray(dynamic_trajectory, dtype=float)
         if dyn.ndim == 3 and dyn.shape[1] > 0 and dyn.shape[0] > 0:
-            ax.add_collection(LineCollection(np.transpose(dyn, (1, 0, 2)), colors=DYNAMIC_COLOUR,
-                                             linewidths=0.8, linestyles="--", alpha=0.7,
-                                             zorder=2, label="dynamic obstacle"))
+            ax.add_collection(
+                LineCollection(
+                    np.transpose(dyn, (1, 0, 2)),
+                    colors=DYNAMIC_COLOUR,
+                    linewidths=0.8,
+                    linestyles="--",
+                    alpha=0.7,
+                    zorder=2,
+                    label="dynamic obstacle",
+                )
+            )
             if dynamic_radii is not None:
                 radii = np.broadcast_to(np.asarray(dynamic_radii, dtype=float), dyn.shape[1])
                 for p, r in zip(dyn[-1], radii, strict=True):
-                    ax.add_patch(Circle(tuple(p), float(r), facecolor=DYNAMIC_COLOUR,
-                                        edgecolor="none", alpha=0.6, zorder=3))
-    ax.add_collection(LineCollection(np.transpose(traj, (1, 0, 2)), colors=colours,
-                                     linewidths=0.8, alpha=0.85, zorder=4))
-    ax.scatter(traj[0, :, 0], traj[0, :, 1], s=8, color=colours, marker="o", label="start",
-               zorder=5)
+                    ax.add_patch(
+                        Circle(
+                            tuple(p),
+                            float(r),
+                            facecolor=DYNAMIC_COLOUR,
+                            edgecolor="none",
+                            alpha=0.6,
+                            zorder=3,
+                        )
+                    )
+    ax.add_collection(
+        LineCollection(
+            np.transpose(traj, (1, 0, 2)), colors=colours, linewidths=0.8, alpha=0.85, zorder=4
+        )
+    )
+    ax.scatter(
+        traj[0, :, 0], traj[0, :, 1], s=8, color=colours, marker="o", label="start", zorder=5
+    )
     if radius is not None:
         radii = np.broadcast_to(np.asarray(radius, dtype=float), (n,))
         for i in range(n):
-            ax.add_patch(Circle(tuple(traj[-1, i]), float(radii[i]), fill=False,
-                                edgecolor=colours[i], lw=0.7, zorder=5))
+            ax.add_patch(
+                Circle(
+                    tuple(traj[-1, i]),
+                    float(radii[i]),
+                    fill=False,
+                    edgecolor=colours[i],
+                    lw=0.7,
+                    zorder=5,
+                )
+            )
     if goals is not None:
         g = np.asarray(goals, dtype=float)
-        ax.scatter(g[:, 0], g[:, 1], s=14, color=colours[: len(g)], marker="x", label="goal",
-                   zorder=5)
+        ax.scatter(
+            g[:, 0], g[:, 1], s=14, color=colours[: len(g)], marker="x", label="goal", zorder=5
+        )
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")
@@ -129,4 +174,3 @@ def plot_scene_trajectories(
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, bbox_inches="tight")
     return out
-

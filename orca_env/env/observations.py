@@ -26,6 +26,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.proximity import fill_neighbor_observations
+from orca_env.world.collisions import StaticMap
+
 ENTITY_FIELDS = 7
 STATIC_FIELDS = 3
 KIND_ROBOT, KIND_DYNAMIC = 0, 1
@@ -84,13 +87,14 @@ def build_observations(
     measured: NDArray[np.float64],
     previous: NDArray[np.float64],
     visible: NDArray[np.bool_],
+    previous_visible: NDArray[np.bool_],
     kinds: NDArray[np.int64],
     radii: NDArray[np.float64],
     targets: NDArray[np.float64],
     prefs: NDArray[np.float64],
     history: NDArray[np.float64],
     max_speed: NDArray[np.float64],
-    static_closest: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+    static_map: StaticMap,
     k_nearest: int,
     k_static: int,
 ) -> NDArray[np.float32]:
@@ -98,47 +102,36 @@ def build_observations(
 
     Args:
         measured: (N, E, 2) this step's measurements; previous: the last step's.
-        visible: (N, E).
+        visible, previous_visible: (N, E) for both.
         kinds, radii: (E,).
         targets, prefs: (N, 2) from the task on the measured own positions.
         history: (N, H, 2) commands, newest first.
         max_speed: (N,).
-        static_closest: (distances (N, S), closest points (N, S, 2)) from the measured own
-            positions to every static edge, or None when there are none.
+        static_map: the static edges (the map is known exactly).
     """
-    n, e, _ = measured.shape
-    idx = np.arange(n)
-    own = measured[idx, idx]
-    rel = measured - own[:, None, :]
-    rel_prev = previous - previous[idx, idx][:, None, :]
-    finite_rel = np.nan_to_num(rel)
-    dist = np.where(visible, np.einsum("nek,nek->ne", finite_rel, finite_rel), np.inf)
-    dist[idx, idx] = np.inf
-    k = min(k_nearest, e - 1)
-    parts = [
-        targets - own,
-        prefs,
-        history.reshape(n, -1),
-        max_speed[:, None],
-        radii[:n, None],
-    ]
-    entities = np.zeros((n, k_nearest, ENTITY_FIELDS))
-    if k > 0:
-        order = np.argsort(dist, axis=1, kind="stable")[:, :k]
-        present = np.isfinite(np.take_along_axis(dist, order, axis=1))
-        entities[:, :k, 0:2] = np.take_along_axis(rel, order[..., None], axis=1)
-        entities[:, :k, 2:4] = np.take_along_axis(rel_prev, order[..., None], axis=1)
-        entities[:, :k, 4] = kinds[order]
-        entities[:, :k, 5] = radii[order]
-        entities[:, :k, 6] = 1.0
-        entities[:, :k][~present] = 0.0
-    parts.append(np.nan_to_num(entities, nan=0.0).reshape(n, -1))
-    static = np.zeros((n, k_static, STATIC_FIELDS))
-    if static_closest is not None and k_static > 0:
-        sdist, spoints = static_closest
-        s = min(k_static, sdist.shape[1])
-        order = np.argsort(sdist, axis=1, kind="stable")[:, :s]
-        static[:, :s, 0:2] = np.take_along_axis(spoints, order[..., None], axis=1) - own[:, None]
-        static[:, :s, 2] = 1.0
-    parts.append(static.reshape(n, -1))
-    return np.concatenate(parts, axis=1).astype(np.float32)
+    n = measured.shape[0]
+    h = history.shape[1]
+    own = measured[np.arange(n), np.arange(n)]
+    out = np.zeros((n, observation_size(k_nearest, k_static, h)))
+    out[:, 0:2] = targets - own
+    out[:, 2:4] = prefs
+    out[:, 4 : 4 + 2 * h] = history.reshape(n, -1)
+    out[:, 4 + 2 * h] = max_speed
+    out[:, 5 + 2 * h] = radii[:n]
+    entity_offset = 6 + 2 * h
+    fill_neighbor_observations(
+        measured,
+        previous,
+        visible,
+        previous_visible,
+        kinds,
+        radii,
+        static_map.starts,
+        static_map.ends,
+        k_nearest,
+        k_static,
+        entity_offset,
+        entity_offset + ENTITY_FIELDS * k_nearest,
+        out,
+    )
+    return out.astype(np.float32)

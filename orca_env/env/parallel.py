@@ -208,8 +208,11 @@ class OrcaParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self.num_steps = 0
         self._history = np.zeros((n, self.history, 2))
+        self._radii = self.world.entity_radii()
+        self._speed_list = self.world.max_speed.tolist()
+        self._radius_list = self.world.radius.tolist()
         self._measured, self._visible = self._measure()
-        self._previous = self._measured
+        self._previous, self._previous_visible = self._measured, self._visible
         self._collisions = {k: np.zeros(n, dtype=np.int64) for k in PENALTY_COLLISION}
         self._path_length = np.zeros(n)
         self._min_clearance = np.full(n, np.inf)
@@ -235,60 +238,73 @@ class OrcaParallelEnv(ParallelEnv):
         n = scene.num_robots
         idx = np.arange(n)
         own = self._measured[idx, idx]
-        target = tasks.targets(scene.task, world.task_state, own, world.starts, world.goals)
-        pref = tasks.preferred_velocities(
+        target, pref = tasks.targets_and_preferred(
             scene.task, world.task_state, own, world.max_speed, world.starts, world.goals
         )
-        static = world.static_map.closest_points(own) if world.static_map.num_polygons else None
-        radii = world.entity_radii()
+        radii = self._radii
         obs_all = build_observations(
             self._measured,
             self._previous,
             self._visible,
+            self._previous_visible,
             self.entity_kinds,
             radii,
             target,
             pref,
             self._history,
             world.max_speed,
-            static,
+            world.static_map,
             self.k_nearest,
             self.k_static,
         )
         obs, infos = {}, {}
+        measured, visible, commands = self._measured, self._visible, world.commands
+        speeds, sizes, kinds = self._speed_list, self._radius_list, self.entity_kinds
+        t, dt = world.time, scene.time_step
         for agent in agents:
             i = self.agent_name_mapping[agent]
             obs[agent] = obs_all[i]
+            # Positional, in Measurement's field order (this runs for every robot every step).
             infos[agent] = {
                 "measurement": Measurement(
-                    time=world.time,
-                    robot=i,
-                    num_robots=n,
-                    positions=self._measured[i],
-                    visible=self._visible[i],
-                    kinds=self.entity_kinds,
-                    radii=radii,
-                    command=world.commands[i],
-                    pref_velocity=pref[i],
-                    target=target[i],
-                    max_speed=float(world.max_speed[i]),
-                    radius=float(world.radius[i]),
-                    time_step=scene.time_step,
+                    t,
+                    i,
+                    n,
+                    measured[i],
+                    visible[i],
+                    kinds,
+                    radii,
+                    commands[i],
+                    pref[i],
+                    target[i],
+                    speeds[i],
+                    sizes[i],
+                    dt,
                 )
             }
         return obs, infos
 
     def _commands(self, actions: dict[str, Any]) -> NDArray[np.float64]:
+        """(N, 2) commands from the actions of the acting robots (zeros for the others)."""
         commands = np.zeros((self.scene.num_robots, 2))
+        acting = self.agents
+        try:
+            stacked = np.array([actions[a] for a in acting], dtype=np.float64)
+            fast = stacked.shape == (len(acting), 2) and bool(np.isfinite(stacked).all())
+        except (KeyError, TypeError, ValueError):
+            fast = False
+        if fast and len(actions) == len(acting):
+            commands[[self.agent_name_mapping[a] for a in acting]] = stacked
+            return commands
+        # Slow path: find what is wrong, or accept actions of robots that already finished.
         unknown = set(actions) - set(self.possible_agents)
         if unknown:
             raise ValueError(f"actions for unknown agents: {sorted(unknown)}")
-        missing = [a for a in self.agents if a not in actions]
+        missing = [a for a in acting if a not in actions]
         if missing:
             raise ValueError(f"no action for {missing}")
-        for agent, action in actions.items():
-            if agent not in self.agents:
-                continue  # a robot that already finished: its action is ignored
+        for agent in acting:
+            action = actions[agent]
             try:
                 a = np.asarray(action, dtype=np.float64)
             except (TypeError, ValueError):
@@ -315,9 +331,9 @@ class OrcaParallelEnv(ParallelEnv):
         self.num_steps += 1
         # Odometry: the command as executed (clipped to the disc), newest first.
         if self.history:
-            self._history = np.roll(self._history, 1, axis=1)
+            self._history[:, 1:] = self._history[:, :-1].copy()
             self._history[:, 0] = world.commands
-        self._previous = self._measured
+        self._previous, self._previous_visible = self._measured, self._visible
         self._measured, self._visible = self._measure()
         # Rewards from the true state (rewards are not observations).
         moved = np.sqrt(

@@ -14,7 +14,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core.solver import orca_velocities
+from orca_env.core.solver import SolverInputs, solve
 from orca_env.env.parallel import OPTIONS, OrcaParallelEnv
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
@@ -31,12 +31,14 @@ def orca_on_true_state(env: OrcaParallelEnv) -> NDArray[np.float64]:
     )
     n = scene.num_robots
     orca = scene.orca
-    out = orca_velocities(
-        np.concatenate([world.positions, world.dynamic.positions]),
-        np.concatenate([world.velocities, world.dynamic.velocities]),
-        np.concatenate([pref, world.dynamic.velocities]),
+    # The world's arrays are valid by construction: skip orca_velocities' argument checks.
+    inputs = SolverInputs(
+        positions=np.concatenate([world.positions, world.dynamic.positions]),
+        velocities=np.concatenate([world.velocities, world.dynamic.velocities]),
+        pref_velocities=np.concatenate([pref, world.dynamic.velocities]),
         radius=np.concatenate([world.radius, world.dynamic.radii]),
         max_speed=np.concatenate([world.max_speed, world.dynamic.max_speeds]),
+        share=np.full(n + len(world.dynamic), 0.5),
         time_step=scene.time_step,
         neighbor_dist=orca.neighbor_dist,
         max_neighbors=orca.max_neighbors,
@@ -44,6 +46,7 @@ def orca_on_true_state(env: OrcaParallelEnv) -> NDArray[np.float64]:
         time_horizon_obst=orca.time_horizon_obst,
         obstacles=world.prepared_obstacles,
     )
+    out = solve(inputs)
     return out[:n]
 
 

@@ -19,9 +19,11 @@ Going to a point, the preferred speed is ``max_speed``, slowing linearly inside
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from orca_env.scenes.spec import TaskSpec
@@ -44,10 +46,104 @@ class TaskState:
     done_time: NDArray[np.float64]
 
 
+_KIND_CODE = {"approach_orbit_return": 0, "goto": 1, "waypoints": 2}
+
+
 def _done_phase(task: TaskSpec) -> int:
     if task.kind == "waypoints":
         return int(np.asarray(task.waypoints).shape[1])
     return DONE
+
+
+def _arrays(
+    task: TaskSpec, starts: NDArray[np.float64], goals: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(center, goals, waypoints) as float64 arrays of fixed rank for the compiled kernels."""
+    n = starts.shape[0]
+    g = starts if goals is None else np.asarray(goals, dtype=np.float64)
+    wp = task.waypoints
+    waypoints = np.zeros((n, 1, 2)) if wp is None else np.asarray(wp, dtype=np.float64)
+    return np.asarray(task.center, dtype=np.float64), g, waypoints
+
+
+@njit(cache=True)
+def _targets_and_prefs(
+    kind: int,
+    phase: np.ndarray,
+    done: np.ndarray,
+    positions: np.ndarray,
+    max_speed: np.ndarray,
+    starts: np.ndarray,
+    goals: np.ndarray,
+    waypoints: np.ndarray,
+    center: np.ndarray,
+    orbit_ring: float,
+    orbit_speed: float,
+    arrival_time: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    n = positions.shape[0]
+    target = np.empty((n, 2))
+    pref = np.zeros((n, 2))
+    for i in range(n):
+        px, py = positions[i, 0], positions[i, 1]
+        if kind == 1:
+            tx, ty = goals[i, 0], goals[i, 1]
+        elif kind == 2:
+            w = min(phase[i], waypoints.shape[1] - 1)
+            tx, ty = waypoints[i, w, 0], waypoints[i, w, 1]
+        else:
+            rx, ry = px - center[0], py - center[1]
+            dist = max(math.sqrt(rx * rx + ry * ry), 1e-9)
+            ux, uy = rx / dist, ry / dist
+            if phase[i] >= RETURN:
+                tx, ty = starts[i, 0], starts[i, 1]
+            else:
+                tx, ty = center[0] + orbit_ring * ux, center[1] + orbit_ring * uy
+        target[i, 0], target[i, 1] = tx, ty
+        if done[i]:
+            continue
+        if kind == 0 and phase[i] == ORBIT:
+            rx, ry = px - center[0], py - center[1]
+            dist = math.sqrt(rx * rx + ry * ry)
+            ux, uy = rx / max(dist, 1e-9), ry / max(dist, 1e-9)
+            vx = orbit_speed * -uy + (orbit_ring - dist) * ux
+            vy = orbit_speed * ux + (orbit_ring - dist) * uy
+            norm = math.sqrt(vx * vx + vy * vy)
+            scale = min(1.0, max_speed[i] / max(norm, 1e-12))
+            pref[i, 0], pref[i, 1] = vx * scale, vy * scale
+            continue
+        ox, oy = tx - px, ty - py
+        dist = math.sqrt(ox * ox + oy * oy)
+        speed = min(max_speed[i], dist / arrival_time)
+        scale = speed / max(dist, 1e-12)
+        pref[i, 0], pref[i, 1] = ox * scale, oy * scale
+    return target, pref
+
+
+def targets_and_preferred(
+    task: TaskSpec,
+    state: TaskState,
+    positions: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    starts: NDArray[np.float64],
+    goals: NDArray[np.float64] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(:func:`targets`, :func:`preferred_velocities`) in one compiled pass."""
+    center, g, waypoints = _arrays(task, starts, goals)
+    return _targets_and_prefs(
+        _KIND_CODE[task.kind],
+        state.phase,
+        state.done,
+        np.ascontiguousarray(positions, float),
+        np.ascontiguousarray(max_speed, float),
+        starts,
+        g,
+        waypoints,
+        center,
+        float(task.orbit_ring),
+        float(task.orbit_speed),
+        ARRIVAL_TIME,
+    )
 
 
 def new_state(task: TaskSpec, starts: NDArray[np.float64]) -> TaskState:
@@ -71,24 +167,8 @@ def targets(
     goals: NDArray[np.float64] | None,
 ) -> NDArray[np.float64]:
     """(N, 2) the point each robot is heading for now (m); in orbit, its point on the ring."""
-    if task.kind == "goto":
-        return np.asarray(goals, dtype=np.float64).copy()
-    if task.kind == "waypoints":
-        wp = np.asarray(task.waypoints, dtype=np.float64)
-        idx = np.minimum(state.phase, wp.shape[1] - 1)
-        return wp[np.arange(wp.shape[0]), idx]
-    rel = positions - task.center
-    dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-    unit = rel / np.maximum(dist, 1e-9)[:, None]
-    ring_point = task.center + task.orbit_ring * unit
-    return np.where((state.phase >= RETURN)[:, None], starts, ring_point)
-
-
-def _toward(points: NDArray, positions: NDArray, max_speed: NDArray) -> NDArray:
-    offset = points - positions
-    dist = np.sqrt(np.einsum("ij,ij->i", offset, offset))
-    speed = np.minimum(max_speed, dist / ARRIVAL_TIME)
-    return offset * (speed / np.maximum(dist, 1e-12))[:, None]
+    speed = np.ones(positions.shape[0])
+    return targets_and_preferred(task, state, positions, speed, starts, goals)[0]
 
 
 def preferred_velocities(
@@ -100,22 +180,53 @@ def preferred_velocities(
     goals: NDArray[np.float64] | None,
 ) -> NDArray[np.float64]:
     """(N, 2) m/s preferred velocities from the given (measured) positions; zero when done."""
-    target = targets(task, state, positions, starts, goals)
-    pref = _toward(target, positions, max_speed)
-    if task.kind == "approach_orbit_return":
-        orbiting = state.phase == ORBIT
-        if orbiting.any():
-            rel = positions[orbiting] - task.center
-            dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-            unit = rel / np.maximum(dist, 1e-9)[:, None]
-            tangent = np.column_stack([-unit[:, 1], unit[:, 0]])
-            radial = (task.orbit_ring - dist)[:, None] * unit
-            v = task.orbit_speed * tangent + radial
-            norm = np.sqrt(np.einsum("ij,ij->i", v, v))
-            limit = max_speed[orbiting]
-            pref[orbiting] = v * np.minimum(1.0, limit / np.maximum(norm, 1e-12))[:, None]
-    pref[state.done] = 0.0
-    return pref
+    return targets_and_preferred(task, state, positions, max_speed, starts, goals)[1]
+
+
+@njit(cache=True)
+def _advance(
+    kind: int,
+    phase: np.ndarray,
+    swept: np.ndarray,
+    last_angle: np.ndarray,
+    positions: np.ndarray,
+    starts: np.ndarray,
+    goals: np.ndarray,
+    waypoints: np.ndarray,
+    center: np.ndarray,
+    orbit_radius: float,
+    orbit_turns: float,
+    tolerance: float,
+    done_phase: int,
+) -> None:
+    tol_sq = tolerance * tolerance
+    for i in range(positions.shape[0]):
+        px, py = positions[i, 0], positions[i, 1]
+        if kind == 0:
+            rx, ry = px - center[0], py - center[1]
+            angle = math.atan2(ry, rx)
+            step = (angle - last_angle[i] + math.pi) % (2.0 * math.pi) - math.pi
+            last_angle[i] = angle
+            if phase[i] == ORBIT:
+                swept[i] += step
+                if swept[i] >= 2.0 * math.pi * orbit_turns:
+                    phase[i] = RETURN
+            elif phase[i] == APPROACH and rx * rx + ry * ry < orbit_radius * orbit_radius:
+                phase[i] = ORBIT
+                swept[i] = 0.0
+            if phase[i] == RETURN:
+                hx, hy = starts[i, 0] - px, starts[i, 1] - py
+                if hx * hx + hy * hy <= tol_sq:
+                    phase[i] = DONE
+        elif kind == 1:
+            gx, gy = goals[i, 0] - px, goals[i, 1] - py
+            if phase[i] < DONE and gx * gx + gy * gy <= tol_sq:
+                phase[i] = DONE
+        elif phase[i] < done_phase:
+            w = phase[i]
+            wx, wy = waypoints[i, w, 0] - px, waypoints[i, w, 1] - py
+            if wx * wx + wy * wy <= tol_sq:
+                phase[i] += 1
 
 
 def advance(
@@ -127,34 +238,25 @@ def advance(
     time: float,
 ) -> NDArray[np.bool_]:
     """Update phases from the true positions at ``time`` (s); returns who finished just now."""
-    tol_sq = task.goal_tolerance**2
     before = state.done.copy()
-    if task.kind == "approach_orbit_return":
-        rel = true_positions - task.center
-        angle = np.arctan2(rel[:, 1], rel[:, 0])
-        dist_sq = np.einsum("ij,ij->i", rel, rel)
-        step = np.angle(np.exp(1j * (angle - state.last_angle)))
-        orbiting = state.phase == ORBIT
-        state.swept[orbiting] += step[orbiting]
-        state.last_angle = angle
-        start_orbit = (state.phase == APPROACH) & (dist_sq < task.orbit_radius**2)
-        state.phase[start_orbit] = ORBIT
-        state.swept[start_orbit] = 0.0
-        state.phase[orbiting & (state.swept >= 2 * np.pi * task.orbit_turns)] = RETURN
-        home = starts - true_positions
-        arrived = (state.phase == RETURN) & (np.einsum("ij,ij->i", home, home) <= tol_sq)
-        state.phase[arrived] = DONE
-    elif task.kind == "goto":
-        off = np.asarray(goals) - true_positions
-        state.phase[np.einsum("ij,ij->i", off, off) <= tol_sq] = DONE
-    else:
-        wp = np.asarray(task.waypoints, dtype=np.float64)
-        last = wp.shape[1]
-        active = state.phase < last
-        idx = np.minimum(state.phase, last - 1)
-        off = wp[np.arange(wp.shape[0]), idx] - true_positions
-        state.phase[active & (np.einsum("ij,ij->i", off, off) <= tol_sq)] += 1
-    state.done = state.phase >= _done_phase(task)
+    center, g, waypoints = _arrays(task, starts, goals)
+    done_phase = _done_phase(task)
+    _advance(
+        _KIND_CODE[task.kind],
+        state.phase,
+        state.swept,
+        state.last_angle,
+        np.ascontiguousarray(true_positions, float),
+        starts,
+        g,
+        waypoints,
+        center,
+        float(task.orbit_radius),
+        float(task.orbit_turns),
+        float(task.goal_tolerance),
+        done_phase,
+    )
+    state.done = state.phase >= done_phase
     finished = state.done & ~before
     state.done_time[finished] = time
     return finished

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.proximity import polygon_signed_distances, update_contacts
+
 CONTACT_TOLERANCE = 1e-6
 """m: overlap depth below which touching discs are not in contact."""
 
@@ -45,33 +47,9 @@ class StaticMap:
         self.solid = np.array(solid, dtype=bool)
         self._first_edge = np.searchsorted(self.owner, np.arange(self.num_polygons))
 
-    def closest_points(self, points: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        """((N, E) distances, (N, E, 2) closest points) from every point to every edge."""
-        p = points[:, None, :]
-        ab = self.ends - self.starts
-        t = np.einsum("nei,ei->ne", p - self.starts, ab) / np.einsum("ei,ei->e", ab, ab)
-        t = np.clip(t, 0.0, 1.0)
-        closest = self.starts + t[..., None] * ab
-        diff = p - closest
-        return np.sqrt(np.einsum("nei,nei->ne", diff, diff)), closest
-
     def signed_distances(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """(N, K) signed distance from each point to each polygon, negative inside."""
-        n = points.shape[0]
-        if self.num_polygons == 0:
-            return np.zeros((n, 0))
-        dist, _ = self.closest_points(points)
-        per_polygon = np.minimum.reduceat(dist, self._first_edge, axis=1)
-        # Even-odd crossing test over all edges at once.
-        x, y = points[:, 0:1], points[:, 1:2]
-        y1, y2 = self.starts[:, 1], self.ends[:, 1]
-        x1, x2 = self.starts[:, 0], self.ends[:, 0]
-        straddles = (y1 > y) != (y2 > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-        crossings = (straddles & (x < x_cross)).astype(np.int64)
-        inside = (np.add.reduceat(crossings, self._first_edge, axis=1) % 2 == 1) & self.solid
-        return np.where(inside, -per_polygon, per_polygon)
+        return polygon_signed_distances(points, self.starts, self.ends, self.owner, self.solid)
 
 
 @dataclass
@@ -108,26 +86,16 @@ class CollisionTracker:
         Clearance is the smallest gap between the robot's disc and another robot's disc, a
         static polygon or a dynamic obstacle's disc; negative when overlapping, inf when alone.
         """
-        n = robot_pos.shape[0]
-        diff = robot_pos[:, None, :] - robot_pos[None, :, :]
-        gap_rr = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) - (
-            robot_radius[:, None] + robot_radius[None, :]
+        events, clearance = update_contacts(
+            robot_pos,
+            robot_radius,
+            dyn_pos,
+            dyn_radius,
+            static_map.signed_distances(robot_pos),
+            self._robot,
+            self._static,
+            self._dynamic,
+            CONTACT_TOLERANCE,
         )
-        np.fill_diagonal(gap_rr, np.inf)
-        gap_rs = static_map.signed_distances(robot_pos) - robot_radius[:, None]
-        d = robot_pos[:, None, :] - dyn_pos[None, :, :]
-        gap_rd = np.sqrt(np.einsum("ijk,ijk->ij", d, d)) - (robot_radius[:, None] + dyn_radius)
-        counts = []
-        for gap, previous in (
-            (gap_rr, self._robot),
-            (gap_rs, self._static),
-            (gap_rd, self._dynamic),
-        ):
-            now = (gap < -CONTACT_TOLERANCE) | (previous & (gap <= 0.0))
-            counts.append((now & ~previous).sum(axis=1).astype(np.int64))
-            previous[...] = now
-        clearance = np.full(n, np.inf)
-        for gap in (gap_rr, gap_rs, gap_rd):
-            if gap.shape[1]:
-                clearance = np.minimum(clearance, gap.min(axis=1))
+        counts = (events[:, 0], events[:, 1], events[:, 2])
         return ContactCounts(*counts), clearance

@@ -7,6 +7,7 @@ never overshoots a target point.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -66,40 +67,41 @@ class DynamicObstacles:
     ) -> None:
         """Advance every obstacle by ``dt`` seconds (robot positions are the true ones)."""
         for k, spec in enumerate(self.specs):
-            p = self.positions[k]
+            px, py = self.positions[k].tolist()
             if spec.motion == "bounce":
-                new = p + self._bounce[k] * dt
-                x0, y0, x1, y1 = np.asarray(spec.area, dtype=np.float64)
+                vx, vy = self._bounce[k].tolist()
+                nx, ny = px + vx * dt, py + vy * dt
+                x0, y0, x1, y1 = np.asarray(spec.area, dtype=np.float64).tolist()
                 r = spec.radius
-                for axis, lo, hi in ((0, x0 + r, x1 - r), (1, y0 + r, y1 - r)):
-                    if new[axis] < lo:
-                        new[axis] = 2 * lo - new[axis]
-                        self._bounce[k, axis] = abs(self._bounce[k, axis])
-                    elif new[axis] > hi:
-                        new[axis] = 2 * hi - new[axis]
-                        self._bounce[k, axis] = -abs(self._bounce[k, axis])
-                self.velocities[k] = (new - p) / dt
-                self.positions[k] = new
-                continue
-            if spec.motion == "pursue":
-                if len(robot_positions) == 0:
-                    self.velocities[k] = 0.0
-                    continue
-                d = robot_positions - p
-                target = robot_positions[int(np.argmin(np.einsum("ij,ij->i", d, d)))]
+                if nx < x0 + r:
+                    nx, vx = 2 * (x0 + r) - nx, abs(vx)
+                elif nx > x1 - r:
+                    nx, vx = 2 * (x1 - r) - nx, -abs(vx)
+                if ny < y0 + r:
+                    ny, vy = 2 * (y0 + r) - ny, abs(vy)
+                elif ny > y1 - r:
+                    ny, vy = 2 * (y1 - r) - ny, -abs(vy)
+                self._bounce[k] = (vx, vy)
             else:
-                target = self._targets[k]
-            offset = target - p
-            dist = float(np.hypot(*offset))
-            reach = spec.max_speed * dt
-            if dist <= reach:
-                new = target.copy()
-                if spec.motion != "pursue":
-                    self._advance_target(k, spec, rng)
-            else:
-                new = p + offset * (reach / dist)
-            self.velocities[k] = (new - p) / dt
-            self.positions[k] = new
+                if spec.motion == "pursue":
+                    if len(robot_positions) == 0:
+                        self.velocities[k] = 0.0
+                        continue
+                    d = robot_positions - self.positions[k]
+                    tx, ty = robot_positions[int(np.argmin((d * d).sum(axis=1)))].tolist()
+                else:
+                    tx, ty = self._targets[k].tolist()
+                ox, oy = tx - px, ty - py
+                dist = math.hypot(ox, oy)
+                reach = spec.max_speed * dt
+                if dist <= reach:
+                    nx, ny = tx, ty
+                    if spec.motion != "pursue":
+                        self._advance_target(k, spec, rng)
+                else:
+                    nx, ny = px + ox * (reach / dist), py + oy * (reach / dist)
+            self.velocities[k] = ((nx - px) / dt, (ny - py) / dt)
+            self.positions[k] = (nx, ny)
 
     def _advance_target(self, k: int, spec: DynamicObstacleSpec, rng: np.random.Generator) -> None:
         if spec.motion == "random_waypoints":

@@ -20,9 +20,8 @@ from numpy.typing import NDArray
 
 def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
     """(N, 2) vectors scaled down where longer than ``max_norm`` (scalar or (N,))."""
-    norm = np.sqrt(np.einsum("ij,ij->i", vectors, vectors))
-    limit = np.broadcast_to(np.asarray(max_norm, dtype=np.float64), norm.shape)
-    scale = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
+    norm = np.sqrt((vectors * vectors).sum(axis=1))
+    scale = np.minimum(1.0, max_norm / np.maximum(norm, 1e-300))
     return vectors * scale[:, None]
 
 
