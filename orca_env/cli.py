@@ -115,6 +115,38 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    from orca_env.env.parallel import parallel_env
+    from orca_env.env.rendering import trajectory_figure
+    from orca_env.env.single_agent import orca_on_true_state
+    from orca_env.scenes import list_scenes
+
+    out_dir = Path(args.out)
+    print(
+        "| scene | id | robots | static | dynamic | steps | picture |\n"
+        "|---|---|---:|---:|---:|---:|---|"
+    )
+    for name in list_scenes():
+        env = parallel_env(name)
+        env.reset(seed=args.seed)
+        if args.out:
+            while env.agents:
+                commands = orca_on_true_state(env)
+                env.step({a: commands[env.agent_name_mapping[a]] for a in env.agents})
+            picture = trajectory_figure(
+                env,
+                out_dir / f"{name}.png",
+                title=f"{name}: plain ORCA on the true state, seed {args.seed}",
+            )
+        scene = env.scene
+        print(
+            f"| {name} | {env.metadata['name']} | {scene.num_robots} | {len(scene.obstacles)} | "
+            f"{len(scene.dynamic_obstacles)} | {env.num_steps} | {picture if args.out else '-'} |"
+        )
+        env.close()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``orca-env``."""
     parser = argparse.ArgumentParser(prog="orca-env", description=__doc__)
@@ -137,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
     perf_env.add_argument("--steps", type=int, default=3000)
     perf_env.add_argument("--seed", type=int, default=0)
     perf_env.set_defaults(func=_cmd_perf_env)
+
+    scenes = sub.add_parser("scenes", help="list the built-in scenes and draw each one")
+    scenes.add_argument("--out", default="", help="folder for one trajectory figure per scene")
+    scenes.add_argument("--seed", type=int, default=0)
+    scenes.set_defaults(func=_cmd_scenes)
 
     example = sub.add_parser("example", help="run RVO2's Circle or Blocks example")
     example.add_argument("name", choices=["circle", "blocks"])

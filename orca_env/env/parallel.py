@@ -416,12 +416,13 @@ class OrcaParallelEnv(ParallelEnv):
     @property
     def trajectory(self) -> NDArray[np.float64]:
         """(T + 1, N, 2) true robot positions since reset, m ((0, N, 2) before any reset)."""
-        return np.array(self._trajectory).reshape(-1, self.scene.num_robots, 2)
+        return np.array(self._trajectory).reshape(len(self._trajectory), self.scene.num_robots, 2)
 
     @property
     def dynamic_trajectory(self) -> NDArray[np.float64]:
         """(T + 1, M, 2) true dynamic-obstacle positions since reset, m."""
-        return np.array(self._dynamic_trajectory).reshape(-1, len(self.world.dynamic), 2)
+        steps = len(self._dynamic_trajectory)
+        return np.array(self._dynamic_trajectory).reshape(steps, len(self.world.dynamic), 2)
 
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None:
