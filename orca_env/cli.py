@@ -147,10 +147,144 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scene_options(args: argparse.Namespace) -> dict:
+    """The environment options given on the command line (unset ones are left out)."""
+    names = {
+        "num_robots": "num_robots",
+        "noise": "noise_std",
+        "sensing_range": "sensing_range",
+        "dynamics": "dynamics",
+        "obstacle_speed": "obstacle_speed",
+        "time_step": "time_step",
+        "max_cycles": "max_cycles",
+    }
+    return {
+        key: getattr(args, flag) for flag, key in names.items() if getattr(args, flag) is not None
+    }
+
+
+def _add_scene_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--num-robots", type=int, default=None, help="robot count")
+    parser.add_argument(
+        "--noise",
+        type=float,
+        default=None,
+        help="position noise standard deviation per axis, m (0.01: 1 cm^2)",
+    )
+    parser.add_argument("--sensing-range", type=float, default=None, help="m")
+    parser.add_argument(
+        "--dynamics", choices=["holonomic", "holonomic_accel", "unicycle"], default=None
+    )
+    parser.add_argument(
+        "--obstacle-speed", type=float, default=None, help="max speed of the dynamic obstacles, m/s"
+    )
+    parser.add_argument("--time-step", type=float, default=None, help="s")
+    parser.add_argument("--max-cycles", type=int, default=None, help="steps")
+
+
+def _check_names(scenes: list[str], policies: list[str]) -> None:
+    from baselines.registry import policy_names
+
+    from orca_env.scenes import list_scenes
+
+    for scene in scenes:
+        if scene not in list_scenes() and not Path(scene).is_file():
+            raise SystemExit(
+                f"orca-env: unknown scene {scene!r}; scenes: {list_scenes()} "
+                "(or the path of a scene file)"
+            )
+    for policy in policies:
+        if policy not in policy_names():
+            raise SystemExit(f"orca-env: unknown policy {policy!r}; policies: {policy_names()}")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from orca_env.bench import EpisodeJob, run_episode
+
+    _check_names([args.scene], [args.policy])
+    options = _scene_options(args)
+    if args.gif:
+        options["render_mode"] = "rgb_array"
+    job = EpisodeJob(args.scene, args.policy, args.seed, options)
+    if args.gif:
+        from baselines.registry import make_policy
+
+        from baselines.base import context_of
+        from orca_env.env.parallel import parallel_env
+        from orca_env.env.recording import record_episode
+
+        env = parallel_env(args.scene, **options)
+        policy = make_policy(args.policy)
+        env.reset(seed=args.seed)
+        policy.reset(context_of(env, policy), seed=args.seed)
+        record_episode(env, lambda obs, infos: policy.act(obs, infos), args.gif, seed=args.seed)
+        metrics = dict(env.episode_metrics())
+        print(f"wrote {args.gif}")
+    else:
+        metrics = run_episode(job, record=args.plot is not None)
+        env = metrics.pop("env", None)
+    if args.plot:
+        from orca_env.env.rendering import trajectory_figure
+
+        title = f"{args.scene}, {args.policy}, seed {args.seed}"
+        print(f"wrote {trajectory_figure(env, args.plot, title=title)}")
+    print(json.dumps({k: v for k, v in metrics.items() if k != "env"}, indent=2))
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from baselines.registry import policy_names
+
+    from orca_env.bench import bench, format_markdown
+
+    scenes = args.scenes or ["scene1", "scene2", "scene3"]
+    policies = args.policies or policy_names()
+    _check_names(scenes, policies)
+    rows = bench(
+        scenes,
+        policies,
+        args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        options=_scene_options(args),
+        progress=not args.no_progress,
+    )
+    table = format_markdown(rows)
+    print(table)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(table + "\n")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``orca-env``."""
     parser = argparse.ArgumentParser(prog="orca-env", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="one episode of a scene under a policy, its metrics printed")
+    run.add_argument("scene", help="a built-in scene name or a scene file")
+    run.add_argument("--policy", required=True)
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--gif", default=None, help="record the episode to this .gif or .mp4")
+    run.add_argument("--plot", default=None, help="write the trajectory figure here")
+    _add_scene_options(run)
+    run.set_defaults(func=_cmd_run)
+
+    bench_cmd = sub.add_parser("bench", help="every scene x policy pair over N episodes")
+    bench_cmd.add_argument("--scenes", nargs="+", default=None, help="default: the paper's three")
+    bench_cmd.add_argument("--policies", nargs="+", default=None, help="default: all")
+    bench_cmd.add_argument("--episodes", type=int, default=20)
+    bench_cmd.add_argument("--seed", type=int, default=0)
+    bench_cmd.add_argument("--workers", type=int, default=1)
+    bench_cmd.add_argument("--json", default=None, help="write the rows as JSON here")
+    bench_cmd.add_argument("--markdown", default=None, help="write the table as markdown here")
+    bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_scene_options(bench_cmd)
+    bench_cmd.set_defaults(func=_cmd_bench)
 
     perf = sub.add_parser("perf", help="solver milliseconds per step against pyrvo (RVO2)")
     perf.add_argument("--sizes", type=int, nargs="+", default=[12, 100, 1000, 5000])

@@ -259,7 +259,9 @@ class OrcaParallelEnv(ParallelEnv):
         )
         obs, infos = {}, {}
         measured, visible, commands = self._measured, self._visible, world.commands
-        speeds, sizes, kinds = self._speed_list, self._radius_list, self.entity_kinds
+        speeds, sizes = self._speed_list, self._radius_list
+        # Fresh arrays per call: infos of different calls must not share memory.
+        kinds, radii = self.entity_kinds.copy(), radii.copy()
         t, dt = world.time, scene.time_step
         for agent in agents:
             i = self.agent_name_mapping[agent]

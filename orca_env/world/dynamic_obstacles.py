@@ -16,6 +16,22 @@ from numpy.typing import NDArray
 from orca_env.scenes.spec import DynamicObstacleSpec
 
 
+def _reflect(x: float, v: float, lo: float, hi: float) -> tuple[float, float]:
+    """Fold position ``x`` moving with ``v`` back into [lo, hi] by mirror reflections.
+
+    Any number of reflections per step (a step may be longer than the free width); the
+    velocity flips once per reflection. A free width of zero pins the disc at ``lo``.
+    """
+    width = hi - lo
+    if width <= 0.0:
+        return lo, 0.0
+    q = math.floor((x - lo) / width)
+    rest = (x - lo) - q * width
+    if q % 2 == 0:
+        return lo + rest, v
+    return hi - rest, -v
+
+
 class DynamicObstacles:
     """State of every dynamic obstacle of a scene; :meth:`step` advances them by one step.
 
@@ -73,14 +89,8 @@ class DynamicObstacles:
                 nx, ny = px + vx * dt, py + vy * dt
                 x0, y0, x1, y1 = np.asarray(spec.area, dtype=np.float64).tolist()
                 r = spec.radius
-                if nx < x0 + r:
-                    nx, vx = 2 * (x0 + r) - nx, abs(vx)
-                elif nx > x1 - r:
-                    nx, vx = 2 * (x1 - r) - nx, -abs(vx)
-                if ny < y0 + r:
-                    ny, vy = 2 * (y0 + r) - ny, abs(vy)
-                elif ny > y1 - r:
-                    ny, vy = 2 * (y1 - r) - ny, -abs(vy)
+                nx, vx = _reflect(nx, vx, x0 + r, x1 - r)
+                ny, vy = _reflect(ny, vy, y0 + r, y1 - r)
                 self._bounce[k] = (vx, vy)
             else:
                 if spec.motion == "pursue":

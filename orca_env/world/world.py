@@ -38,7 +38,8 @@ class World:
         scene: the validated scene.
         positions, velocities: (N, 2) robots, m and m/s (true).
         headings: (N,) rad (used by the unicycle model).
-        commands: (N, 2) m/s, the last commands as given (the robots' odometry).
+        commands: (N, 2) m/s, the last commands as executed: clipped to the max-speed disc, zero
+            for robots that are done (the robots' odometry).
         starts, goals: (N, 2) m, this episode's (random scenes draw them at reset).
         time: s since reset.
     """
@@ -72,8 +73,9 @@ class World:
         if scene.random_layout:
             self.starts, self.goals = random_scene_layout(scene, rng)
         self.positions = self.starts.copy()
-        self.velocities[...] = 0.0
-        self.commands[...] = 0.0
+        # New arrays, not zeroed in place: infos handed out earlier hold views of the old ones.
+        self.velocities = np.zeros_like(self.positions)
+        self.commands = np.zeros_like(self.positions)
         to_target = (
             tasks.targets(
                 scene.task,
@@ -105,7 +107,7 @@ class World:
         scene = self.scene
         dt = scene.time_step
         done = self.task_state.done
-        commands = np.where(done[:, None], 0.0, commands)
+        commands = np.where(done[:, None], 0.0, dyn.clip_to_disc(commands, self.max_speed))
         self.commands = commands
         if scene.dynamics == "holonomic":
             vel = dyn.holonomic(commands, self.max_speed)

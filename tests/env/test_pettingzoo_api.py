@@ -124,7 +124,9 @@ def test_max_cycles_of_versioned_module(scene: str) -> None:
 
 def _frame_ok(frame: Any) -> bool:
     """An RGB frame that is not a single flat colour."""
-    return isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.reshape(-1, 3).std(0).max() > 0
+    return (
+        isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.reshape(-1, 3).std(0).max() > 0
+    )
 
 
 @pytest.mark.filterwarnings("ignore:render_mode='human':RuntimeWarning")

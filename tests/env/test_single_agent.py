@@ -34,12 +34,6 @@ class _CopyInfo(gymnasium.Wrapper):
         return obs, reward, terminated, truncated, copy.deepcopy(info)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: infos share arrays across calls (Measurement.kinds is the env's own array, "
-    "Measurement.command a view into World.commands, which reset() zeroes in place), so "
-    "check_env's step-determinism and data-not-reused checks fail",
-)
 @pytest.mark.filterwarnings("ignore::UserWarning")
 @pytest.mark.parametrize(("scene", "learner", "options"), CHECK_CASES)
 def test_check_env(scene: str, learner: int, options: dict[str, Any]) -> None:
@@ -72,21 +66,24 @@ def test_episode_ends_when_learner_finishes(learner: int) -> None:
     """Driven by ORCA like the others, the learner terminates on completing its task."""
     env = SingleAgentOrcaEnv("scene1", learner=learner, noise_std=0.0)
     env.reset(seed=0)
-    for step in range(1, env.parallel.max_cycles + 1):
+    steps = 0
+    while steps < env.parallel.max_cycles:
         action = orca_on_true_state(env.parallel)[learner]
         _, reward, terminated, truncated, info = env.step(action)
+        steps += 1
         assert np.isfinite(reward)
         if terminated:
             break
         assert not truncated
         assert "episode" not in info
-    else:
-        pytest.fail("the learner never finished")
+    assert terminated, "the learner never finished"
     assert not truncated
-    assert step < env.parallel.max_cycles
+    assert steps < env.parallel.max_cycles
     assert bool(env.parallel.world.task_state.done[learner])
     episode = info["episode"]
-    assert episode["completion_time"][learner] == pytest.approx(step * env.parallel.scene.time_step)
+    assert episode["completion_time"][learner] == pytest.approx(
+        steps * env.parallel.scene.time_step
+    )
     assert episode["collisions"] == {"robot": 0, "static": 0, "dynamic": 0}
 
 
@@ -131,5 +128,5 @@ def test_learner_index_bounded_by_num_robots_option() -> None:
 
 def test_unknown_option() -> None:
     """Unknown keyword options are a TypeError listing the valid ones."""
-    with pytest.raises(TypeError, match="valid options.*noise_std"):
+    with pytest.raises(TypeError, match=r"valid options.*noise_std"):
         SingleAgentOrcaEnv("scene1", noise=0.1)

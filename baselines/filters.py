@@ -1,0 +1,213 @@
+"""Trackers for measured positions, vectorised over a batch of T tracks (numpy).
+
+A track is one robot's estimate of one entity (itself included); a policy keeps N x E of them
+and steps them all once per environment step. Every tracker has the same interface:
+
+* ``reset()`` forgets every track;
+* ``step(z, mask)`` takes this step's (T, 2) measured positions (m) and a (T,) bool ``mask``
+  (measured this step). A track measured for the first time, or again after a step without a
+  measurement, starts afresh from ``z``; a track not measured is dropped (its estimate is then
+  meaningless until it is measured again). Rows where ``mask`` is False are ignored in ``z``.
+
+Three trackers:
+
+* :class:`FiniteDifference`: no filtering; velocity = (z_n - z_{n-1}) / dt. With 1 cm noise per
+  axis and dt = 0.05 s its velocity noise is sqrt(2) * 0.01 / 0.05 = 0.28 m/s per axis.
+* :class:`PositionKalman`: the paper's simplified Kalman filter (Eq. 8), per axis,
+  ``K = p / (p + sigma^2)``, ``x <- x + K (y - x)``, ``p <- (1 - K) p``. ``process_var = 0`` is
+  Eq. 8 literally: p -> 0, K -> 0 and the estimate freezes into the running mean of all
+  measurements (useless for anything that moves). ``process_var = q > 0`` adds the missing
+  prediction step ``p <- p + q`` (a random-walk model), the smallest change that tracks.
+* :class:`ConstantVelocityKalman`: state (x, y, vx, vy), constant-velocity model with
+  piecewise-constant white-acceleration noise, position measurements; gives velocity too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+MIN_MEASUREMENT_VAR = 1e-12
+"""m²: floor of the measurement variance, so that exact (noise-free) sensing divides by > 0."""
+
+
+def _check_step(
+    z: NDArray[np.float64], mask: NDArray[np.bool_], num_tracks: int
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    z = np.asarray(z, dtype=np.float64)
+    mask = np.asarray(mask, dtype=bool)
+    if z.shape != (num_tracks, 2) or mask.shape != (num_tracks,):
+        raise ValueError(
+            f"expected z ({num_tracks}, 2) and mask ({num_tracks},), got {z.shape} and {mask.shape}"
+        )
+    return z, mask
+
+
+class FiniteDifference:
+    """Raw positions, velocity by finite difference of consecutive measurements.
+
+    Args:
+        num_tracks: T.
+        dt: s between two calls of :meth:`step`.
+
+    ``step`` returns positions (T, 2) m (the measurements), velocities (T, 2) m/s (zero for a
+    track measured for the first time) and ``fresh`` (T,) bool (just started).
+    """
+
+    def __init__(self, num_tracks: int, dt: float) -> None:
+        self.num_tracks, self.dt = int(num_tracks), float(dt)
+        self.positions = np.zeros((self.num_tracks, 2))
+        self.active = np.zeros(self.num_tracks, dtype=bool)
+
+    def reset(self) -> None:
+        """Forget every track."""
+        self.positions[...] = 0.0
+        self.active[...] = False
+
+    def step(
+        self, z: NDArray[np.float64], mask: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Take this step's measurements; see the class docstring for what comes back."""
+        z, mask = _check_step(z, mask, self.num_tracks)
+        fresh = mask & ~self.active
+        cont = mask & self.active
+        vel = np.zeros((self.num_tracks, 2))
+        vel[cont] = (z[cont] - self.positions[cont]) / self.dt
+        self.positions[mask] = z[mask]
+        self.active = mask.copy()
+        return self.positions.copy(), vel, fresh
+
+
+class PositionKalman:
+    """The paper's Eq. 8 per axis over T tracks, optionally with a prediction step.
+
+    Args:
+        num_tracks: T.
+        measurement_var: sigma², m² per axis (the sensor's; the paper: 1 cm² = 1e-4 m²).
+        process_var: q, m² per step, added to p before each update (``p <- p + q``). 0 is Eq. 8
+            literally (freezes into the running mean, see the module docstring).
+
+    A new track starts at its first measurement with ``p = sigma²`` (the variance of one
+    measurement), so the literal filter's estimate is exactly the running mean. ``step``
+    returns estimates (T, 2) m and ``fresh`` (T,) bool; ``variance`` (T,) holds p, m².
+    """
+
+    def __init__(self, num_tracks: int, measurement_var: float, process_var: float = 0.0) -> None:
+        if measurement_var < 0 or process_var < 0:
+            raise ValueError("measurement_var and process_var must be >= 0")
+        self.num_tracks = int(num_tracks)
+        self.measurement_var = max(float(measurement_var), MIN_MEASUREMENT_VAR)
+        self.process_var = float(process_var)
+        self.estimates = np.zeros((self.num_tracks, 2))
+        self.variance = np.zeros(self.num_tracks)
+        self.active = np.zeros(self.num_tracks, dtype=bool)
+
+    @property
+    def literal(self) -> bool:
+        """True when this is Eq. 8 as printed (no process noise)."""
+        return self.process_var == 0.0
+
+    def reset(self) -> None:
+        """Forget every track."""
+        self.estimates[...] = 0.0
+        self.variance[...] = 0.0
+        self.active[...] = False
+
+    def step(
+        self, z: NDArray[np.float64], mask: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Predict (``p += q``) and update every measured track with ``z``; start new ones."""
+        z, mask = _check_step(z, mask, self.num_tracks)
+        fresh = mask & ~self.active
+        cont = mask & self.active
+        r = self.measurement_var
+        p = self.variance[cont] + self.process_var
+        gain = p / (p + r)
+        self.estimates[cont] += gain[:, None] * (z[cont] - self.estimates[cont])
+        self.variance[cont] = (1.0 - gain) * p
+        self.estimates[fresh] = z[fresh]
+        self.variance[fresh] = r
+        self.active = mask.copy()
+        return self.estimates.copy(), fresh
+
+
+class ConstantVelocityKalman:
+    """Constant-velocity Kalman filter over T tracks: state (x, y, vx, vy), measured (x, y).
+
+    Model per axis, step dt: ``x <- x + v dt``, ``v <- v + a dt`` with a piecewise-constant
+    white acceleration a ~ N(0, accel_std²) per step, so
+    ``Q = accel_std² [[dt⁴/4, dt³/2], [dt³/2, dt²]]``; measurement ``y = x + N(0, sigma²)``.
+    Both axes share F, H, Q and R, so the 4x4 covariance is block-diagonal with two equal 2x2
+    blocks; it is stored as one (T, 2, 2) block ``[[var_x, cov_xv], [cov_xv, var_v]]``.
+
+    Args:
+        num_tracks: T.
+        dt: s per step.
+        measurement_var: sigma², m² per axis.
+        accel_std: m/s², standard deviation of the white acceleration (how fast a track may turn).
+        init_speed_std: m/s, standard deviation of the velocity of a new track (started at rest).
+
+    ``step`` returns positions (T, 2) m, velocities (T, 2) m/s and ``fresh`` (T,) bool.
+    """
+
+    def __init__(
+        self,
+        num_tracks: int,
+        dt: float,
+        measurement_var: float,
+        accel_std: float,
+        init_speed_std: float,
+    ) -> None:
+        if dt <= 0 or measurement_var < 0 or accel_std < 0 or init_speed_std < 0:
+            raise ValueError("dt must be > 0; variances and standard deviations >= 0")
+        self.num_tracks, self.dt = int(num_tracks), float(dt)
+        self.measurement_var = max(float(measurement_var), MIN_MEASUREMENT_VAR)
+        self.accel_std = float(accel_std)
+        self.init_speed_std = float(init_speed_std)
+        q = self.accel_std**2
+        self.process_cov = q * np.array(
+            [[dt**4 / 4.0, dt**3 / 2.0], [dt**3 / 2.0, dt**2]], dtype=np.float64
+        )
+        self.positions = np.zeros((self.num_tracks, 2))
+        self.velocities = np.zeros((self.num_tracks, 2))
+        self.covariance = np.zeros((self.num_tracks, 2, 2))
+        self.active = np.zeros(self.num_tracks, dtype=bool)
+
+    def reset(self) -> None:
+        """Forget every track."""
+        self.positions[...] = 0.0
+        self.velocities[...] = 0.0
+        self.covariance[...] = 0.0
+        self.active[...] = False
+
+    def step(
+        self, z: NDArray[np.float64], mask: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Predict and update every measured track with ``z``; start new ones at rest."""
+        z, mask = _check_step(z, mask, self.num_tracks)
+        fresh = mask & ~self.active
+        cont = mask & self.active
+        dt, r, q = self.dt, self.measurement_var, self.process_cov
+        c = self.covariance[cont]
+        a, b, v = c[:, 0, 0], c[:, 0, 1], c[:, 1, 1]
+        # Predict: P <- F P F^T + Q with F = [[1, dt], [0, 1]].
+        a = a + 2.0 * dt * b + dt * dt * v + q[0, 0]
+        b = b + dt * v + q[0, 1]
+        v = v + q[1, 1]
+        pos = self.positions[cont] + dt * self.velocities[cont]
+        vel = self.velocities[cont]
+        # Update with H = [1, 0].
+        s = a + r
+        k_pos, k_vel = a / s, b / s
+        innovation = z[cont] - pos
+        pos = pos + k_pos[:, None] * innovation
+        vel = vel + k_vel[:, None] * innovation
+        c[:, 0, 0] = a * (r / s)
+        c[:, 0, 1] = c[:, 1, 0] = b * (r / s)
+        c[:, 1, 1] = v - b * b / s
+        self.positions[cont], self.velocities[cont], self.covariance[cont] = pos, vel, c
+        self.positions[fresh] = z[fresh]
+        self.velocities[fresh] = 0.0
+        self.covariance[fresh] = np.array([[r, 0.0], [0.0, self.init_speed_std**2]])
+        self.active = mask.copy()
+        return self.positions.copy(), self.velocities.copy(), fresh

@@ -1,0 +1,40 @@
+"""``orca``: pure ORCA on the measurements, the paper's comparison.
+
+Every robot runs ORCA (RVO2 semantics, the scene's ``scene.orca`` parameters) with share 0.5
+against everyone, dynamic obstacles included (as if they ran ORCA too: ``cooperative`` all
+True). Positions are used as measured (its own too); the other entities' velocities are finite
+differences of this robot's consecutive measurements (zero on the first step and when an
+entity has just become visible), so 1 cm noise at dt = 0.05 s gives them about 0.28 m/s of
+noise per axis. The robot's own velocity is its last command (odometry).
+
+Symmetry breaking: each preferred velocity is turned by a random angle of at most
+``perturbation`` rad (default 0.05), drawn per robot and step from the generator seeded in
+``reset`` (see :mod:`baselines.perturbation`).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.filters import FiniteDifference
+from baselines.orca_common import MeasuredOrcaPolicy
+
+
+class OrcaPolicy(MeasuredOrcaPolicy):
+    """Pure ORCA (share 0.5 against everyone) on raw measurements; see the module docstring."""
+
+    name: ClassVar[str] = "orca"
+    needs_true_state: ClassVar[bool] = False
+    dynamic_share: ClassVar[float] = 0.5
+
+    def _reset_estimator(self) -> None:
+        self.tracker = FiniteDifference(self.num_robots * self.num_entities, self.time_step)
+
+    def _estimate(
+        self, z: NDArray[np.float64], mask: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        pos, vel, _ = self.tracker.step(z, mask)
+        return pos, vel

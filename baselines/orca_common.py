@@ -1,0 +1,178 @@
+"""What the measured-state ORCA policies share: one solver call per robot on its own estimates.
+
+Each robot runs ORCA on what *it* measured: its own (estimated) position and its last command
+as its velocity, the other visible entities' estimated positions and velocities, the known
+static map and the scene's ORCA parameters (``scene.orca``). The robot is placed first in the
+solver's arrays and only its own result is used. How positions and velocities are estimated
+from the measurements is the subclass's business (:meth:`MeasuredOrcaPolicy._estimate`); so
+is the responsibility share against dynamic obstacles (``dynamic_share``: 0.5 is ORCA's
+reciprocity, 1.0 the paper's Eq. 5). Preferred velocities get the seeded random turn of
+:mod:`baselines.perturbation` to break symmetric deadlocks.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.base import PolicyContext
+from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
+from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
+from orca_env.core.solver import SolverInputs, solve
+from orca_env.env.observations import KIND_DYNAMIC, Measurement
+from orca_env.scenes.spec import OrcaParams
+
+
+def orca_command(
+    robot: int,
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+    visible: NDArray[np.bool_],
+    radii: NDArray[np.float64],
+    kinds: NDArray[np.int64],
+    own_velocity: NDArray[np.float64],
+    pref_velocity: NDArray[np.float64],
+    max_speed: float,
+    dynamic_share: float,
+    params: OrcaParams,
+    time_step: float,
+    obstacles: PreparedObstacles,
+) -> NDArray[np.float64]:
+    """The (2,) velocity (m/s) ORCA picks for entity ``robot`` from one robot's estimates.
+
+    Args:
+        robot: this robot's entity index.
+        positions, velocities: (E, 2) estimated entity positions (m) and velocities (m/s);
+            ``positions[robot]`` is the robot's own estimate, ``velocities[robot]`` is ignored.
+        visible: (E,) bool, the entities to avoid (``robot`` itself is skipped).
+        radii: (E,) m. kinds: (E,) 0 robot, 1 dynamic obstacle.
+        own_velocity: (2,) m/s, the velocity the half-planes are built from (the last command).
+        pref_velocity: (2,) m/s.
+        max_speed: m/s. dynamic_share: share of u against dynamic obstacles (0.5 or 1.0).
+        params: the scene's ORCA parameters. time_step: s. obstacles: the prepared static map.
+    """
+    others = np.flatnonzero(visible)
+    others = others[others != robot]
+    idx = np.concatenate((np.array([robot]), others))
+    vel = velocities[idx]
+    vel[0] = own_velocity
+    pref = vel.copy()
+    pref[0] = pref_velocity
+    k = idx.size
+    inputs = SolverInputs(
+        positions=np.ascontiguousarray(positions[idx], dtype=np.float64),
+        velocities=np.ascontiguousarray(vel, dtype=np.float64),
+        pref_velocities=np.ascontiguousarray(pref, dtype=np.float64),
+        radius=np.ascontiguousarray(radii[idx], dtype=np.float64),
+        max_speed=np.full(k, float(max_speed)),
+        share=np.where(kinds[idx] == KIND_DYNAMIC, float(dynamic_share), 0.5),
+        time_step=float(time_step),
+        neighbor_dist=float(params.neighbor_dist),
+        max_neighbors=int(params.max_neighbors),
+        time_horizon=float(params.time_horizon),
+        time_horizon_obst=float(params.time_horizon_obst),
+        obstacles=obstacles,
+    )
+    return solve(inputs)[0].copy()
+
+
+def measurements_of(
+    observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
+) -> list[tuple[str, Measurement]]:
+    """(agent, measurement) for every agent in ``observations``; ValueError if one is missing."""
+    out = []
+    for agent in observations:
+        try:
+            out.append((agent, infos[agent]["measurement"]))
+        except (KeyError, TypeError):
+            raise ValueError(f"infos[{agent!r}] has no 'measurement'") from None
+    return out
+
+
+class MeasuredOrcaPolicy:
+    """Base of ``orca``, ``orca_kf`` and ``orca_cvkf``: ORCA per robot on its estimates.
+
+    Args:
+        perturbation: rad, largest random turn of each preferred velocity per robot and step
+            (symmetry breaking, :mod:`baselines.perturbation`); 0 turns it off.
+
+    Subclasses set ``name``, ``dynamic_share`` and implement ``_reset_estimator`` and
+    ``_estimate``. ``act`` must be called once per environment step.
+    """
+
+    name: ClassVar[str] = ""
+    needs_true_state: ClassVar[bool] = False
+    dynamic_share: ClassVar[float] = 0.5
+
+    def __init__(self, perturbation: float = PERTURBATION_ANGLE) -> None:
+        if not np.isfinite(perturbation) or perturbation < 0:
+            raise ValueError(f"perturbation must be a finite angle >= 0 (rad), got {perturbation}")
+        self.perturbation = float(perturbation)
+        self.context: PolicyContext | None = None
+
+    def reset(self, context: PolicyContext, seed: int | None = None) -> None:
+        """Start an episode: prepare the static map, seed the perturbation, clear the tracks."""
+        self.context = context
+        scene = context.scene
+        self.num_robots = int(context.num_robots)
+        self.num_entities = len(context.entity_names)
+        self.time_step = float(scene.time_step)
+        self.measurement_var = float(scene.noise_std) ** 2
+        self.max_speed = float(scene.max_speed)
+        self.obstacles = prepare_obstacles(scene.obstacles)
+        self.rng = np.random.default_rng(seed)
+        self._reset_estimator()
+
+    def _reset_estimator(self) -> None:
+        """Create or clear the trackers for ``num_robots * num_entities`` tracks."""
+        raise NotImplementedError
+
+    def _estimate(
+        self, z: NDArray[np.float64], mask: NDArray[np.bool_]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Positions (T, 2) m and velocities (T, 2) m/s of all T = N * E tracks.
+
+        ``z`` (T, 2) holds every robot's measurements of every entity (row ``i * E + e``),
+        ``mask`` (T,) which were measured this step (rows of robots that do not act are False).
+        """
+        raise NotImplementedError
+
+    def act(
+        self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
+    ) -> dict[str, NDArray[np.float64]]:
+        """One ORCA command (2,) m/s per agent in ``observations``, from its measurement."""
+        if self.context is None:
+            raise RuntimeError(f"{self.name}: call reset(context, seed) before act()")
+        n, e = self.num_robots, self.num_entities
+        pairs = measurements_of(observations, infos)
+        z = np.zeros((n, e, 2))
+        mask = np.zeros((n, e), dtype=bool)
+        for _, m in pairs:
+            z[m.robot] = m.positions
+            mask[m.robot] = m.visible
+        pos, vel = self._estimate(z.reshape(n * e, 2), mask.reshape(n * e))
+        pos, vel = pos.reshape(n, e, 2), vel.reshape(n, e, 2)
+        angles = draw_angles(self.rng, n, self.perturbation)
+        params = self.context.scene.orca
+        commands = {}
+        for agent, m in pairs:
+            i = m.robot
+            pref = rotate(np.asarray(m.pref_velocity, dtype=np.float64), angles[i])
+            commands[agent] = orca_command(
+                i,
+                pos[i],
+                vel[i],
+                mask[i],
+                m.radii,
+                m.kinds,
+                np.asarray(m.command, dtype=np.float64),
+                pref,
+                m.max_speed,
+                self.dynamic_share,
+                params,
+                m.time_step,
+                self.obstacles,
+            )
+        return commands

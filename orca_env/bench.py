@@ -1,0 +1,222 @@
+"""Episodes of scenes under policies, and their aggregation into benchmark rows.
+
+Episode seeds derive from the bench seed S and the episode index k only (``SeedSequence([S,
+k])``), so every policy meets the same episodes (a paired comparison) and the rows do not depend
+on how many worker processes ran them: results are put back in submission order.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+SCENE_OPTIONS = (
+    "num_robots",
+    "noise_std",
+    "sensing_range",
+    "dynamics",
+    "obstacle_speed",
+    "time_step",
+    "max_cycles",
+)
+"""Environment options a bench or run may set (see :class:`orca_env.OrcaParallelEnv`)."""
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """The seed of episode ``episode`` of a bench seeded with ``seed``."""
+    return int(np.random.SeedSequence([seed, episode]).generate_state(1, dtype=np.uint32)[0])
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode to run: scene, policy and options by name, so it pickles to a worker."""
+
+    scene: str
+    policy: str
+    seed: int
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
+    """Run one episode to its end; returns the env's episode metrics plus ``seed``, ``robots``.
+
+    With ``record`` the result also holds the env (key ``"env"``) for plots and recordings.
+    """
+    from baselines.registry import make_policy
+
+    from baselines.base import context_of
+    from orca_env.env.parallel import parallel_env
+
+    env = parallel_env(job.scene, **job.options)
+    policy = make_policy(job.policy)
+    observations, infos = env.reset(seed=job.seed)
+    policy.reset(context_of(env, policy), seed=job.seed)
+    while env.agents:
+        acting = env.agents
+        actions = policy.act({a: observations[a] for a in acting}, {a: infos[a] for a in acting})
+        observations, _, _, _, infos = env.step(actions)
+    metrics = dict(env.episode_metrics())
+    metrics["seed"] = job.seed
+    metrics["robots"] = env.scene.num_robots
+    metrics["max_speed"] = env.scene.max_speed
+    if record:
+        metrics["env"] = env
+    else:
+        env.close()
+    return metrics
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> list[float]:
+    """Wilson score 95 % interval [low, high] of a binomial proportion."""
+    if trials == 0:
+        return [0.0, 1.0]
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """One benchmark row from a scene x policy pair's episode metrics.
+
+    Keys: ``scene``, ``policy``, ``fair`` (False for policies that read the true state),
+    ``episodes``, ``collision_rate`` (fraction of episodes with at least one robot collision of
+    any kind), ``collision_rate_ci95`` (Wilson), ``collisions_per_robot_episode`` (events per
+    robot and episode), ``collision_kinds`` (robot / static / dynamic event counts, summed),
+    ``dynamic_collision_rate`` (fraction of episodes with a collision with a dynamic obstacle)
+    and its ``_ci95``, ``success_rate`` (fraction of episodes where every robot completed),
+    ``mean_completion_time`` (s, mean over robots that completed), ``extra_time`` (s, mean over
+    completed robots of the time beyond their straight-line optimum at max speed),
+    ``path_length_ratio`` (mean over completed robots of path length / straight-line optimum),
+    ``min_separation`` (m, the smallest clearance between a robot and anything over all
+    episodes; negative means overlap), ``mean_min_separation`` (m, mean over episodes),
+    ``danger_time`` (s per robot-episode closer than 0.1 m to anything), ``stuck_rate``
+    (fraction of robot-episodes not done at truncation).
+    """
+    from baselines.registry import make_policy
+
+    n_episodes = len(episodes)
+    robots = sum(e["robots"] for e in episodes)
+    collided = sum(e["collided"] for e in episodes)
+    dynamic_hit = sum(e["collisions"]["dynamic"] > 0 for e in episodes)
+    kinds = {
+        k: int(sum(e["collisions"][k] for e in episodes)) for k in ("robot", "static", "dynamic")
+    }
+    times, extra, ratio = [], [], []
+    for e in episodes:
+        speed = e.get("max_speed", 1.0)
+        for t, length, optimal in zip(
+            e["completion_time"], e["path_length"], e["optimal_path_length"], strict=True
+        ):
+            if t is not None:
+                times.append(t)
+                extra.append(t - optimal / speed)
+                ratio.append(length / optimal if optimal > 0 else 1.0)
+    return {
+        "scene": scene,
+        "policy": policy,
+        "fair": not make_policy(policy).needs_true_state,
+        "episodes": n_episodes,
+        "collision_rate": collided / n_episodes if n_episodes else 0.0,
+        "collision_rate_ci95": wilson_interval(collided, n_episodes),
+        "collisions_per_robot_episode": sum(kinds.values()) / robots if robots else 0.0,
+        "collision_kinds": kinds,
+        "dynamic_collision_rate": dynamic_hit / n_episodes if n_episodes else 0.0,
+        "dynamic_collision_rate_ci95": wilson_interval(dynamic_hit, n_episodes),
+        "success_rate": sum(e["success"] for e in episodes) / n_episodes if n_episodes else 0.0,
+        "mean_completion_time": float(np.mean(times)) if times else None,
+        "extra_time": float(np.mean(extra)) if extra else None,
+        "path_length_ratio": float(np.mean(ratio)) if ratio else None,
+        "min_separation": float(min(e["min_clearance"] for e in episodes)),
+        "mean_min_separation": float(np.mean([e["min_clearance"] for e in episodes])),
+        "danger_time": float(sum(sum(e["danger_time"]) for e in episodes) / robots),
+        "stuck_rate": sum(e["stuck"] for e in episodes) / robots if robots else 0.0,
+    }
+
+
+def bench(
+    scenes: Sequence[str],
+    policies: Sequence[str],
+    episodes: int,
+    seed: int = 0,
+    workers: int = 1,
+    options: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Every scene x policy pair over ``episodes`` episodes; one row per pair (see summarize)."""
+    from baselines.registry import make_policy
+
+    from orca_env.scenes import load_scene
+
+    opts = dict(options or {})
+    for name in policies:
+        make_policy(name)  # unknown names fail here, before any work
+    for name in scenes:
+        load_scene(name, **{k: v for k, v in opts.items() if k in SCENE_OPTIONS})
+    jobs = [
+        EpisodeJob(s, p, episode_seed(seed, k), opts)
+        for s in scenes
+        for p in policies
+        for k in range(episodes)
+    ]
+    results = _run_all(jobs, workers, progress)
+    rows, i = [], 0
+    for s in scenes:
+        for p in policies:
+            rows.append(summarize(s, p, results[i : i + episodes]))
+            i += episodes
+    return rows
+
+
+def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[str, Any]]:
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), desc="episodes", unit="ep", disable=not progress, leave=False)
+    try:
+        if workers <= 1:
+            results = []
+            for job in jobs:
+                results.append(run_episode(job))
+                bar.update()
+            return results
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            results = []
+            for result in pool.map(run_episode, jobs, chunksize=max(1, len(jobs) // (8 * workers))):
+                results.append(result)
+                bar.update()
+            return results
+    finally:
+        bar.close()
+
+
+def format_markdown(rows: list[dict[str, Any]]) -> str:
+    """A markdown table of bench rows (unfair entries marked with an asterisk)."""
+    head = (
+        "| scene | policy | episodes | collision rate [95 % CI] | dynamic collisions | "
+        "collisions / robot-episode | robot / static / dynamic | success | mean completion "
+        "(s) | min separation (m) | stuck |"
+    )
+    lines = [head, "|---|---|---:|---|---:|---:|---|---:|---:|---:|---:|"]
+    for r in rows:
+        low, high = r["collision_rate_ci95"]
+        k = r["collision_kinds"]
+        completion = (
+            "-" if r["mean_completion_time"] is None else f"{r['mean_completion_time']:.2f}"
+        )
+        name = r["policy"] + ("" if r["fair"] else " *")
+        lines.append(
+            f"| {r['scene']} | {name} | {r['episodes']} | {r['collision_rate']:.3f} "
+            f"[{low:.3f}, {high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
+            f"{r['collisions_per_robot_episode']:.3f} | {k['robot']} / {k['static']} / "
+            f"{k['dynamic']} | {r['success_rate']:.3f} | {completion} | "
+            f"{r['min_separation']:.3f} | {r['stuck_rate']:.3f} |"
+        )
+    if any(not r["fair"] for r in rows):
+        lines.append("\n\\* reads the true state: an upper bound, not a fair entry.")
+    return "\n".join(lines)
