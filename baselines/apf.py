@@ -31,8 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
-from baselines.greedy import clip_speed
-from baselines.orca_common import measurements_of
+from baselines.helpers import clip_speed, measurements_of
 from orca_env.world.collisions import StaticMap
 
 ATTRACTION_GAIN = 1.0
@@ -45,29 +44,32 @@ MIN_CLEARANCE = 0.01
 """m: clearance floor in the repulsion."""
 
 
-def _repulsion(away: NDArray[np.float64], clearance: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(2,) sum of the pushes along the (K, 2) vectors ``away`` at (K,) clearances (m)."""
-    near = clearance < INFLUENCE_DISTANCE
-    if not near.any():
-        return np.zeros(2)
-    away, clearance = away[near], clearance[near]
-    norm = np.hypot(away[:, 0], away[:, 1])
-    # Exactly on top of each other: push along +x (a documented, arbitrary direction).
-    unit = np.where(norm[:, None] > 0.0, away / np.where(norm > 0.0, norm, 1.0)[:, None], 0.0)
+def repulsion(
+    away: NDArray[np.float64], clearance: NDArray[np.float64], active: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """(A, 2) m/s: per robot, the sum of pushes along (A, K, 2) ``away`` vectors.
+
+    ``clearance`` (A, K) m; only ``active`` (A, K) pairs closer than ``INFLUENCE_DISTANCE``
+    push. A zero ``away`` vector (exactly on top) pushes along +x (documented, arbitrary).
+    """
+    near = active & (clearance < INFLUENCE_DISTANCE)
+    norm = np.hypot(away[..., 0], away[..., 1])
+    unit = away / np.where(norm > 0.0, norm, 1.0)[..., None]
     unit[norm == 0.0] = (1.0, 0.0)
     rho = np.maximum(clearance, MIN_CLEARANCE)
-    magnitude = REPULSION_GAIN * (1.0 / rho - 1.0 / INFLUENCE_DISTANCE)
-    return (magnitude[:, None] * unit).sum(axis=0)
+    magnitude = np.where(near, REPULSION_GAIN * (1.0 / rho - 1.0 / INFLUENCE_DISTANCE), 0.0)
+    return (magnitude[..., None] * unit).sum(axis=-2)
 
 
 def closest_points(
-    point: NDArray[np.float64], starts: NDArray[np.float64], ends: NDArray[np.float64]
+    points: NDArray[np.float64], starts: NDArray[np.float64], ends: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """(M, 2) nearest point of each segment ``starts[m] -> ends[m]`` (m) to ``point`` (2,)."""
+    """(A, M, 2) nearest point of each segment ``starts[m] -> ends[m]`` (m) to each (A, 2) point."""
     d = ends - starts
     length_sq = np.einsum("ij,ij->i", d, d)
-    t = np.einsum("ij,ij->i", point - starts, d) / np.where(length_sq > 0, length_sq, 1.0)
-    return starts + np.clip(t, 0.0, 1.0)[:, None] * d
+    rel = points[:, None, :] - starts[None]
+    t = np.einsum("amj,mj->am", rel, d) / np.where(length_sq > 0, length_sq, 1.0)
+    return starts[None] + np.clip(t, 0.0, 1.0)[..., None] * d[None]
 
 
 class PotentialFieldPolicy:
@@ -85,19 +87,26 @@ class PotentialFieldPolicy:
     def act(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
     ) -> dict[str, NDArray[np.float64]]:
-        """One (2,) command (m/s) per agent in ``observations``."""
-        commands = {}
-        for agent, m in measurements_of(observations, infos):
-            own = np.asarray(m.positions[m.robot], dtype=np.float64)
-            others = np.asarray(m.visible, dtype=bool).copy()
-            others[m.robot] = False
-            pos = np.asarray(m.positions, dtype=np.float64)[others]
-            clearance = np.hypot(*(pos - own).T) - np.asarray(m.radii)[others] - m.radius
-            push = _repulsion(own - pos, clearance)
-            if self.edge_starts.shape[0]:
-                nearest = closest_points(own, self.edge_starts, self.edge_ends)
-                edge_clearance = np.hypot(*(own - nearest).T) - m.radius
-                push = push + _repulsion(own - nearest, edge_clearance)
-            command = ATTRACTION_GAIN * np.asarray(m.pref_velocity, dtype=np.float64) + push
-            commands[agent] = clip_speed(command, float(m.max_speed))
-        return commands
+        """One (2,) command (m/s) per agent in ``observations``, all robots at once."""
+        pairs = measurements_of(observations, infos)
+        if not pairs:
+            return {}
+        robots = np.array([m.robot for _, m in pairs])
+        positions = np.array([m.positions for _, m in pairs], dtype=np.float64)  # (A, E, 2)
+        active = np.array([m.visible for _, m in pairs], dtype=bool)
+        active[np.arange(robots.size), robots] = False
+        radii = np.array([m.radii for _, m in pairs], dtype=np.float64)  # (A, E)
+        radius = np.array([m.radius for _, m in pairs], dtype=np.float64)  # (A,)
+        own = positions[np.arange(robots.size), robots]  # (A, 2)
+        away = own[:, None, :] - positions
+        clearance = np.hypot(away[..., 0], away[..., 1]) - radii - radius[:, None]
+        push = repulsion(away, clearance, active)
+        if self.edge_starts.shape[0]:
+            away = own[:, None, :] - closest_points(own, self.edge_starts, self.edge_ends)
+            clearance = np.hypot(away[..., 0], away[..., 1]) - radius[:, None]
+            push += repulsion(away, clearance, np.ones(clearance.shape, dtype=bool))
+        pref = np.array([m.pref_velocity for _, m in pairs], dtype=np.float64)
+        commands = ATTRACTION_GAIN * pref + push
+        return {
+            agent: clip_speed(commands[k], float(m.max_speed)) for k, (agent, m) in enumerate(pairs)
+        }

@@ -19,7 +19,8 @@ Three trackers:
   measurements (useless for anything that moves). ``process_var = q > 0`` adds the missing
   prediction step ``p <- p + q`` (a random-walk model), the smallest change that tracks.
 * :class:`ConstantVelocityKalman`: state (x, y, vx, vy), constant-velocity model with
-  piecewise-constant white-acceleration noise, position measurements; gives velocity too.
+  white-acceleration noise (integrated as the environment integrates), position measurements;
+  gives velocity too.
 """
 
 from __future__ import annotations
@@ -134,9 +135,17 @@ class PositionKalman:
 class ConstantVelocityKalman:
     """Constant-velocity Kalman filter over T tracks: state (x, y, vx, vy), measured (x, y).
 
-    Model per axis, step dt: ``x <- x + v dt``, ``v <- v + a dt`` with a piecewise-constant
-    white acceleration a ~ N(0, accel_std²) per step, so
-    ``Q = accel_std² [[dt⁴/4, dt³/2], [dt³/2, dt²]]``; measurement ``y = x + N(0, sigma²)``.
+    Model per axis, step dt, as the environment integrates (explicit Euler with the new
+    velocity): ``v <- v + a dt``, then ``x <- x + v dt``, with a white acceleration
+    a ~ N(0, accel_std²) constant over each step. So F = [[1, dt], [0, 1]], G = [dt², dt]ᵀ and
+    ``Q = accel_std² dt² [[dt², dt], [dt, 1]]``; measurement ``y = x + N(0, sigma²)``.
+
+    Why not the textbook piecewise-constant form ``accel_std² [[dt⁴/4, dt³/2], [dt³/2, dt²]]``
+    (velocity changing linearly within the step): with it, as sigma² -> 0 the velocity gain
+    tends to 2 / dt and the velocity error obeys e <- -e + ..., which rings without decay; on
+    the noise-free ``circle`` scene it reached 80 m/s of velocity error within 180 steps. With
+    the form above the noise-free limit is exactly the finite difference, which is the truth
+    for this environment's kinematics.
     Both axes share F, H, Q and R, so the 4x4 covariance is block-diagonal with two equal 2x2
     blocks; it is stored as one (T, 2, 2) block ``[[var_x, cov_xv], [cov_xv, var_v]]``.
 
@@ -144,10 +153,12 @@ class ConstantVelocityKalman:
         num_tracks: T.
         dt: s per step.
         measurement_var: sigma², m² per axis.
-        accel_std: m/s², standard deviation of the white acceleration (how fast a track may turn).
+        accel_std: m/s², standard deviation of the white acceleration (how fast a track may
+            turn); a scalar or (T,), one per track.
         init_speed_std: m/s, standard deviation of the velocity of a new track (started at rest).
 
-    ``step`` returns positions (T, 2) m, velocities (T, 2) m/s and ``fresh`` (T,) bool.
+    ``step`` returns positions (T, 2) m, velocities (T, 2) m/s and ``fresh`` (T,) bool;
+    :meth:`position_std` the (T,) per-axis position standard deviation, m.
     """
 
     def __init__(
@@ -155,23 +166,26 @@ class ConstantVelocityKalman:
         num_tracks: int,
         dt: float,
         measurement_var: float,
-        accel_std: float,
+        accel_std: float | NDArray[np.float64],
         init_speed_std: float,
     ) -> None:
-        if dt <= 0 or measurement_var < 0 or accel_std < 0 or init_speed_std < 0:
-            raise ValueError("dt must be > 0; variances and standard deviations >= 0")
         self.num_tracks, self.dt = int(num_tracks), float(dt)
+        accel = np.broadcast_to(np.asarray(accel_std, dtype=np.float64), (self.num_tracks,))
+        if self.dt <= 0 or measurement_var < 0 or init_speed_std < 0 or not (accel >= 0).all():
+            raise ValueError("dt must be > 0; variances and standard deviations >= 0")
         self.measurement_var = max(float(measurement_var), MIN_MEASUREMENT_VAR)
-        self.accel_std = float(accel_std)
+        self.accel_std = accel.copy()
         self.init_speed_std = float(init_speed_std)
-        q = self.accel_std**2
-        self.process_cov = q * np.array(
-            [[dt**4 / 4.0, dt**3 / 2.0], [dt**3 / 2.0, dt**2]], dtype=np.float64
-        )
+        # Per unit of accel_std²: G G^T with G = [dt², dt].
+        self.unit_process_cov = np.array([[dt**4, dt**3], [dt**3, dt**2]], dtype=np.float64)
         self.positions = np.zeros((self.num_tracks, 2))
         self.velocities = np.zeros((self.num_tracks, 2))
         self.covariance = np.zeros((self.num_tracks, 2, 2))
         self.active = np.zeros(self.num_tracks, dtype=bool)
+
+    def position_std(self) -> NDArray[np.float64]:
+        """(T,) m, the per-axis standard deviation of each position estimate (0 if no track)."""
+        return np.sqrt(np.maximum(self.covariance[:, 0, 0], 0.0))
 
     def reset(self) -> None:
         """Forget every track."""
@@ -187,13 +201,14 @@ class ConstantVelocityKalman:
         z, mask = _check_step(z, mask, self.num_tracks)
         fresh = mask & ~self.active
         cont = mask & self.active
-        dt, r, q = self.dt, self.measurement_var, self.process_cov
+        dt, r, unit = self.dt, self.measurement_var, self.unit_process_cov
+        q = self.accel_std[cont] ** 2
         c = self.covariance[cont]
         a, b, v = c[:, 0, 0], c[:, 0, 1], c[:, 1, 1]
         # Predict: P <- F P F^T + Q with F = [[1, dt], [0, 1]].
-        a = a + 2.0 * dt * b + dt * dt * v + q[0, 0]
-        b = b + dt * v + q[0, 1]
-        v = v + q[1, 1]
+        a = a + 2.0 * dt * b + dt * dt * v + q * unit[0, 0]
+        b = b + dt * v + q * unit[0, 1]
+        v = v + q * unit[1, 1]
         pos = self.positions[cont] + dt * self.velocities[cont]
         vel = self.velocities[cont]
         # Update with H = [1, 0].

@@ -13,17 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
-from baselines.orca_common import measurements_of
-
-
-def clip_speed(command: NDArray[np.float64], max_speed: float) -> NDArray[np.float64]:
-    """(2,) ``command`` scaled onto the disc of radius ``max_speed`` (m/s) when outside it."""
-    speed = float(np.hypot(command[0], command[1]))
-    if speed > max_speed > 0.0:
-        return command * (max_speed / speed)
-    if max_speed <= 0.0:
-        return np.zeros(2)
-    return command
+from baselines.helpers import clip_speed, measurements_of
 
 
 class GreedyPolicy:

@@ -6,8 +6,11 @@ static map and the scene's ORCA parameters (``scene.orca``). The robot is placed
 solver's arrays and only its own result is used. How positions and velocities are estimated
 from the measurements is the subclass's business (:meth:`MeasuredOrcaPolicy._estimate`); so
 is the responsibility share against dynamic obstacles (``dynamic_share``: 0.5 is ORCA's
-reciprocity, 1.0 the paper's Eq. 5). Preferred velocities get the seeded random turn of
-:mod:`baselines.perturbation` to break symmetric deadlocks.
+reciprocity, 1.0 the paper's Eq. 5), and any margin added to the radii the solver sees
+(:meth:`MeasuredOrcaPolicy._radius_margins`; collisions are still judged on the true radii).
+``safety_margin`` (m, default 0: the paper has none) adds a fixed margin to the robot's own
+radius, against robots, dynamic obstacles and static edges alike. Preferred velocities get the
+seeded random turn of :mod:`baselines.perturbation` to break symmetric deadlocks.
 """
 
 from __future__ import annotations
@@ -18,10 +21,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
+from baselines.helpers import measurements_of
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.solver import SolverInputs, solve
-from orca_env.env.observations import KIND_DYNAMIC, Measurement
+from orca_env.env.observations import KIND_DYNAMIC
 from orca_env.scenes.spec import OrcaParams
 
 
@@ -53,9 +57,9 @@ def orca_command(
         max_speed: m/s. dynamic_share: share of u against dynamic obstacles (0.5 or 1.0).
         params: the scene's ORCA parameters. time_step: s. obstacles: the prepared static map.
     """
-    others = np.flatnonzero(visible)
-    others = others[others != robot]
-    idx = np.concatenate((np.array([robot]), others))
+    avoid = visible.copy()
+    avoid[robot] = False
+    idx = np.concatenate(((robot,), np.flatnonzero(avoid)))
     vel = velocities[idx]
     vel[0] = own_velocity
     pref = vel.copy()
@@ -78,38 +82,33 @@ def orca_command(
     return solve(inputs)[0].copy()
 
 
-def measurements_of(
-    observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
-) -> list[tuple[str, Measurement]]:
-    """(agent, measurement) for every agent in ``observations``; ValueError if one is missing."""
-    out = []
-    for agent in observations:
-        try:
-            out.append((agent, infos[agent]["measurement"]))
-        except (KeyError, TypeError):
-            raise ValueError(f"infos[{agent!r}] has no 'measurement'") from None
-    return out
-
-
 class MeasuredOrcaPolicy:
     """Base of ``orca``, ``orca_kf`` and ``orca_cvkf``: ORCA per robot on its estimates.
 
     Args:
         perturbation: rad, largest random turn of each preferred velocity per robot and step
             (symmetry breaking, :mod:`baselines.perturbation`); 0 turns it off.
+        safety_margin: m, added to the robot's own radius in the solver (0: none).
 
     Subclasses set ``name``, ``dynamic_share`` and implement ``_reset_estimator`` and
-    ``_estimate``. ``act`` must be called once per environment step.
+    ``_estimate`` (and may override ``_radius_margins``). ``act`` must be called once per
+    environment step with every acting robot: a robot left out of a call loses its tracks
+    (they restart from its next measurement).
     """
 
     name: ClassVar[str] = ""
     needs_true_state: ClassVar[bool] = False
     dynamic_share: ClassVar[float] = 0.5
 
-    def __init__(self, perturbation: float = PERTURBATION_ANGLE) -> None:
+    def __init__(
+        self, perturbation: float = PERTURBATION_ANGLE, safety_margin: float = 0.0
+    ) -> None:
         if not np.isfinite(perturbation) or perturbation < 0:
             raise ValueError(f"perturbation must be a finite angle >= 0 (rad), got {perturbation}")
+        if not np.isfinite(safety_margin) or safety_margin < 0:
+            raise ValueError(f"safety_margin must be finite and >= 0 (m), got {safety_margin}")
         self.perturbation = float(perturbation)
+        self.safety_margin = float(safety_margin)
         self.context: PolicyContext | None = None
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
@@ -123,6 +122,7 @@ class MeasuredOrcaPolicy:
         self.max_speed = float(scene.max_speed)
         self.obstacles = prepare_obstacles(scene.obstacles)
         self.rng = np.random.default_rng(seed)
+        self.kinds = np.zeros(self.num_entities, dtype=np.int64)
         self._reset_estimator()
 
     def _reset_estimator(self) -> None:
@@ -135,9 +135,14 @@ class MeasuredOrcaPolicy:
         """Positions (T, 2) m and velocities (T, 2) m/s of all T = N * E tracks.
 
         ``z`` (T, 2) holds every robot's measurements of every entity (row ``i * E + e``),
-        ``mask`` (T,) which were measured this step (rows of robots that do not act are False).
+        ``mask`` (T,) which were measured this step (rows of robots that do not act are False);
+        ``self.kinds`` (E,) holds this step's entity kinds (``measurement.kinds``).
         """
         raise NotImplementedError
+
+    def _radius_margins(self) -> NDArray[np.float64] | None:
+        """(T,) m added to each track's entity radius after ``_estimate``, or None (no margin)."""
+        return None
 
     def act(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
@@ -152,20 +157,29 @@ class MeasuredOrcaPolicy:
         for _, m in pairs:
             z[m.robot] = m.positions
             mask[m.robot] = m.visible
+        if pairs:
+            self.kinds = np.asarray(pairs[0][1].kinds)
         pos, vel = self._estimate(z.reshape(n * e, 2), mask.reshape(n * e))
         pos, vel = pos.reshape(n, e, 2), vel.reshape(n, e, 2)
+        margins = self._radius_margins()
+        margins = None if margins is None else margins.reshape(n, e)
         angles = draw_angles(self.rng, n, self.perturbation)
+        robots = [m.robot for _, m in pairs]
+        prefs = rotate(np.array([m.pref_velocity for _, m in pairs]).reshape(-1, 2), angles[robots])
         params = self.context.scene.orca
         commands = {}
-        for agent, m in pairs:
+        for (agent, m), pref in zip(pairs, prefs, strict=True):
             i = m.robot
-            pref = rotate(np.asarray(m.pref_velocity, dtype=np.float64), angles[i])
+            radii = np.array(m.radii, dtype=np.float64)
+            if margins is not None:
+                radii += margins[i]
+            radii[i] += self.safety_margin
             commands[agent] = orca_command(
                 i,
                 pos[i],
                 vel[i],
                 mask[i],
-                m.radii,
+                radii,
                 m.kinds,
                 np.asarray(m.command, dtype=np.float64),
                 pref,

@@ -5,19 +5,36 @@ Every robot keeps one :class:`~baselines.filters.ConstantVelocityKalman` track p
 measurements with sigma² = ``scene.noise_std²``. ORCA gets the filtered positions (its own
 too) and the filtered velocities of the others; the robot's own velocity is still its last
 command (odometry). Against dynamic obstacles (``measurement.kinds == 1``) it takes full
-responsibility (share 1.0, the paper's Eq. 5), against robots ORCA's 0.5.
+responsibility (share 1.0, the paper's Eq. 5), against robots ORCA's 0.5. Each entity's radius
+in the solver grows by ``margin_sigmas`` standard deviations of its position estimate (its own
+included), because ORCA steers neighbours to exactly touching distance, where any estimation
+error becomes a contact.
 
-Parameters (chosen by simulation at 1 cm noise, dt = 0.05 s; 2-D RMS errors):
+Parameters, chosen by simulation at 1 cm noise and dt = 0.05 s (errors are 2-D RMS; episode
+figures are contact events robot / static / dynamic summed over seeds 0-9 unless stated):
 
-* ``accel_std`` = ``ACCEL_STD`` = 2 m/s²: the standard deviation of the per-step white
-  acceleration, the robots' ``max_accel`` of the ``holonomic_accel`` model. Velocity error
-  about 0.10 m/s on a constant-velocity or orbiting (0.5 m/s on a 0.8 m ring) target against
-  0.40 m/s for finite differences, position error 1.0 cm against 1.4 cm raw. Smaller values
-  smooth more (1 m/s²: 0.06 m/s) but lag further after an obstacle reverses at 0.94 m/s (peak
-  position error 6 cm instead of 4 cm); larger ones approach the finite difference (8 m/s²:
-  0.27 m/s).
+* ``accel_std_dynamic`` = ``ACCEL_STD_DYNAMIC`` = 4 m/s² for dynamic obstacles (scripted
+  motions, constant velocity between instant turns and reversals): velocity error 0.16 m/s on
+  a constant-velocity target against 0.40 m/s for finite differences, 0.19 m/s on scene3's
+  obstacles in episodes (2 m/s²: 0.20); peak position error 2.4 cm after a 0.94 m/s reversal
+  (2 m/s²: 3.7 cm). On scene3 seeds 10-39: 14 / 0 / 83 events, 27 of 30 episodes with a
+  contact, against 18 / 0 / 144 and 30 of 30 with 2 m/s².
+* ``accel_std_robot`` = ``ACCEL_STD_ROBOT`` = 8 m/s² for robots: ORCA changes a robot's
+  velocity by up to 2 x 0.94 m/s from one step to the next, and ORCA's reciprocity needs the
+  neighbour's *current* velocity, so responsiveness beats smoothness here: velocity error 0.24
+  m/s in scene1 episodes (finite differences 0.40, 2 m/s²: 0.11), but scene3 gave 6 / 0 / 55
+  events at 8 m/s² against 34 / 0 / 61 at 2 m/s² (both with 2 m/s² for obstacles).
+* ``margin_sigmas`` = ``MARGIN_SIGMAS`` = 2: the margin is 2 x the 2-D position standard
+  deviation of the track (2.7 cm for a settled robot track at 1 cm noise, 2.5 cm for an
+  obstacle track, 2.8 cm for a new one; about 0 without noise). It matters most: without it
+  (8 / 2 m/s²) scene1 had 4 robot events, scene3 164 / 20 / 221, circle (seeds 0-4) 82 robot
+  events; with it 0, 6 / 0 / 55 and 0. For comparison ``orca`` had 100 / 14 / 200 on scene3
+  and ``orca`` with a fixed 2 cm ``safety_margin`` 12 / 0 / 77. 0 turns it off.
 * ``init_speed_std`` = ``INIT_SPEED_STD`` = 1 m/s: a new track starts at its measurement, at
   rest, with this velocity uncertainty (covers the robots' and the obstacles' 0.94 m/s).
+
+With these defaults: scene1 0 / 0 / 0, scene3 10 / 0 / 25 (every episode still has a contact
+with a dynamic obstacle: they are as fast as the robots), circle 0 events.
 
 Symmetry breaking: each preferred velocity is turned by a random angle of at most
 ``perturbation`` rad (default 0.05), drawn per robot and step from the generator seeded in
@@ -34,20 +51,34 @@ from numpy.typing import NDArray
 from baselines.filters import ConstantVelocityKalman
 from baselines.orca_common import MeasuredOrcaPolicy
 from baselines.perturbation import PERTURBATION_ANGLE
+from orca_env.env.observations import KIND_DYNAMIC
 
-ACCEL_STD = 2.0
-"""m/s²: white-acceleration standard deviation of the constant-velocity filter."""
+ACCEL_STD_ROBOT = 8.0
+"""m/s²: white-acceleration standard deviation of robot tracks."""
+ACCEL_STD_DYNAMIC = 4.0
+"""m/s²: white-acceleration standard deviation of dynamic-obstacle tracks."""
+MARGIN_SIGMAS = 2.0
+"""Radius margin in 2-D position standard deviations of each track."""
 INIT_SPEED_STD = 1.0
 """m/s: velocity standard deviation of a new track (started at rest)."""
+
+
+def _check(name: str, value: float, unit: str) -> float:
+    if not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be finite and >= 0 ({unit}), got {value}")
+    return float(value)
 
 
 class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
     """ORCA + full responsibility + constant-velocity Kalman filter; see the module docstring.
 
     Args:
-        accel_std: m/s², process noise of the filter.
+        accel_std_robot: m/s², process noise of robot tracks.
+        accel_std_dynamic: m/s², process noise of dynamic-obstacle tracks.
+        margin_sigmas: radius margin in 2-D position standard deviations (0: none).
         init_speed_std: m/s, velocity uncertainty of a new track.
         perturbation: rad, symmetry-breaking turn of the preferred velocity (0: off).
+        safety_margin: m, a fixed margin added to the own radius on top (default 0).
     """
 
     name: ClassVar[str] = "orca_cvkf"
@@ -56,29 +87,37 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
 
     def __init__(
         self,
-        accel_std: float = ACCEL_STD,
+        accel_std_robot: float = ACCEL_STD_ROBOT,
+        accel_std_dynamic: float = ACCEL_STD_DYNAMIC,
+        margin_sigmas: float = MARGIN_SIGMAS,
         init_speed_std: float = INIT_SPEED_STD,
         perturbation: float = PERTURBATION_ANGLE,
+        safety_margin: float = 0.0,
     ) -> None:
-        super().__init__(perturbation)
-        if not (np.isfinite(accel_std) and accel_std >= 0):
-            raise ValueError(f"accel_std must be finite and >= 0 (m/s²), got {accel_std}")
-        if not (np.isfinite(init_speed_std) and init_speed_std >= 0):
-            raise ValueError(f"init_speed_std must be finite and >= 0 (m/s), got {init_speed_std}")
-        self.accel_std = float(accel_std)
-        self.init_speed_std = float(init_speed_std)
+        super().__init__(perturbation, safety_margin)
+        self.accel_std_robot = _check("accel_std_robot", accel_std_robot, "m/s²")
+        self.accel_std_dynamic = _check("accel_std_dynamic", accel_std_dynamic, "m/s²")
+        self.margin_sigmas = _check("margin_sigmas", margin_sigmas, "standard deviations")
+        self.init_speed_std = _check("init_speed_std", init_speed_std, "m/s")
 
     def _reset_estimator(self) -> None:
+        n, e = self.num_robots, self.num_entities
         self.filter = ConstantVelocityKalman(
-            self.num_robots * self.num_entities,
-            self.time_step,
-            self.measurement_var,
-            self.accel_std,
-            self.init_speed_std,
+            n * e, self.time_step, self.measurement_var, self.accel_std_robot, self.init_speed_std
         )
 
     def _estimate(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        # Process noise by kind (measurement.kinds), for every observer's track of the entity.
+        per_entity = np.where(
+            self.kinds == KIND_DYNAMIC, self.accel_std_dynamic, self.accel_std_robot
+        )
+        self.filter.accel_std[:] = np.tile(per_entity, self.num_robots)
         pos, vel, _ = self.filter.step(z, mask)
         return pos, vel
+
+    def _radius_margins(self) -> NDArray[np.float64] | None:
+        if self.margin_sigmas == 0.0:
+            return None
+        return self.margin_sigmas * np.sqrt(2.0) * self.filter.position_std()

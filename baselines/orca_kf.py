@@ -45,6 +45,7 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
         process_var: q in m² per step; default ``(scene.max_speed * scene.time_step)²``.
             Ignored when ``literal``.
         perturbation: rad, symmetry-breaking turn of the preferred velocity (0: off).
+        safety_margin: m added to the own radius in the solver (default 0, as in the paper).
     """
 
     name: ClassVar[str] = "orca_kf"
@@ -56,14 +57,15 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
         literal: bool = False,
         process_var: float | None = None,
         perturbation: float = PERTURBATION_ANGLE,
+        safety_margin: float = 0.0,
     ) -> None:
-        super().__init__(perturbation)
+        super().__init__(perturbation, safety_margin)
         if process_var is not None and not (np.isfinite(process_var) and process_var >= 0):
             raise ValueError(f"process_var must be finite and >= 0 (m²), got {process_var}")
         self.literal = bool(literal)
         self.process_var_option = process_var
 
-    def process_var(self) -> float:
+    def process_variance(self) -> float:
         """q (m² per step) used by this episode's filters (0 when literal)."""
         if self.literal:
             return 0.0
@@ -73,7 +75,7 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
 
     def _reset_estimator(self) -> None:
         t = self.num_robots * self.num_entities
-        self.filter = PositionKalman(t, self.measurement_var, self.process_var())
+        self.filter = PositionKalman(t, self.measurement_var, self.process_variance())
         self.difference = FiniteDifference(t, self.time_step)
 
     def _estimate(

@@ -48,19 +48,11 @@ def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
     With ``record`` the result also holds the env (key ``"env"``) for plots and recordings.
     """
     from baselines.registry import make_policy
-
-    from baselines.base import context_of
+    from baselines.rollout import run_episode as rollout
     from orca_env.env.parallel import parallel_env
 
     env = parallel_env(job.scene, **job.options)
-    policy = make_policy(job.policy)
-    observations, infos = env.reset(seed=job.seed)
-    policy.reset(context_of(env, policy), seed=job.seed)
-    while env.agents:
-        acting = env.agents
-        actions = policy.act({a: observations[a] for a in acting}, {a: infos[a] for a in acting})
-        observations, _, _, _, infos = env.step(actions)
-    metrics = dict(env.episode_metrics())
+    metrics = rollout(env, make_policy(job.policy), seed=job.seed)
     metrics["seed"] = job.seed
     metrics["robots"] = env.scene.num_robots
     metrics["max_speed"] = env.scene.max_speed
@@ -151,7 +143,6 @@ def bench(
 ) -> list[dict[str, Any]]:
     """Every scene x policy pair over ``episodes`` episodes; one row per pair (see summarize)."""
     from baselines.registry import make_policy
-
     from orca_env.scenes import load_scene
 
     opts = dict(options or {})

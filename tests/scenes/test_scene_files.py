@@ -197,9 +197,16 @@ def test_scene3_obstacles_off_straight_paths() -> None:
                     or (poly[:, 1] >= hi[1]).all()
                 )
     mover = next(d for d in s.dynamic_obstacles if d.motion == "back_and_forth")
-    # it crosses the orbit region
+    # It stays out of the orbit region and crosses approach paths, where a robot's share of
+    # the avoidance (Eq. 5) decides whether it gets out of the way.
     center_dist = point_segment_distance(s.task.center[None], mover.points[:1], mover.points[1:])
-    assert center_dist.min() < s.task.orbit_ring
+    assert center_dist.min() - mover.radius > s.task.orbit_ring + s.radius
+    crossed = 0
+    for start in s.starts:
+        samples = start + np.linspace(0, 1, 400)[:, None] * (s.task.center - start)
+        gap = point_segment_distance(samples, mover.points[:1], mover.points[1:]).min()
+        crossed += gap < mover.radius + s.radius
+    assert crossed >= 2
 
 
 def test_blocks_is_rvo2s_example() -> None:

@@ -418,7 +418,7 @@ def test_section_must_be_a_table(tmp_path: Path) -> None:
             "points = [[0.0, 0.8], [0.0, 0.8]]",
             "dynamic_obstacles[0].points has two consecutive equal points",
         ),
-        ("scene3", r"^start = \[1.5, 0.2\]", "start = [1.95, 0.2]", "dynamic_obstacles[1].start"),
+        ("scene3", r"^start = \[2.45, 0.2\]", "start = [2.65, 0.2]", "dynamic_obstacles[1].start"),
         ("random", r"^area = .*$", "area = [2.0, -2.0, -2.0, 2.0]", "robots.area needs x_min"),
         ("random", r"^min_gap = 0.1", "min_gap = -0.1", "robots.min_gap must be >= 0"),
         ("crossing", r"^spacing = 0.4", "spacing = 0", "robots.groups[0].spacing must be > 0"),
