@@ -71,7 +71,8 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> list[fl
     denom = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denom
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return [max(0.0, centre - half), min(1.0, centre + half)]
+    # The interval contains p; clamp the rounding at p = 0 and p = 1 (e.g. 0.9999999999999999).
+    return [max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))]
 
 
 def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
