@@ -184,7 +184,6 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
 
 def _check_names(scenes: list[str], policies: list[str]) -> None:
     from baselines.registry import policy_names
-
     from orca_env.scenes import list_scenes
 
     for scene in scenes:
@@ -207,9 +206,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         options["render_mode"] = "rgb_array"
     job = EpisodeJob(args.scene, args.policy, args.seed, options)
     if args.gif:
-        from baselines.registry import make_policy
-
         from baselines.base import context_of
+        from baselines.registry import make_policy
         from orca_env.env.parallel import parallel_env
         from orca_env.env.recording import record_episode
 
@@ -234,7 +232,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from baselines.registry import policy_names
-
     from orca_env.bench import bench, format_markdown
 
     scenes = args.scenes or ["scene1", "scene2", "scene3"]
@@ -258,6 +255,49 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
         Path(args.markdown).write_text(table + "\n")
     return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from baselines.registry import policy_names
+    from orca_env.bench import EpisodeJob, bench, episode_seed, format_markdown, run_episode
+    from orca_env.env.rendering import trajectory_figure
+
+    scenes = ["scene1", "scene2", "scene3"]
+    policies = [p for p in policy_names() if p in _BUILTIN_ORDER]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"The paper's scenes under every baseline: {args.episodes} episodes per pair, "
+        f"seed {args.seed}, position noise 1 cm^2, {args.workers} worker(s)."
+    )
+    rows = bench(
+        scenes,
+        policies,
+        args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    table = format_markdown(rows)
+    print(table)
+    (out / "reproduce.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (out / "reproduce.md").write_text(table + "\n")
+    for scene in scenes:
+        for policy in ("orca", "orca_kf"):
+            job = EpisodeJob(scene, policy, episode_seed(args.seed, 0))
+            env = run_episode(job, record=True)["env"]
+            path = trajectory_figure(
+                env,
+                out / f"{scene}_{policy}.png",
+                title=f"{scene}, {policy}, episode 0 of seed {args.seed}",
+            )
+            env.close()
+            print(f"wrote {path}")
+    print(f"wrote {out / 'reproduce.json'} and {out / 'reproduce.md'}")
+    return 0
+
+
+_BUILTIN_ORDER = ("greedy", "orca", "orca_kf", "orca_cvkf", "apf", "orca_oracle")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -285,6 +325,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
+
+    reproduce = sub.add_parser(
+        "reproduce", help="the paper's three scenes under every baseline: table and figures"
+    )
+    reproduce.add_argument("--episodes", type=int, default=20)
+    reproduce.add_argument("--seed", type=int, default=0)
+    reproduce.add_argument("--workers", type=int, default=2)
+    reproduce.add_argument("--out", default="out", help="folder for the table and figures")
+    reproduce.add_argument("--no-progress", action="store_true")
+    reproduce.set_defaults(func=_cmd_reproduce)
 
     perf = sub.add_parser("perf", help="solver milliseconds per step against pyrvo (RVO2)")
     perf.add_argument("--sizes", type=int, nargs="+", default=[12, 100, 1000, 5000])
