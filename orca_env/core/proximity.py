@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from orca_env.core.neighbors import _insert_sorted
+
 
 @njit(cache=True, inline="always")
 def _closest_on_segment(
@@ -116,19 +118,10 @@ def update_contacts(
 
 @njit(cache=True, inline="always")
 def _insert(idx: np.ndarray, dist: np.ndarray, count: int, cap: int, j: int, d: float) -> int:
-    """Insert j at distance d into the sorted first ``count`` slots (ties keep index order)."""
-    if count < cap:
-        count += 1
-    elif d >= dist[count - 1]:
+    """Keep the ``cap`` nearest: insert j at distance d unless the list is full of nearer ones."""
+    if count == cap and d >= dist[count - 1]:
         return count
-    k = count - 1
-    while k > 0 and d < dist[k - 1]:
-        idx[k] = idx[k - 1]
-        dist[k] = dist[k - 1]
-        k -= 1
-    idx[k] = j
-    dist[k] = d
-    return count
+    return _insert_sorted(idx, dist, count, cap, j, d)
 
 
 @njit(cache=True)
