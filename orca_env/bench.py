@@ -212,3 +212,64 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
     if any(not r["fair"] for r in rows):
         lines.append("\n\\* reads the true state: an upper bound, not a fair entry.")
     return "\n".join(lines)
+
+
+SWEEP_PARAMETERS = {
+    "obstacle_speed_ratio": "dynamic obstacles' max speed / robots' max speed",
+    "noise_std": "position noise standard deviation per axis (m)",
+}
+"""Parameters :func:`sweep` can vary, with their axis labels."""
+
+
+def sweep(
+    scene: str,
+    policies: Sequence[str],
+    parameter: str,
+    values: Sequence[float],
+    episodes: int,
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Bench rows of ``scene`` for every value of ``parameter`` (each row gains ``parameter``
+    and ``value``). ``obstacle_speed_ratio`` is the dynamic obstacles' speed in units of the
+    robots' max speed; ``noise_std`` is in metres."""
+    from orca_env.scenes import load_scene
+
+    if parameter not in SWEEP_PARAMETERS:
+        raise ValueError(f"parameter must be one of {sorted(SWEEP_PARAMETERS)}, got {parameter!r}")
+    robot_speed = load_scene(scene).max_speed
+    rows = []
+    for value in values:
+        if parameter == "obstacle_speed_ratio":
+            options = {"obstacle_speed": float(value) * robot_speed}
+        else:
+            options = {"noise_std": float(value)}
+        for row in bench([scene], policies, episodes, seed, workers, options, progress):
+            rows.append({**row, "parameter": parameter, "value": float(value)})
+    return rows
+
+
+def plot_sweep(rows: list[dict[str, Any]], path: str, title: str = "") -> str:
+    """Collision rate (with its Wilson 95 % interval) against the swept value, one line per
+    policy; writes ``path`` and returns it."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.2), dpi=120)
+    ax = fig.subplots()
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = sorted((r for r in rows if r["policy"] == policy), key=lambda r: r["value"])
+        x = [r["value"] for r in mine]
+        y = [r["collision_rate"] for r in mine]
+        low = [r["collision_rate"] - r["collision_rate_ci95"][0] for r in mine]
+        high = [r["collision_rate_ci95"][1] - r["collision_rate"] for r in mine]
+        label = policy + ("" if mine[0]["fair"] else " (true state)")
+        ax.errorbar(x, y, yerr=[low, high], marker="o", capsize=3, label=label)
+    ax.set_xlabel(SWEEP_PARAMETERS[rows[0]["parameter"]])
+    ax.set_ylabel("collision rate (episodes with a collision)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    fig.savefig(path, bbox_inches="tight")
+    return path

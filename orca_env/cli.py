@@ -297,6 +297,43 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from baselines.registry import policy_names
+    from orca_env.bench import plot_sweep, sweep
+
+    policies = args.policies or policy_names()
+    _check_names([args.scene], policies)
+    rows = sweep(
+        args.scene,
+        policies,
+        args.parameter,
+        args.values,
+        args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    print(
+        f"| {args.parameter} | policy | episodes | collision rate [95 % CI] | "
+        "dynamic collision rate | success |\n|---:|---|---:|---|---:|---:|"
+    )
+    for r in rows:
+        low, high = r["collision_rate_ci95"]
+        print(
+            f"| {r['value']:g} | {r['policy']} | {r['episodes']} | {r['collision_rate']:.3f} "
+            f"[{low:.3f}, {high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
+            f"{r['success_rate']:.3f} |"
+        )
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+    if args.plot:
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+        title = f"{args.scene}: {args.episodes} episodes per point, seed {args.seed}"
+        print(f"wrote {plot_sweep(rows, args.plot, title)}")
+    return 0
+
+
 _BUILTIN_ORDER = ("greedy", "orca", "orca_kf", "orca_cvkf", "apf", "orca_oracle")
 
 
@@ -335,6 +372,21 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--out", default="out", help="folder for the table and figures")
     reproduce.add_argument("--no-progress", action="store_true")
     reproduce.set_defaults(func=_cmd_reproduce)
+
+    sweep_cmd = sub.add_parser("sweep", help="collision rate against obstacle speed or noise")
+    sweep_cmd.add_argument("--scene", default="scene3")
+    sweep_cmd.add_argument(
+        "--parameter", choices=["obstacle_speed_ratio", "noise_std"], required=True
+    )
+    sweep_cmd.add_argument("--values", type=float, nargs="+", required=True)
+    sweep_cmd.add_argument("--policies", nargs="+", default=None, help="default: all")
+    sweep_cmd.add_argument("--episodes", type=int, default=50)
+    sweep_cmd.add_argument("--seed", type=int, default=0)
+    sweep_cmd.add_argument("--workers", type=int, default=1)
+    sweep_cmd.add_argument("--json", default=None)
+    sweep_cmd.add_argument("--plot", default=None, help="figure path (png, pdf, svg)")
+    sweep_cmd.add_argument("--no-progress", action="store_true")
+    sweep_cmd.set_defaults(func=_cmd_sweep)
 
     perf = sub.add_parser("perf", help="solver milliseconds per step against pyrvo (RVO2)")
     perf.add_argument("--sizes", type=int, nargs="+", default=[12, 100, 1000, 5000])

@@ -139,3 +139,18 @@ def test_entry_point_policy_appears_in_bench(
     rows = bench(["scene1"], ["still"], 2, options=SMALL, progress=False)
     assert rows[0]["policy"] == "still"
     assert rows[0]["success_rate"] == 0.0 and rows[0]["stuck_rate"] == 1.0
+
+
+def test_sweep_rows_and_plot(tmp_path: Path) -> None:
+    from orca_env.bench import plot_sweep, sweep
+
+    rows = sweep("scene3", ["greedy", "orca_cvkf"], "obstacle_speed_ratio", [0.5, 2.0], 1,
+                 progress=False)  # fmt: skip
+    assert [(r["value"], r["policy"]) for r in rows] == [
+        (0.5, "greedy"), (0.5, "orca_cvkf"), (2.0, "greedy"), (2.0, "orca_cvkf"),
+    ]  # fmt: skip
+    assert all(r["parameter"] == "obstacle_speed_ratio" and r["episodes"] == 1 for r in rows)
+    path = plot_sweep(rows, str(tmp_path / "sweep.png"))
+    assert Image.open(path).format == "PNG"
+    with pytest.raises(ValueError, match="parameter must be one of"):
+        sweep("scene3", ["greedy"], "speed", [1.0], 1, progress=False)
