@@ -11,7 +11,8 @@ included), because ORCA steers neighbours to exactly touching distance, where an
 error becomes a contact.
 
 Parameters, chosen by simulation at 1 cm noise and dt = 0.05 s (errors are 2-D RMS; episode
-figures are contact events robot / static / dynamic summed over seeds 0-9 unless stated):
+figures are contact events robot / static / dynamic summed over seeds 0-9 unless stated, on the
+first version of scene3, whose dynamic obstacles also crossed the orbit region):
 
 * ``accel_std_dynamic`` = ``ACCEL_STD_DYNAMIC`` = 4 m/s² for dynamic obstacles (scripted
   motions, constant velocity between instant turns and reversals): velocity error 0.16 m/s on

@@ -179,7 +179,7 @@ def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[
             return results
         with ProcessPoolExecutor(max_workers=workers) as pool:
             results = []
-            for result in pool.map(run_episode, jobs, chunksize=max(1, len(jobs) // (8 * workers))):
+            for result in pool.map(run_episode, jobs, chunksize=4):
                 results.append(result)
                 bar.update()
             return results
