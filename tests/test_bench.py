@@ -57,7 +57,8 @@ def test_markdown_output(tmp_path: Path) -> None:
     out = tmp_path / "table.md"
     _bench_json(tmp_path, "m.json", "--markdown", str(out))
     text = out.read_text()
-    assert text.startswith("| scene | policy |") and "| scene1 | orca |" in text
+    assert text.startswith("Made by `orca-env bench --scenes scene1 --policies greedy orca")
+    assert "\n| scene | policy |" in text and "| scene1 | orca |" in text
 
 
 def test_episode_seeds_derive_from_the_bench_seed() -> None:
