@@ -250,9 +250,20 @@ def sweep(
     return rows
 
 
-def plot_sweep(rows: list[dict[str, Any]], path: str, title: str = "") -> str:
-    """Collision rate (with its Wilson 95 % interval) against the swept value, one line per
+SWEEP_METRICS = {
+    "collision_rate": "collision rate (episodes with any collision)",
+    "dynamic_collision_rate": "episodes with a collision with a dynamic obstacle",
+}
+"""Rates :func:`plot_sweep` can draw (each has a ``_ci95`` interval in the rows)."""
+
+
+def plot_sweep(
+    rows: list[dict[str, Any]], path: str, title: str = "", metric: str = "collision_rate"
+) -> str:
+    """``metric`` (with its Wilson 95 % interval) against the swept value, one line per
     policy; writes ``path`` and returns it."""
+    if metric not in SWEEP_METRICS:
+        raise ValueError(f"metric must be one of {sorted(SWEEP_METRICS)}, got {metric!r}")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6.4, 4.2), dpi=120)
@@ -260,13 +271,13 @@ def plot_sweep(rows: list[dict[str, Any]], path: str, title: str = "") -> str:
     for policy in dict.fromkeys(r["policy"] for r in rows):
         mine = sorted((r for r in rows if r["policy"] == policy), key=lambda r: r["value"])
         x = [r["value"] for r in mine]
-        y = [r["collision_rate"] for r in mine]
-        low = [r["collision_rate"] - r["collision_rate_ci95"][0] for r in mine]
-        high = [r["collision_rate_ci95"][1] - r["collision_rate"] for r in mine]
+        y = [r[metric] for r in mine]
+        low = [r[metric] - r[f"{metric}_ci95"][0] for r in mine]
+        high = [r[f"{metric}_ci95"][1] - r[metric] for r in mine]
         label = policy + ("" if mine[0]["fair"] else " (true state)")
         ax.errorbar(x, y, yerr=[low, high], marker="o", capsize=3, label=label)
     ax.set_xlabel(SWEEP_PARAMETERS[rows[0]["parameter"]])
-    ax.set_ylabel("collision rate (episodes with a collision)")
+    ax.set_ylabel(SWEEP_METRICS[metric])
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     ax.set_title(title)

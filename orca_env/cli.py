@@ -335,7 +335,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.plot:
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
         title = f"{args.scene}: {args.episodes} episodes per point, seed {args.seed}"
-        print(f"wrote {plot_sweep(rows, args.plot, title)}")
+        print(f"wrote {plot_sweep(rows, args.plot, title, metric=args.metric)}")
     return 0
 
 
@@ -390,6 +390,12 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_cmd.add_argument("--workers", type=int, default=1)
     sweep_cmd.add_argument("--json", default=None)
     sweep_cmd.add_argument("--plot", default=None, help="figure path (png, pdf, svg)")
+    sweep_cmd.add_argument(
+        "--metric",
+        choices=["collision_rate", "dynamic_collision_rate"],
+        default="collision_rate",
+        help="the rate the figure draws",
+    )
     sweep_cmd.add_argument("--no-progress", action="store_true")
     sweep_cmd.set_defaults(func=_cmd_sweep)
 

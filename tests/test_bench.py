@@ -153,5 +153,9 @@ def test_sweep_rows_and_plot(tmp_path: Path) -> None:
     assert all(r["parameter"] == "obstacle_speed_ratio" and r["episodes"] == 1 for r in rows)
     path = plot_sweep(rows, str(tmp_path / "sweep.png"))
     assert Image.open(path).format == "PNG"
+    dynamic = plot_sweep(rows, str(tmp_path / "dyn.png"), metric="dynamic_collision_rate")
+    assert Image.open(dynamic).format == "PNG"
+    with pytest.raises(ValueError, match="metric must be one of"):
+        plot_sweep(rows, str(tmp_path / "x.png"), metric="speed")
     with pytest.raises(ValueError, match="parameter must be one of"):
         sweep("scene3", ["greedy"], "speed", [1.0], 1, progress=False)
