@@ -24,7 +24,7 @@ from baselines.base import PolicyContext
 from baselines.helpers import measurements_of
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
-from orca_env.core.solver import SolverInputs, solve
+from orca_env.core.solver import SolverInputs, solve_agent
 from orca_env.env.observations import KIND_DYNAMIC
 from orca_env.scenes.spec import OrcaParams
 
@@ -79,7 +79,7 @@ def orca_command(
         time_horizon_obst=float(params.time_horizon_obst),
         obstacles=obstacles,
     )
-    return solve(inputs)[0].copy()
+    return solve_agent(inputs, 0)
 
 
 class MeasuredOrcaPolicy:

@@ -6,7 +6,14 @@ drop_stale_cache()
 
 # The compiled modules must load after the stale-cache check above.
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles, validate_polygon
-from orca_env.core.solver import SolverInputs, orca_lines, orca_velocities, solve, validate_inputs
+from orca_env.core.solver import (
+    SolverInputs,
+    orca_lines,
+    orca_velocities,
+    solve,
+    solve_agent,
+    validate_inputs,
+)
 
 __all__ = [
     "PreparedObstacles",
@@ -15,6 +22,7 @@ __all__ = [
     "orca_velocities",
     "prepare_obstacles",
     "solve",
+    "solve_agent",
     "validate_inputs",
     "validate_polygon",
 ]

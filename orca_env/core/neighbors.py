@@ -94,9 +94,11 @@ def _insert_sorted(
 
 @njit(cache=True)
 def agent_neighbors(
-    positions: np.ndarray, neighbor_dist: float, max_neighbors: int
+    positions: np.ndarray, neighbor_dist: float, max_neighbors: int, only_agent: int = -1
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every agent's neighbours: ``(idx, count)``, ``idx[i, :count[i]]`` nearest first.
+
+    With ``only_agent >= 0`` only that agent's row is searched (the others stay empty).
 
     Scans square rings of grid cells around each agent's cell until everything outside the
     scanned square is at least the current search radius away. Written as one flat loop: in numba
@@ -114,6 +116,8 @@ def agent_neighbors(
     )
     nbr = np.empty(k_cap, dtype=np.int64)
     for i in range(n):
+        if only_agent >= 0 and i != only_agent:
+            continue
         px, py = positions[i, 0], positions[i, 1]
         cx = min(max(int((px - x0) / cell), 0), nx - 1)
         cy = min(max(int((py - y0) / cell), 0), ny - 1)

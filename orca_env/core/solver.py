@@ -80,7 +80,7 @@ def _solve_all(
     """
     n = positions.shape[0]
     n_edges = points.shape[0]
-    nbr_idx, nbr_count = agent_neighbors(positions, neighbor_dist, max_neighbors)
+    nbr_idx, nbr_count = agent_neighbors(positions, neighbor_dist, max_neighbors, only_agent)
     k_cap = max(max_neighbors, 1)
     m_cap = max(n_edges, 1)
     tree_stack = np.empty(m_cap + 1, dtype=np.int64)
@@ -312,6 +312,19 @@ def solve(inputs: SolverInputs) -> NDArray[np.float64]:
         agent = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
         raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
     return out
+
+
+def solve_agent(inputs: SolverInputs, agent: int) -> NDArray[np.float64]:
+    """(2,) new velocity of one agent only, for validated inputs: what ``solve(inputs)[agent]``
+    returns, without computing the others (a decentralised robot solving its own view)."""
+    n = inputs.positions.shape[0]
+    if not 0 <= agent < n:
+        raise ValueError(f"agent must be in [0, {n}), got {agent}")
+    out = np.zeros_like(inputs.positions)
+    _solve_all(*_kernel_args(inputs), agent, out)
+    if not np.isfinite(out[agent]).all():  # pragma: no cover - guarded by the fallbacks
+        raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
+    return out[agent].copy()
 
 
 def orca_velocities(
