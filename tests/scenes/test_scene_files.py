@@ -209,11 +209,15 @@ def test_scene3_obstacles_off_straight_paths() -> None:
     assert crossed >= 2
 
 
-def test_blocks_is_rvo2s_example() -> None:
+def test_blocks_is_rvo2s_example_with_goals_per_robot() -> None:
+    """RVO2's geometry and parameters; goals: the group's formation moved to the far corner."""
     s = load_scene("blocks")
     ex = blocks_example()
     np.testing.assert_array_equal(s.starts, ex.starts)
-    np.testing.assert_array_equal(s.task.goals, ex.goals)
+    np.testing.assert_array_equal(s.task.goals, ex.starts - 150.0 * np.sign(ex.starts))
+    # every goal lies in the quadrant RVO2's shared corner goal is in, and no two coincide
+    np.testing.assert_array_equal(np.sign(s.task.goals), np.sign(ex.goals))
+    assert len({tuple(g) for g in s.task.goals}) == 100
     assert len(s.obstacles) == len(ex.obstacles)
     for a, b in zip(s.obstacles, ex.obstacles, strict=True):
         np.testing.assert_array_equal(a, b)
@@ -222,7 +226,7 @@ def test_blocks_is_rvo2s_example() -> None:
     assert s.orca.max_neighbors == ex.max_neighbors
     assert s.orca.time_horizon == ex.time_horizon
     assert s.orca.time_horizon_obst == ex.time_horizon_obst
-    assert s.task.goal_tolerance == ex.goal_tolerance
+    assert s.task.goal_tolerance == 1.0 and ex.goal_tolerance == 20.0
     assert s.max_cycles == ex.max_steps == 8000
 
 
