@@ -24,8 +24,7 @@ from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
-from orca_env.core.obstacles import prepare_obstacles
-from orca_env.core.solver import SolverInputs, solve
+from orca_env.core.solver import solve
 from orca_env.scenes import tasks
 
 
@@ -51,7 +50,6 @@ class OrcaOraclePolicy:
             raise ValueError("orca_oracle needs the true state: PolicyContext.world is None")
         self.context = context
         self.world = context.world
-        self.obstacles = prepare_obstacles(context.scene.obstacles)
         self.rng = np.random.default_rng(seed)
 
     def act(
@@ -61,7 +59,7 @@ class OrcaOraclePolicy:
         if self.world is None:
             raise RuntimeError("orca_oracle: call reset(context, seed) before act()")
         world, scene = self.world, self.context.scene
-        n, m = world.num_robots, len(world.dynamic)
+        n = world.num_robots
         pref = tasks.preferred_velocities(
             scene.task,
             world.task_state,
@@ -71,22 +69,7 @@ class OrcaOraclePolicy:
             world.goals,
         )
         pref = rotate(pref, draw_angles(self.rng, n, self.perturbation))
-        orca = scene.orca
-        inputs = SolverInputs(
-            positions=np.concatenate([world.positions, world.dynamic.positions]),
-            velocities=np.concatenate([world.velocities, world.dynamic.velocities]),
-            pref_velocities=np.concatenate([pref, world.dynamic.velocities]),
-            radius=np.concatenate([world.radius, world.dynamic.radii]),
-            max_speed=np.concatenate([world.max_speed, world.dynamic.max_speeds]),
-            share=np.concatenate([np.full(n, 0.5), np.full(m, 1.0)]),
-            time_step=float(scene.time_step),
-            neighbor_dist=float(orca.neighbor_dist),
-            max_neighbors=int(orca.max_neighbors),
-            time_horizon=float(orca.time_horizon),
-            time_horizon_obst=float(orca.time_horizon_obst),
-            obstacles=self.obstacles,
-        )
-        out = solve(inputs)
+        out = solve(world.orca_inputs(pref, dynamic_share=1.0))
         index = {name: i for i, name in enumerate(self.context.entity_names[:n])}
         commands = {}
         for agent in observations:

@@ -14,7 +14,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core.solver import SolverInputs, solve
+from orca_env.core.solver import solve
 from orca_env.env.parallel import OPTIONS, OrcaParallelEnv
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
@@ -29,25 +29,8 @@ def orca_on_true_state(env: OrcaParallelEnv) -> NDArray[np.float64]:
     pref = tasks.preferred_velocities(
         scene.task, world.task_state, world.positions, world.max_speed, world.starts, world.goals
     )
-    n = scene.num_robots
-    orca = scene.orca
-    # The world's arrays are valid by construction: skip orca_velocities' argument checks.
-    inputs = SolverInputs(
-        positions=np.concatenate([world.positions, world.dynamic.positions]),
-        velocities=np.concatenate([world.velocities, world.dynamic.velocities]),
-        pref_velocities=np.concatenate([pref, world.dynamic.velocities]),
-        radius=np.concatenate([world.radius, world.dynamic.radii]),
-        max_speed=np.concatenate([world.max_speed, world.dynamic.max_speeds]),
-        share=np.full(n + len(world.dynamic), 0.5),
-        time_step=scene.time_step,
-        neighbor_dist=orca.neighbor_dist,
-        max_neighbors=orca.max_neighbors,
-        time_horizon=orca.time_horizon,
-        time_horizon_obst=orca.time_horizon_obst,
-        obstacles=world.prepared_obstacles,
-    )
-    out = solve(inputs)
-    return out[:n]
+    out = solve(world.orca_inputs(pref))
+    return out[: scene.num_robots]
 
 
 class SingleAgentOrcaEnv(gymnasium.Env):

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.obstacles import prepare_obstacles
+from orca_env.core.solver import SolverInputs
 from orca_env.scenes import tasks
 from orca_env.scenes.layouts import random_scene_layout
 from orca_env.scenes.spec import Scene
@@ -101,6 +102,33 @@ class World:
 
     def entity_radii(self) -> NDArray[np.float64]:
         return np.concatenate([self.radius, self.dynamic.radii])
+
+    def orca_inputs(
+        self, pref_velocities: NDArray[np.float64], dynamic_share: float = 0.5
+    ) -> SolverInputs:
+        """Solver inputs for ORCA on the true state: robots first, then the dynamic obstacles
+        as agents moving with their last velocity (which they also keep as preference).
+
+        ``pref_velocities`` (N, 2) are the robots'; ``dynamic_share`` is the robots' share
+        against the dynamic obstacles (0.5 plain ORCA, 1.0 the paper's Eq. 5). The world's
+        arrays are valid by construction, so ``orca_velocities``' checks are skipped.
+        """
+        n, orca = self.num_robots, self.scene.orca
+        dyn_obst = self.dynamic
+        return SolverInputs(
+            positions=np.concatenate([self.positions, dyn_obst.positions]),
+            velocities=np.concatenate([self.velocities, dyn_obst.velocities]),
+            pref_velocities=np.concatenate([pref_velocities, dyn_obst.velocities]),
+            radius=np.concatenate([self.radius, dyn_obst.radii]),
+            max_speed=np.concatenate([self.max_speed, dyn_obst.max_speeds]),
+            share=np.concatenate([np.full(n, 0.5), np.full(len(dyn_obst), float(dynamic_share))]),
+            time_step=float(self.scene.time_step),
+            neighbor_dist=float(orca.neighbor_dist),
+            max_neighbors=int(orca.max_neighbors),
+            time_horizon=float(orca.time_horizon),
+            time_horizon_obst=float(orca.time_horizon_obst),
+            obstacles=self.prepared_obstacles,
+        )
 
     def step(self, commands: NDArray[np.float64], rng: np.random.Generator) -> StepResult:
         """Integrate one step with these (N, 2) commands (m/s, already validated)."""
