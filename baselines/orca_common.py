@@ -15,7 +15,7 @@ seeded random turn of :mod:`baselines.perturbation` to break symmetric deadlocks
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +25,7 @@ from baselines.helpers import measurements_of
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.solver import SolverInputs, solve_agent
-from orca_env.env.observations import KIND_DYNAMIC
+from orca_env.env.observations import KIND_DYNAMIC, Measurement
 from orca_env.scenes.spec import OrcaParams
 
 
@@ -82,6 +82,25 @@ def orca_command(
     return solve_agent(inputs, 0)
 
 
+class OrcaEstimates(NamedTuple):
+    """One step's estimates of every acting robot (:meth:`MeasuredOrcaPolicy.track`).
+
+    Attributes:
+        pairs: (agent, measurement) of the A acting robots, in the observations' order.
+        positions, velocities: (N, E, 2) each robot's estimates of every entity, m and m/s.
+        mask: (N, E) bool, which entities each robot avoids this step.
+        margins: (N, E) m added to the entity radii, or None.
+        pref_velocities: (A, 2) m/s, the perturbed preferred velocities, in ``pairs`` order.
+    """
+
+    pairs: list[tuple[str, Measurement]]
+    positions: NDArray[np.float64]
+    velocities: NDArray[np.float64]
+    mask: NDArray[np.bool_]
+    margins: NDArray[np.float64] | None
+    pref_velocities: NDArray[np.float64]
+
+
 class MeasuredOrcaPolicy:
     """Base of ``orca``, ``orca_kf`` and ``orca_cvkf``: ORCA per robot on its estimates.
 
@@ -93,7 +112,8 @@ class MeasuredOrcaPolicy:
     Subclasses set ``name``, ``dynamic_share`` and implement ``_reset_estimator`` and
     ``_estimate`` (and may override ``_radius_margins``). ``act`` must be called once per
     environment step with every acting robot: a robot left out of a call loses its tracks
-    (they restart from its next measurement).
+    (they restart from its next measurement). ``act`` is :meth:`track` (the filters, once per
+    step) followed by :meth:`solve` (ORCA); the residual learner calls them apart.
     """
 
     name: ClassVar[str] = ""
@@ -144,10 +164,10 @@ class MeasuredOrcaPolicy:
         """(T,) m added to each track's entity radius after ``_estimate``, or None (no margin)."""
         return None
 
-    def act(
+    def track(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
-    ) -> dict[str, NDArray[np.float64]]:
-        """One ORCA command (2,) m/s per agent in ``observations``, from its measurement."""
+    ) -> OrcaEstimates:
+        """Run this step's filters on every agent's measurement (call once per step)."""
         if self.context is None:
             raise RuntimeError(f"{self.name}: call reset(context, seed) before act()")
         n, e = self.num_robots, self.num_entities
@@ -160,15 +180,43 @@ class MeasuredOrcaPolicy:
         if pairs:
             self.kinds = np.asarray(pairs[0][1].kinds)
         pos, vel = self._estimate(z.reshape(n * e, 2), mask.reshape(n * e))
-        pos, vel = pos.reshape(n, e, 2), vel.reshape(n, e, 2)
         margins = self._radius_margins()
-        margins = None if margins is None else margins.reshape(n, e)
         angles = draw_angles(self.rng, n, self.perturbation)
         robots = [m.robot for _, m in pairs]
         prefs = rotate(np.array([m.pref_velocity for _, m in pairs]).reshape(-1, 2), angles[robots])
+        return OrcaEstimates(
+            pairs=pairs,
+            positions=pos.reshape(n, e, 2),
+            velocities=vel.reshape(n, e, 2),
+            mask=mask,
+            margins=None if margins is None else margins.reshape(n, e),
+            pref_velocities=prefs,
+        )
+
+    def solve(
+        self,
+        estimates: OrcaEstimates,
+        pref_shift: dict[str, NDArray[np.float64]] | None = None,
+    ) -> dict[str, NDArray[np.float64]]:
+        """One ORCA command (2,) m/s per agent of ``estimates`` (of ``pref_shift`` if given).
+
+        ``pref_shift`` maps agents to a (2,) m/s shift of their (perturbed) preferred velocity;
+        with it, only those agents are solved. ``solve`` may be called more than once per
+        ``track``.
+        """
+        assert self.context is not None
+        pairs = zip(estimates.pairs, estimates.pref_velocities, strict=True)
+        if pref_shift is not None:
+            pairs = [((a, m), p + pref_shift[a]) for (a, m), p in pairs if a in pref_shift]
         params = self.context.scene.orca
+        pos, vel, mask, margins = (
+            estimates.positions,
+            estimates.velocities,
+            estimates.mask,
+            estimates.margins,
+        )
         commands = {}
-        for (agent, m), pref in zip(pairs, prefs, strict=True):
+        for (agent, m), pref in pairs:
             i = m.robot
             radii = np.array(m.radii, dtype=np.float64)
             if margins is not None:
@@ -190,3 +238,9 @@ class MeasuredOrcaPolicy:
                 self.obstacles,
             )
         return commands
+
+    def act(
+        self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
+    ) -> dict[str, NDArray[np.float64]]:
+        """One ORCA command (2,) m/s per agent in ``observations``, from its measurement."""
+        return self.solve(self.track(observations, infos))

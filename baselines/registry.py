@@ -9,6 +9,10 @@ A package adds a policy through the entry-point group ``orca_env.policies``, e.g
 The entry point loads a Policy class (called with the keyword arguments of
 :func:`make_policy`) or a zero-argument factory returning a Policy. A built-in name cannot be
 overridden: the built-in wins.
+
+Learned residual policies (``training.policy``, needs the ``[train]`` extra) are named
+``residual`` (the model the project ships) or ``residual:PATH`` (a saved model; loading one
+runs pickle, so only trusted files).
 """
 
 from __future__ import annotations
@@ -55,8 +59,24 @@ def policy_names() -> list[str]:
     return [*BUILTIN_POLICIES, *extra]
 
 
+RESIDUAL = "residual"
+"""Name of the learned residual family: ``residual`` or ``residual:PATH``."""
+
+
+def is_residual(name: str) -> bool:
+    """Whether ``name`` names a learned residual (``residual`` or ``residual:PATH``)."""
+    return name == RESIDUAL or name.startswith(RESIDUAL + ":")
+
+
+def is_policy_name(name: str) -> bool:
+    """Whether ``make_policy(name)`` can find ``name`` (a residual's file is checked later)."""
+    return is_residual(name) or name in policy_names()
+
+
 def make_policy(name: str, **kwargs: Any) -> Policy:
     """A new policy called ``name``; ``kwargs`` go to its constructor.
+
+    ``residual:PATH`` loads the saved residual at PATH, ``residual`` the shipped one.
 
     Raises:
         ValueError: an unknown name (the message lists the valid ones).
@@ -64,9 +84,23 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
     """
     if name in BUILTIN_POLICIES:
         return BUILTIN_POLICIES[name](**kwargs)
+    if is_residual(name):
+        try:
+            import stable_baselines3  # noqa: F401  (fail here, not in the middle of a load)
+
+            from training.policy import ResidualPolicy
+        except ImportError as err:
+            raise ImportError(
+                f"policy {name!r} needs the [train] extra (stable-baselines3, torch): {err}"
+            ) from err
+        path = name.partition(":")[2] or None
+        return ResidualPolicy(path, **kwargs)
     registered = _registered()
     if name not in registered:
-        raise ValueError(f"unknown policy {name!r}; valid policies: {policy_names()}")
+        raise ValueError(
+            f"unknown policy {name!r}; valid policies: {policy_names()} "
+            f"(and {RESIDUAL}[:PATH], a trained residual)"
+        )
     target = registered[name].load()
     if not callable(target):
         raise TypeError(f"entry point {name!r} ({registered[name].value}) is not callable")

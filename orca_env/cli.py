@@ -184,7 +184,7 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _check_names(scenes: list[str], policies: list[str]) -> None:
-    from baselines.registry import policy_names
+    from baselines.registry import is_policy_name, policy_names
     from orca_env.scenes import list_scenes
 
     for scene in scenes:
@@ -194,8 +194,11 @@ def _check_names(scenes: list[str], policies: list[str]) -> None:
                 "(or the path of a scene file)"
             )
     for policy in policies:
-        if policy not in policy_names():
-            raise SystemExit(f"orca-env: unknown policy {policy!r}; policies: {policy_names()}")
+        if not is_policy_name(policy):
+            raise SystemExit(
+                f"orca-env: unknown policy {policy!r}; policies: {policy_names()} "
+                "(and residual[:PATH], a trained residual)"
+            )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -358,7 +361,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench_cmd = sub.add_parser("bench", help="every scene x policy pair over N episodes")
     bench_cmd.add_argument("--scenes", nargs="+", default=None, help="default: the paper's three")
-    bench_cmd.add_argument("--policies", nargs="+", default=None, help="default: all")
+    bench_cmd.add_argument(
+        "--policies",
+        nargs="+",
+        default=None,
+        help="default: every built-in and registered one; residual[:PATH] for a trained residual",
+    )
     bench_cmd.add_argument("--episodes", type=int, default=20)
     bench_cmd.add_argument("--seed", type=int, default=0)
     bench_cmd.add_argument("--workers", type=int, default=1)

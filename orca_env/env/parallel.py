@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -34,6 +34,23 @@ PENALTY_TIME = 0.01
 """Penalty per step while the task is not done."""
 DANGER_DISTANCE = 0.1
 """m: clearance below which time counts as 'in danger' in the episode metrics."""
+
+
+class StepOutcome(NamedTuple):
+    """What the last step did to every robot, from the true state (for reward shaping).
+
+    Attributes:
+        progress: (N,) m toward the current target (arc length while orbiting).
+        contacts: kind (``robot``, ``static``, ``dynamic``) -> (N,) contact events started.
+        clearance: (N,) m, distance to the nearest thing after the step (negative: overlap).
+        finished: (N,) bool, completed the task in this step.
+    """
+
+    progress: NDArray[np.float64]
+    contacts: dict[str, NDArray[np.int64]]
+    clearance: NDArray[np.float64]
+    finished: NDArray[np.bool_]
+
 
 OPTIONS = (
     "num_robots",
@@ -76,7 +93,9 @@ class OrcaParallelEnv(ParallelEnv):
     ## Rewards
     Per robot and step: ``REWARD_PROGRESS`` per metre of progress toward its current target
     (arc length while orbiting), minus ``PENALTY_TIME``, minus ``PENALTY_COLLISION[kind]`` per
-    contact event, plus ``REWARD_DONE`` when it completes its task.
+    contact event, plus ``REWARD_DONE`` when it completes its task. The terms of the last step
+    are in ``env.last_step`` (a :class:`StepOutcome`; None after reset), for wrappers that
+    shape their own reward (the residual learner's, ``training.residual_env``).
 
     ## Starting State
     The scene's start positions (random scenes draw starts and goals from the episode's
@@ -207,6 +226,7 @@ class OrcaParallelEnv(ParallelEnv):
         n = self.scene.num_robots
         self.agents = list(self.possible_agents)
         self.num_steps = 0
+        self.last_step: StepOutcome | None = None
         self._history = np.zeros((n, self.history, 2))
         self._radii = self.world.entity_radii()
         self._speed_list = self.world.max_speed.tolist()
@@ -348,10 +368,12 @@ class OrcaParallelEnv(ParallelEnv):
         arc = (world.task_state.swept - old_swept) * scene.task.orbit_ring
         progress = np.where(orbiting, arc, progress)
         reward = REWARD_PROGRESS * progress - PENALTY_TIME
+        contacts = {}
         for kind, penalty in PENALTY_COLLISION.items():
-            events = getattr(result.contacts, kind)
+            contacts[kind] = events = getattr(result.contacts, kind)
             self._collisions[kind] += events
             reward -= penalty * events
+        self.last_step = StepOutcome(progress, contacts, result.clearance, result.finished)
         reward += REWARD_DONE * result.finished
         active = ~world.task_state.done | result.finished
         self._path_length += moved * active

@@ -29,14 +29,27 @@ def small_scene() -> Scene:
     goals = np.array([[1.5, 1.0], [1.5, 0.0], [1.5, -1.0]])
     square = np.array([[-0.2, -0.45], [0.2, -0.45], [0.2, -0.15], [-0.2, -0.15]])
     bouncer = DynamicObstacleSpec(
-        motion="bounce", radius=0.15, max_speed=0.8, start=np.array([0.0, 1.2]),
-        velocity=np.array([0.6, -0.3]), area=np.array([-2.0, -2.0, 2.0, 2.0]),
+        motion="bounce",
+        radius=0.15,
+        max_speed=0.8,
+        start=np.array([0.0, 1.2]),
+        velocity=np.array([0.6, -0.3]),
+        area=np.array([-2.0, -2.0, 2.0, 2.0]),
     )
     return Scene(
-        id="render_test", version=0, description="rendering test scene", source="<test>",
-        time_step=0.1, max_cycles=120, starts=starts, radius=0.1, max_speed=0.94,
+        id="render_test",
+        version=0,
+        description="rendering test scene",
+        source="<test>",
+        time_step=0.1,
+        max_cycles=120,
+        starts=starts,
+        radius=0.1,
+        max_speed=0.94,
         task=TaskSpec(kind="goto", goals=goals, goal_tolerance=0.05),
-        obstacles=(square,), dynamic_obstacles=(bouncer,), noise_std=0.0,
+        obstacles=(square,),
+        dynamic_obstacles=(bouncer,),
+        noise_std=0.0,
     )
 
 

@@ -1,0 +1,156 @@
+"""Training script end to end, save / load / evaluate round trip, the shipped model, SuperSuit."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.registry import is_policy_name, make_policy
+from orca_env.bench import bench, episode_seed
+from orca_env.cli import main as cli_main
+from training import residual
+from training.policy import SHIPPED_MODEL, ResidualPolicy, load_residual, model_paths
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A few hundred steps of PPO through the training script, with a 2-episode evaluation."""
+    out = tmp_path_factory.mktemp("residual")
+    args = ["--timesteps", "480", "--envs", "1", "--n-steps", "20", "--checkpoint-every", "240"]
+    args += ["--max-cycles", "15", "--val-episodes", "2", "--val-every", "240"]
+    args += ["--eval-episodes", "2", "--eval-workers", "1", "--out", str(out), "--no-progress"]
+    assert residual.main(args) == 0
+    return out
+
+
+def test_training_script_writes_model_curve_checkpoints_and_evaluation(trained: Path) -> None:
+    for name in ("model.zip", "model.json", "curve.csv", "curve.png", "eval.json", "eval.md"):
+        assert (trained / name).is_file(), name
+    assert list((trained / "checkpoints").glob("residual_*_steps.zip"))
+    assert list((trained / "tb").rglob("events.out.tfevents.*"))
+    meta = json.loads((trained / "model.json").read_text())
+    assert meta["algo"] == "ppo" and meta["seed"] == 0 and meta["timesteps"] >= 480
+    assert meta["residual"] == {"base": "orca_kf", "mode": "output", "max_correction": 0.5}
+    assert meta["command"].startswith("python -m training.residual --timesteps 480")
+    assert meta["disjoint_from_eval"] is True and meta["wall_time_s"] > 0
+    assert meta["disjoint_from_validation"] is True
+    validation = json.loads((trained / "validation.json").read_text())
+    assert len(validation) == len(meta["validation"]["candidates"]) >= 2
+    best = min(r["collision_rate"] for r in validation)
+    assert meta["validation"]["collision_rate"] == best
+    assert str(meta["selected_timesteps"]) in meta["validation"]["candidates"]
+    assert meta["machine"]["cpus"] >= 1 and "torch" in meta["machine"]
+    rows = json.loads((trained / "eval.json").read_text())
+    assert [r["policy"] for r in rows] == [
+        f"residual:{trained / 'model.zip'}",
+        "orca",
+        "orca_kf",
+        "orca_cvkf",
+    ]
+    assert all(r["episodes"] == 2 for r in rows)
+    curve = (trained / "curve.csv").read_text().splitlines()
+    assert curve[0] == "timesteps,mean_robot_return,collision_rate,dynamic_collision_rate,episodes"
+    assert len(curve) >= 2
+
+
+def test_training_seeds_skip_the_evaluation_seeds() -> None:
+    first = [residual.training_seed(0, c) for c in range(5)]
+    seeds = residual.training_seeds(0, exclude={first[1], first[3]})
+    assert [seeds(c) for c in range(3)] == [first[0], first[2], first[4]]
+    evaluation = {episode_seed(0, k) for k in range(200)}
+    assert not evaluation & {residual.training_seed(0, c) for c in range(5000)}
+
+
+def test_save_load_evaluate_round_trip(trained: Path) -> None:
+    model, meta = load_residual(trained / "model")
+    assert load_residual(trained / "model.zip")[0] is model  # cached per process
+    policy = make_policy(f"residual:{trained / 'model'}")
+    assert isinstance(policy, ResidualPolicy) and policy.metadata == meta
+    assert is_policy_name(f"residual:{trained}") and is_policy_name("residual")
+    spec = f"residual:{trained / 'model.zip'}"
+    short = {"max_cycles": 15}
+    one = bench(["scene3"], [spec], 2, seed=0, workers=1, options=short, progress=False)
+    two = bench(["scene3"], [spec], 2, seed=0, workers=2, options=short, progress=False)
+    assert one == two
+    saved = json.loads((trained / "eval.json").read_text())[0]
+    assert one[0] == saved  # the script's evaluation is the bench's, seed for seed
+
+
+def test_bench_command_takes_a_residual(trained: Path, tmp_path: Path) -> None:
+    out = tmp_path / "rows.json"
+    spec = f"residual:{trained / 'model'}"
+    args = ["bench", "--scenes", "scene3", "--policies", spec, "orca", "--episodes", "1"]
+    assert cli_main([*args, "--no-progress", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert [r["policy"] for r in rows] == [spec, "orca"]
+
+
+def test_missing_or_malformed_model_files_are_clear_errors(trained: Path, tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match=r"nothing\.zip does not exist"):
+        make_policy(f"residual:{tmp_path / 'nothing'}")
+    zip_path, json_path = model_paths(tmp_path / "bad")
+    zip_path.write_bytes((trained / "model.zip").read_bytes())
+    json_path.write_text(json.dumps({"algo": "dqn"}))
+    with pytest.raises(ValueError, match="field 'algo'"):
+        load_residual(tmp_path / "bad")
+    json_path.write_text(json.dumps({"algo": "ppo"}))
+    with pytest.raises(ValueError, match="field 'residual'"):
+        ResidualPolicy(tmp_path / "bad")
+
+
+def test_a_model_for_other_observations_is_a_clear_error(trained: Path) -> None:
+    policy = ResidualPolicy(trained / "model")
+    from baselines.rollout import run_episode
+    from orca_env.env.parallel import parallel_env
+
+    with pytest.raises(ValueError, match="takes observations of 68 floats"):
+        run_episode(parallel_env("scene3", k_nearest=2), policy, seed=0)
+
+
+def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None:
+    zip_path, json_path = model_paths(SHIPPED_MODEL)
+    assert zip_path.is_file() and json_path.is_file()
+    assert zip_path.stat().st_size < 1_000_000  # small
+    meta = json.loads(json_path.read_text())
+    for key in ("command", "seed", "wall_time_s", "machine", "timesteps", "training_episodes"):
+        assert key in meta, key
+    assert meta["scene"] == "scene3" and meta["disjoint_from_eval"] is True
+    assert meta["wall_time_s"] <= 45 * 60
+    policy = make_policy("residual")
+    assert isinstance(policy, ResidualPolicy) and policy.path == SHIPPED_MODEL
+    row = bench(["scene3"], ["residual"], 1, seed=0, workers=1, progress=False)[0]
+    assert row["episodes"] == 1 and row["fair"] is True
+
+
+def test_supersuit_tutorial_path_trains() -> None:
+    """The route users take from the PettingZoo + SB3 tutorial (DESIGN.md on SuperSuit)."""
+    import supersuit as ss
+    from stable_baselines3 import PPO
+
+    from orca_env.env.parallel import parallel_env
+
+    env = ss.black_death_v3(parallel_env("scene1", max_cycles=40))
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+    # No seed=: SuperSuit 3.11's ConcatVecEnv has no seed(), which PPO(seed=...) calls.
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, device="cpu")
+    model.learn(300)
+    assert model.num_timesteps >= 300
+    obs = venv.reset()
+    assert obs.shape == (12, 66) and np.isfinite(obs).all()
+
+
+def test_same_seed_trains_the_same_model(tmp_path: Path) -> None:
+    def train(out: Path) -> dict:
+        args = ["--timesteps", "240", "--envs", "1", "--n-steps", "20", "--max-cycles", "15"]
+        residual.main([*args, "--eval-episodes", "0", "--out", str(out), "--no-progress"])
+        model, _ = load_residual(out / "model")
+        return {k: v.numpy().copy() for k, v in model.policy.state_dict().items()}
+
+    first, second = train(tmp_path / "a"), train(tmp_path / "b")
+    assert first.keys() == second.keys()
+    for key in first:
+        np.testing.assert_array_equal(first[key], second[key])

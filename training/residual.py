@@ -1,0 +1,448 @@
+"""Train a residual on top of ORCA with Stable-Baselines3, then evaluate it with ``bench``.
+
+    python -m training.residual --scene scene3 --algo ppo --timesteps 2000000 --seed 0
+
+One policy for every robot (parameter sharing, :class:`training.vec_env.RobotSlotVecEnv`); the
+residual and the learner's reward are in :mod:`training.residual_env`. Writes into ``--out``:
+``model.zip`` + ``model.json`` (the model and how it was made), ``checkpoints/``, ``tb/``
+(TensorBoard: ``tensorboard --logdir OUT/tb``), ``curve.csv`` and ``curve.png`` (the training
+curve), and ``eval.json`` / ``eval.md``: the model beside ``orca``, ``orca_kf`` and
+``orca_cvkf`` on ``--eval-episodes`` episodes of bench seed ``--eval-seed``. With
+``--val-episodes``, the checkpoint with the fewest collisions on validation episodes (bench seed
+``--val-seed``) becomes the model (:func:`select_checkpoint`). Training episodes have seeds of
+their own stream (:func:`training_seed`), checked disjoint from the evaluation's and the
+validation's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orca_env.bench import bench, episode_seed, format_markdown
+from training.residual_env import BASES, MODES, ResidualConfig, ResidualParallelEnv
+
+EVAL_BASELINES = ("orca", "orca_kf", "orca_cvkf")
+"""Baselines evaluated beside the residual."""
+
+
+TRAINING_STREAM = 0x7472
+"""Mixed into every training episode's seed, so it never coincides with a bench seed's stream."""
+
+
+def training_seed(seed: int, episode: int) -> int:
+    """Seed of training episode ``episode`` of a run seeded with ``seed``."""
+    state = np.random.SeedSequence([TRAINING_STREAM, seed, episode]).generate_state(1, np.uint32)
+    return int(state[0])
+
+
+def training_seeds(seed: int, exclude: set[int]) -> Any:
+    """Seed of the c-th training episode: :func:`training_seed` values, skipping ``exclude``."""
+    drawn: list[int] = []
+    cursor = [0]
+
+    def seed_of(c: int) -> int:
+        while len(drawn) <= c:
+            s = training_seed(seed, cursor[0])
+            cursor[0] += 1
+            if s not in exclude:
+                drawn.append(s)
+        return drawn[c]
+
+    return seed_of
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m training.residual",
+        description="Train a residual correction on top of an ORCA baseline, then evaluate it.",
+    )
+    parser.add_argument("--scene", default="scene3", help="scene name or file (default scene3)")
+    parser.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="default ppo")
+    parser.add_argument(
+        "--timesteps", type=int, default=12_000_000, help="robot-steps to train (default 12M)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="training seed (model, episodes)")
+    parser.add_argument("--base", choices=BASES, default="orca_kf", help="baseline under it")
+    parser.add_argument("--mode", choices=MODES, default="output", help="where c goes")
+    parser.add_argument(
+        "--max-correction",
+        type=float,
+        default=0.5,
+        help="largest correction per axis, fraction of max speed (default 0.5)",
+    )
+    parser.add_argument("--envs", type=int, default=4, help="parallel environments (default 4)")
+    parser.add_argument("--noise", type=float, default=None, help="position noise std, m")
+    parser.add_argument(
+        "--max-cycles", type=int, default=None, help="episode length in steps (default: scene's)"
+    )
+    parser.add_argument("--out", default="runs/residual", help="output folder")
+    parser.add_argument(
+        "--checkpoint-every", type=int, default=250_000, help="robot-steps between checkpoints"
+    )
+    parser.add_argument(
+        "--eval-episodes", type=int, default=200, help="evaluation episodes (0: skip)"
+    )
+    parser.add_argument(
+        "--eval-seed", type=int, default=0, help="bench seed of the evaluation (default 0)"
+    )
+    parser.add_argument("--eval-workers", type=int, default=2, help="evaluation processes")
+    parser.add_argument(
+        "--val-episodes",
+        type=int,
+        default=0,
+        help="validation episodes per candidate checkpoint (0: keep the final model)",
+    )
+    parser.add_argument(
+        "--val-seed", type=int, default=1, help="bench seed of the validation (default 1)"
+    )
+    parser.add_argument(
+        "--val-every", type=int, default=1_000_000, help="robot-steps between candidates"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
+    parser.add_argument(
+        "--n-steps", type=int, default=128, help="PPO rollout steps per robot slot (default 128)"
+    )
+    return parser
+
+
+def make_model(args: argparse.Namespace, venv: Any, tb_dir: Path) -> Any:
+    """The SB3 algorithm for ``args.algo`` on ``venv`` (hyper-parameters documented here)."""
+    from stable_baselines3 import PPO, SAC
+
+    net = {"net_arch": [64, 64], "log_std_init": -1.0}
+    if args.algo == "ppo":
+        rollout = args.n_steps * venv.num_envs
+        batch = rollout // max(1, round(rollout / 1024))  # about 1024, dividing the rollout
+        return PPO(
+            "MlpPolicy",
+            venv,
+            learning_rate=args.learning_rate,
+            n_steps=args.n_steps,
+            batch_size=batch,
+            n_epochs=5,
+            gamma=0.99,
+            gae_lambda=0.95,
+            clip_range=0.2,
+            policy_kwargs=net,
+            tensorboard_log=str(tb_dir),
+            seed=args.seed,
+            device="cpu",
+            verbose=0,
+        )
+    return SAC(
+        "MlpPolicy",
+        venv,
+        learning_rate=args.learning_rate,
+        buffer_size=300_000,
+        learning_starts=5_000,
+        batch_size=256,
+        train_freq=1,
+        gradient_steps=2,
+        gamma=0.99,
+        policy_kwargs={"net_arch": [64, 64]},
+        tensorboard_log=str(tb_dir),
+        seed=args.seed,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def _curve_callback(every: int) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CurveCallback(BaseCallback):
+        """Every ``every`` robot-steps: mean robot return and episode collision rates so far."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.rows: list[dict[str, float]] = []
+            self._returns: list[float] = []
+            self._episodes: list[dict[str, Any]] = []
+            self._next = every
+
+        def _on_step(self) -> bool:
+            ended = {}  # every slot of an environment carries its episode's metrics: once each
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    self._returns.append(info["episode"]["r"])
+                metrics = info.get("episode_metrics")
+                if metrics is not None:
+                    ended[id(metrics)] = metrics
+            self._episodes.extend(ended.values())
+            if self.num_timesteps >= self._next and self._episodes:
+                self._next += every
+                self._record()
+            return True
+
+        def _on_training_end(self) -> None:
+            if self._episodes:
+                self._record()
+
+        def _record(self) -> None:
+            collided = [m["collided"] for m in self._episodes]
+            dynamic = [m["collisions"]["dynamic"] > 0 for m in self._episodes]
+            row = {
+                "timesteps": float(self.num_timesteps),
+                "mean_robot_return": float(np.mean(self._returns)) if self._returns else 0.0,
+                "collision_rate": float(np.mean(collided)),
+                "dynamic_collision_rate": float(np.mean(dynamic)),
+                "episodes": float(len(self._episodes)),
+            }
+            self.rows.append(row)
+            for key in ("mean_robot_return", "collision_rate", "dynamic_collision_rate"):
+                self.logger.record(f"residual/{key}", row[key])
+            self._returns, self._episodes = [], []
+
+    return CurveCallback()
+
+
+CURVE_WINDOW = 100
+"""Environment episodes in the moving average of the training-curve picture."""
+
+
+def _moving(values: list[float], weights: list[float], window: float) -> list[float]:
+    """Weighted moving average of ``values`` over the last ``window`` units of ``weights``."""
+    out = []
+    for i in range(len(values)):
+        total, acc, j = 0.0, 0.0, i
+        while j >= 0 and total < window:
+            total += weights[j]
+            acc += values[j] * weights[j]
+            j -= 1
+        out.append(acc / total if total else float("nan"))
+    return out
+
+
+def write_curve(rows: list[dict[str, float]], out: Path, title: str) -> None:
+    """``curve.csv`` (one row per record) and ``curve.png`` (moving averages) in ``out``."""
+    if not rows:
+        return
+    with (out / "curve.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["timesteps"] / 1e6 for r in rows]
+    weights = [r["episodes"] for r in rows]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.6))
+    returns = [r["mean_robot_return"] for r in rows]
+    ax1.plot(steps, returns, color="0.8", lw=0.6)
+    ax1.plot(steps, _moving(returns, weights, CURVE_WINDOW), color="C0")
+    ax1.set_xlabel("robot-steps (millions)")
+    ax1.set_ylabel("return per robot-episode")
+    for key, label, colour in (
+        ("collision_rate", "any collision", "C3"),
+        ("dynamic_collision_rate", "with a dynamic obstacle", "C1"),
+    ):
+        ax2.plot(steps, _moving([r[key] for r in rows], weights, CURVE_WINDOW), colour, label=label)
+    ax2.set_xlabel("robot-steps (millions)")
+    ax2.set_ylabel("episodes with a collision")
+    ax2.set_ylim(0, 1.02)
+    ax2.legend(loc="lower left")
+    fig.suptitle(f"{title}; stochastic policy, moving mean over {CURVE_WINDOW} episodes")
+    fig.tight_layout()
+    fig.savefig(out / "curve.png", dpi=110)
+    plt.close(fig)
+
+
+def machine() -> dict[str, Any]:
+    """What ran it: platform, CPUs, Python and library versions."""
+    import os
+
+    import stable_baselines3
+    import torch
+
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+def select_checkpoint(
+    args: argparse.Namespace,
+    out: Path,
+    metadata: dict[str, Any],
+    options: dict[str, Any],
+    start: float,
+) -> Path:
+    """Keep the candidate with the fewest validation collisions as ``OUT/model``.
+
+    Candidates: the checkpoints every ``--val-every`` robot-steps and the final model, each run
+    on ``--val-episodes`` episodes of bench seed ``--val-seed`` (disjoint from the training and
+    the evaluation episodes). Ranked by collision rate, then dynamic-collision rate, then
+    collisions per robot-episode. Writes ``OUT/validation.json``; returns the model's path.
+    """
+    import shutil
+
+    from training.policy import model_paths
+
+    saved = sorted(
+        (int(p.stem.split("_")[1]), p) for p in (out / "checkpoints").glob("residual_*_steps.zip")
+    )
+    every = max(1, round(args.val_every / args.checkpoint_every))
+    candidates = dict(saved[every - 1 :: every])
+    final = out / "model.zip"
+    candidates[int(metadata["timesteps"])] = final
+    for steps, zip_path in candidates.items():
+        if zip_path != final:
+            sidecar = {**metadata, "timesteps": steps, "checkpoint_of": str(final)}
+            model_paths(zip_path)[1].write_text(json.dumps(sidecar, indent=2) + "\n")
+    policies = [f"residual:{zip_path}" for zip_path in candidates.values()]
+    rows = bench(
+        [args.scene],
+        policies,
+        args.val_episodes,
+        seed=args.val_seed,
+        workers=args.eval_workers,
+        options=options,
+        progress=not args.no_progress,
+    )
+    ranked = sorted(
+        zip(candidates, rows, strict=True),
+        key=lambda c: (
+            c[1]["collision_rate"],
+            c[1]["dynamic_collision_rate"],
+            c[1]["collisions_per_robot_episode"],
+        ),
+    )
+    best_steps, best_row = ranked[0]
+    chosen = candidates[best_steps]
+    print(format_markdown(rows))
+    print(f"selected the model after {best_steps} robot-steps")
+    if chosen != final:
+        shutil.copyfile(final, out / "model_final.zip")
+        shutil.copyfile(chosen, final)
+    metadata = {
+        **metadata,
+        "selected_timesteps": best_steps,
+        "validation": {
+            "seed": args.val_seed,
+            "episodes": args.val_episodes,
+            "collision_rate": best_row["collision_rate"],
+            "candidates": {
+                str(s): r["collision_rate"] for s, r in zip(candidates, rows, strict=True)
+            },
+        },
+        "wall_time_with_selection_s": round(time.perf_counter() - start, 1),
+    }
+    model_paths(final)[1].write_text(json.dumps(metadata, indent=2) + "\n")
+    (out / "validation.json").write_text(json.dumps(rows, indent=2) + "\n")
+    return final
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if args.timesteps <= 0 or args.envs <= 0 or args.eval_episodes < 0:
+        raise SystemExit("--timesteps and --envs must be > 0, --eval-episodes >= 0")
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
+    from training.policy import save_residual
+    from training.vec_env import RobotSlotVecEnv
+
+    torch.set_num_threads(1)
+    config = ResidualConfig(base=args.base, mode=args.mode, max_correction=args.max_correction)
+    options: dict[str, Any] = {}
+    if args.noise is not None:
+        options["noise_std"] = args.noise
+    if args.max_cycles is not None:
+        options["max_cycles"] = args.max_cycles
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    eval_seeds = {episode_seed(args.eval_seed, k) for k in range(args.eval_episodes)}
+    val_seeds = {episode_seed(args.val_seed, k) for k in range(args.val_episodes)}
+    if eval_seeds & val_seeds:
+        raise SystemExit("--val-seed and --eval-seed give overlapping episodes: pick another")
+    seeds = training_seeds(args.seed, eval_seeds | val_seeds)
+    venv = RobotSlotVecEnv(
+        [lambda: ResidualParallelEnv(args.scene, config, **options)] * args.envs,
+        episode_seeds=seeds,
+    )
+    model = make_model(args, venv, out / "tb")
+    slots = venv.num_envs
+    curve = _curve_callback(max(slots * args.n_steps, 10_000))
+    checkpoints = CheckpointCallback(
+        max(args.checkpoint_every // slots, 1), str(out / "checkpoints"), name_prefix="residual"
+    )
+    print(
+        f"training {args.algo} on {args.scene}: {args.envs} environments x {venv.robots} robots "
+        f"= {slots} slots, {args.timesteps} robot-steps, base {config.base}, mode {config.mode}"
+    )
+    start = time.perf_counter()
+    model.learn(
+        args.timesteps,
+        callback=CallbackList([curve, checkpoints]),
+        progress_bar=not args.no_progress,
+        tb_log_name=args.algo,
+    )
+    wall = time.perf_counter() - start
+    episodes = venv.episodes_started
+    used = {seeds(c) for c in range(episodes)}
+    metadata = {
+        "algo": args.algo,
+        "residual": {
+            "base": config.base,
+            "mode": config.mode,
+            "max_correction": config.max_correction,
+        },
+        "scene": args.scene,
+        "options": options,
+        "command": "python -m training.residual " + " ".join(shlex.quote(a) for a in argv),
+        "seed": args.seed,
+        "timesteps": int(model.num_timesteps),
+        "training_episodes": episodes,
+        "training_episode_seeds": f"training_seed({args.seed}, c), c = 0 .. (eval's skipped)",
+        "eval_seed": args.eval_seed,
+        "disjoint_from_eval": not used & eval_seeds,
+        "disjoint_from_validation": not used & val_seeds,
+        "wall_time_s": round(wall, 1),
+        "machine": machine(),
+    }
+    path = save_residual(model, out / "model", metadata)
+    venv.close()
+    write_curve(curve.rows, out, f"{args.algo} residual on {args.scene} ({config.mode} mode)")
+    print(f"trained in {wall / 60:.1f} min ({episodes} episodes); wrote {path}")
+    if args.val_episodes:
+        path = select_checkpoint(args, out, metadata, options, start)
+    if args.eval_episodes:
+        policies = [f"residual:{path}", *EVAL_BASELINES]
+        rows = bench(
+            [args.scene],
+            policies,
+            args.eval_episodes,
+            seed=args.eval_seed,
+            workers=args.eval_workers,
+            options=options,
+            progress=not args.no_progress,
+        )
+        table = format_markdown(rows)
+        print(table)
+        (out / "eval.json").write_text(json.dumps(rows, indent=2) + "\n")
+        (out / "eval.md").write_text(table + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
