@@ -209,12 +209,8 @@ class MeasuredOrcaPolicy:
         if pref_shift is not None:
             pairs = [((a, m), p + pref_shift[a]) for (a, m), p in pairs if a in pref_shift]
         params = self.context.scene.orca
-        pos, vel, mask, margins = (
-            estimates.positions,
-            estimates.velocities,
-            estimates.mask,
-            estimates.margins,
-        )
+        e = estimates
+        pos, vel, mask, margins = e.positions, e.velocities, e.mask, e.margins
         commands = {}
         for (agent, m), pref in pairs:
             i = m.robot

@@ -101,7 +101,7 @@ class ResidualPolicy:
         self.model, self.metadata = load_residual(self.path)
         try:
             self.config = ResidualConfig(**self.metadata["residual"])
-        except (KeyError, TypeError) as err:
+        except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{model_paths(self.path)[1]}: field 'residual': {err}") from None
         self.controller = ResidualController(self.config)
         self.size = int(self.model.observation_space.shape[0])

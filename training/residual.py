@@ -279,6 +279,25 @@ def machine() -> dict[str, Any]:
     }
 
 
+def _bench(
+    args: argparse.Namespace,
+    policies: list[str],
+    episodes: int,
+    seed: int,
+    options: dict[str, Any],
+) -> list[dict[str, Any]]:
+    """Bench rows of ``policies`` on ``args.scene`` (``--eval-workers`` processes)."""
+    return bench(
+        [args.scene],
+        policies,
+        episodes,
+        seed=seed,
+        workers=args.eval_workers,
+        options=options,
+        progress=not args.no_progress,
+    )
+
+
 def select_checkpoint(
     args: argparse.Namespace,
     out: Path,
@@ -309,15 +328,7 @@ def select_checkpoint(
             sidecar = {**metadata, "timesteps": steps, "checkpoint_of": str(final)}
             model_paths(zip_path)[1].write_text(json.dumps(sidecar, indent=2) + "\n")
     policies = [f"residual:{zip_path}" for zip_path in candidates.values()]
-    rows = bench(
-        [args.scene],
-        policies,
-        args.val_episodes,
-        seed=args.val_seed,
-        workers=args.eval_workers,
-        options=options,
-        progress=not args.no_progress,
-    )
+    rows = _bench(args, policies, args.val_episodes, args.val_seed, options)
     ranked = sorted(
         zip(candidates, rows, strict=True),
         key=lambda c: (
@@ -428,15 +439,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         path = select_checkpoint(args, out, metadata, options, start)
     if args.eval_episodes:
         policies = [f"residual:{path}", *EVAL_BASELINES]
-        rows = bench(
-            [args.scene],
-            policies,
-            args.eval_episodes,
-            seed=args.eval_seed,
-            workers=args.eval_workers,
-            options=options,
-            progress=not args.no_progress,
-        )
+        rows = _bench(args, policies, args.eval_episodes, args.eval_seed, options)
         table = format_markdown(rows)
         print(table)
         (out / "eval.json").write_text(json.dumps(rows, indent=2) + "\n")
