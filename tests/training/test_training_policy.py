@@ -154,3 +154,26 @@ def test_same_seed_trains_the_same_model(tmp_path: Path) -> None:
     assert first.keys() == second.keys()
     for key in first:
         np.testing.assert_array_equal(first[key], second[key])
+
+
+def test_scripts_train_repeats_the_shipped_models_command() -> None:
+    import shlex
+
+    root = Path(__file__).resolve().parents[2]
+    script = (root / "scripts" / "train").read_text()
+    default = script[script.index("set -- ") + len("set -- ") : script.index("\nfi")]
+    default_args = shlex.split(default.replace("\\\n", " "))
+    meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
+    shipped_args = shlex.split(meta["command"])[3:]  # after "python -m training.residual"
+    parser = residual.build_parser()
+    ours, shipped = vars(parser.parse_args(default_args)), vars(parser.parse_args(shipped_args))
+    ours.pop("no_progress"), shipped.pop("no_progress")  # the progress bar only
+    assert ours == shipped
+
+
+def test_orbit_speed_script(capsys: pytest.CaptureFixture[str]) -> None:
+    from training import orbit_speed
+
+    assert orbit_speed.main(["--policies", "orca_kf", "--episodes", "1"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line == "orca_kf episode 0: median radius 0.819 m, speed 0.500 m/s"
