@@ -1,6 +1,6 @@
 """Train a residual on top of ORCA with Stable-Baselines3, then evaluate it with ``bench``.
 
-    python -m training.residual --scene scene3 --algo ppo --timesteps 2000000 --seed 0
+    python -m training.residual --scene scene3 --algo ppo --timesteps 12000000 --seed 0
 
 One policy for every robot (parameter sharing, :class:`training.vec_env.RobotSlotVecEnv`); the
 residual and the learner's reward are in :mod:`training.residual_env`. Writes into ``--out``:
@@ -23,7 +23,7 @@ import platform
 import shlex
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,7 @@ EVAL_BASELINES = ("orca", "orca_kf", "orca_cvkf")
 
 
 TRAINING_STREAM = 0x7472
-"""Mixed into every training episode's seed, so it never coincides with a bench seed's stream."""
+"""Mixed into every training episode's seed: a stream of its own, apart from bench seeds'."""
 
 
 def training_seed(seed: int, episode: int) -> int:
@@ -46,7 +46,7 @@ def training_seed(seed: int, episode: int) -> int:
     return int(state[0])
 
 
-def training_seeds(seed: int, exclude: set[int]) -> Any:
+def training_seeds(seed: int, exclude: set[int]) -> Callable[[int], int]:
     """Seed of the c-th training episode: :func:`training_seed` values, skipping ``exclude``."""
     drawn: list[int] = []
     cursor = [0]
