@@ -272,7 +272,10 @@ class ResidualParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() after the episode ended: call reset()")
-        checked = check_actions(actions, self.agents)
+        unknown = sorted(set(actions) - set(self.possible_agents))
+        if unknown:
+            raise ValueError(f"residual actions for unknown agents: {unknown}")
+        checked = check_actions(actions, self.agents)  # finished robots' actions are ignored
         commands = self.controller.commands(checked)
         acting = self.agents
         observations, env_rewards, terminations, truncations, infos = self.env.step(commands)

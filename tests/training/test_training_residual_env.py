@@ -131,6 +131,8 @@ def test_bad_actions_are_errors_naming_the_robot(action: object, message: str) -
     del actions["robot_4"]
     with pytest.raises(ValueError, match="no residual action for robot_4"):
         env.step(actions)
+    with pytest.raises(ValueError, match=r"unknown agents: \['robot_99'\]"):
+        env.step({**actions, "robot_4": np.zeros(2), "robot_99": np.zeros(2)})
 
 
 def test_reward_is_the_documented_sum_of_terms() -> None:
