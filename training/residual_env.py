@@ -46,7 +46,7 @@ from pettingzoo import ParallelEnv
 from baselines.base import PolicyContext, context_of
 from baselines.orca_common import MeasuredOrcaPolicy
 from baselines.registry import make_policy
-from orca_env.env.parallel import OrcaParallelEnv, parallel_env
+from orca_env.env.parallel import OrcaParallelEnv, check_action, parallel_env
 from orca_env.scenes.spec import Scene
 
 MODES = ("output", "preferred")
@@ -115,30 +115,6 @@ class ResidualConfig:
             raise ValueError(f"max_correction must be in (0, 2], got {self.max_correction}")
 
 
-def check_actions(actions: dict[str, Any], agents: list[str]) -> dict[str, NDArray[np.float64]]:
-    """The actions of ``agents`` as (2,) float64 arrays clipped to [-1, 1].
-
-    Raises:
-        ValueError: a missing agent, or an action that is not 2 finite numbers (names the robot).
-    """
-    out = {}
-    for agent in agents:
-        if agent not in actions:
-            raise ValueError(f"no residual action for {agent}")
-        try:
-            a = np.asarray(actions[agent], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"residual action of {agent} must be 2 numbers, got {actions[agent]!r}"
-            ) from None
-        if a.shape != (2,):
-            raise ValueError(f"residual action of {agent} must have shape (2,), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"residual action of {agent} is not finite: {a.tolist()}")
-        out[agent] = np.clip(a, -1.0, 1.0)
-    return out
-
-
 class ResidualController:
     """The base policy plus the residual's observation and action maps, for one episode.
 
@@ -155,6 +131,8 @@ class ResidualController:
         self.base = base
         self._estimates = None
         self._base_velocities: dict[str, NDArray[np.float64]] = {}
+        self.last_actions: dict[str, NDArray[np.float64]] = {}
+        """The last :meth:`commands` call's actions, checked and clipped to [-1, 1]."""
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
         """Start an episode (the base's filters and perturbation seeded with ``seed``)."""
@@ -179,14 +157,22 @@ class ResidualController:
         return self._base_velocities
 
     def commands(self, actions: dict[str, Any]) -> dict[str, NDArray[np.float64]]:
-        """Velocity commands (2,) m/s for the agents of ``actions`` (all observed last)."""
+        """Velocity commands (2,) m/s for the agents of ``actions`` (all observed last).
+
+        Actions outside [-1, 1]² are clipped; ValueError naming the robot for one that is not 2
+        finite numbers.
+        """
         if self._estimates is None:
             raise RuntimeError("ResidualController: call observe() before commands()")
         speeds = {agent: m.max_speed for agent, m in self._estimates.pairs}
         unknown = sorted(set(actions) - set(speeds))
         if unknown:
             raise ValueError(f"residual actions for agents not observed this step: {unknown}")
-        checked = check_actions(actions, list(actions))
+        checked = {
+            agent: np.clip(check_action(agent, a, "residual action"), -1.0, 1.0)
+            for agent, a in actions.items()
+        }
+        self.last_actions = checked
         scale = self.config.max_correction
         corrections = {a: checked[a] * (scale * speeds[a]) for a in checked}
         if self.config.mode == "preferred":
@@ -275,8 +261,12 @@ class ResidualParallelEnv(ParallelEnv):
         unknown = sorted(set(actions) - set(self.possible_agents))
         if unknown:
             raise ValueError(f"residual actions for unknown agents: {unknown}")
-        checked = check_actions(actions, self.agents)  # finished robots' actions are ignored
-        commands = self.controller.commands(checked)
+        missing = [agent for agent in self.agents if agent not in actions]
+        if missing:
+            raise ValueError(f"no residual action for {missing[0]}")
+        # Finished robots' actions are ignored.
+        commands = self.controller.commands({agent: actions[agent] for agent in self.agents})
+        checked = self.controller.last_actions
         acting = self.agents
         observations, env_rewards, terminations, truncations, infos = self.env.step(commands)
         outcome = self.env.last_step

@@ -68,6 +68,22 @@ OPTIONS = (
 """Keyword options every scene accepts (see :class:`OrcaParallelEnv`)."""
 
 
+def check_action(agent: str, action: Any, what: str = "action") -> NDArray[np.float64]:
+    """``action`` as a (2,) float64 array; ValueError naming ``agent`` unless 2 finite numbers.
+
+    ``what`` names the kind of action in the message (``"residual action"`` for the learner's).
+    """
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} of {agent} must be 2 numbers, got {action!r}") from None
+    if a.shape != (2,):
+        raise ValueError(f"{what} of {agent} must have shape (2,), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{what} of {agent} is not finite: {a.tolist()}")
+    return a
+
+
 class OrcaParallelEnv(ParallelEnv):
     """Robots on a scene of "An Active Obstacle Avoidance Method", or a classic ORCA benchmark.
 
@@ -326,16 +342,7 @@ class OrcaParallelEnv(ParallelEnv):
         if missing:
             raise ValueError(f"no action for {missing}")
         for agent in acting:
-            action = actions[agent]
-            try:
-                a = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"action of {agent} must be 2 numbers, got {action!r}") from None
-            if a.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,), got {a.shape}")
-            if not np.isfinite(a).all():
-                raise ValueError(f"action of {agent} is not finite: {a.tolist()}")
-            commands[self.agent_name_mapping[agent]] = a
+            commands[self.agent_name_mapping[agent]] = check_action(agent, actions[agent])
         return commands
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
