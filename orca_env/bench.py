@@ -15,16 +15,7 @@ from typing import Any
 
 import numpy as np
 
-SCENE_OPTIONS = (
-    "num_robots",
-    "noise_std",
-    "sensing_range",
-    "dynamics",
-    "obstacle_speed",
-    "time_step",
-    "max_cycles",
-)
-"""Environment options a bench or run may set (see :class:`orca_env.OrcaParallelEnv`)."""
+from orca_env.scenes.loader import SCENE_OPTIONS  # the environment options a bench may set
 
 
 def episode_seed(seed: int, episode: int) -> int:

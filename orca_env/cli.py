@@ -150,15 +150,9 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
 
 def _scene_options(args: argparse.Namespace) -> dict:
     """The environment options given on the command line (unset ones are left out)."""
-    names = {
-        "num_robots": "num_robots",
-        "noise": "noise_std",
-        "sensing_range": "sensing_range",
-        "dynamics": "dynamics",
-        "obstacle_speed": "obstacle_speed",
-        "time_step": "time_step",
-        "max_cycles": "max_cycles",
-    }
+    from orca_env.scenes.loader import SCENE_OPTIONS
+
+    names = {("noise" if key == "noise_std" else key): key for key in SCENE_OPTIONS}  # --noise
     return {
         key: getattr(args, flag) for flag, key in names.items() if getattr(args, flag) is not None
     }

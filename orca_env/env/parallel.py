@@ -20,6 +20,7 @@ from orca_env.env.observations import (
     observation_size,
 )
 from orca_env.scenes import load_scene, tasks
+from orca_env.scenes.loader import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
 from orca_env.world import World
 from orca_env.world.sensing import measure
@@ -52,19 +53,7 @@ class StepOutcome(NamedTuple):
     finished: NDArray[np.bool_]
 
 
-OPTIONS = (
-    "num_robots",
-    "noise_std",
-    "sensing_range",
-    "dynamics",
-    "obstacle_speed",
-    "time_step",
-    "max_cycles",
-    "render_mode",
-    "k_nearest",
-    "k_static",
-    "history",
-)
+OPTIONS = (*SCENE_OPTIONS, "render_mode", "k_nearest", "k_static", "history")
 """Keyword options every scene accepts (see :class:`OrcaParallelEnv`)."""
 
 

@@ -176,6 +176,18 @@ def list_scenes() -> list[str]:
     return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
 
 
+SCENE_OPTIONS = (
+    "num_robots",
+    "noise_std",
+    "sensing_range",
+    "dynamics",
+    "obstacle_speed",
+    "time_step",
+    "max_cycles",
+)
+"""The options :func:`load_scene` applies to a scene (its keyword arguments)."""
+
+
 def load_scene(
     scene: str | os.PathLike[str],
     *,
