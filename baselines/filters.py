@@ -17,7 +17,9 @@ Three trackers:
   ``K = p / (p + sigma^2)``, ``x <- x + K (y - x)``, ``p <- (1 - K) p``. ``process_var = 0`` is
   Eq. 8 literally: p -> 0, K -> 0 and the estimate freezes into the running mean of all
   measurements (useless for anything that moves). ``process_var = q > 0`` adds the missing
-  prediction step ``p <- p + q`` (a random-walk model), the smallest change that tracks.
+  prediction step ``p <- p + q`` (a random-walk model), the smallest change that tracks; with
+  a ``displacement`` per track the prediction also moves the estimate (``x <- x + d``), which
+  is how ``orca_kf``'s ``predicted`` reading uses what is known before the measurement.
 * :class:`ConstantVelocityKalman`: state (x, y, vx, vy), constant-velocity model with
   white-acceleration noise (integrated as the environment integrates), position measurements;
   gives velocity too.
@@ -85,20 +87,29 @@ class PositionKalman:
     Args:
         num_tracks: T.
         measurement_var: sigma², m² per axis (the sensor's; the paper: 1 cm² = 1e-4 m²).
-        process_var: q, m² per step, added to p before each update (``p <- p + q``). 0 is Eq. 8
-            literally (freezes into the running mean, see the module docstring).
+        process_var: q, m² per step (a scalar or (T,), one per track), added to p before each
+            update (``p <- p + q``). 0 is Eq. 8 literally (freezes into the running mean, see
+            the module docstring), unless a displacement is given to :meth:`step`.
 
     A new track starts at its first measurement with ``p = sigma²`` (the variance of one
     measurement), so the literal filter's estimate is exactly the running mean. ``step``
     returns estimates (T, 2) m and ``fresh`` (T,) bool; ``variance`` (T,) holds p, m².
     """
 
-    def __init__(self, num_tracks: int, measurement_var: float, process_var: float = 0.0) -> None:
-        if measurement_var < 0 or process_var < 0:
-            raise ValueError("measurement_var and process_var must be >= 0")
+    def __init__(
+        self,
+        num_tracks: int,
+        measurement_var: float,
+        process_var: float | NDArray[np.float64] = 0.0,
+    ) -> None:
+        if measurement_var < 0:
+            raise ValueError("measurement_var must be >= 0")
         self.num_tracks = int(num_tracks)
         self.measurement_var = max(float(measurement_var), MIN_MEASUREMENT_VAR)
-        self.process_var = float(process_var)
+        q = np.broadcast_to(np.asarray(process_var, dtype=np.float64), (self.num_tracks,))
+        if not (np.isfinite(q).all() and (q >= 0).all()):
+            raise ValueError("process_var must be finite and >= 0")
+        self.process_var = q.copy()
         self.estimates = np.zeros((self.num_tracks, 2))
         self.variance = np.zeros(self.num_tracks)
         self.active = np.zeros(self.num_tracks, dtype=bool)
@@ -106,7 +117,7 @@ class PositionKalman:
     @property
     def literal(self) -> bool:
         """True when this is Eq. 8 as printed (no process noise)."""
-        return self.process_var == 0.0
+        return not self.process_var.any()
 
     def reset(self) -> None:
         """Forget every track."""
@@ -115,15 +126,26 @@ class PositionKalman:
         self.active[...] = False
 
     def step(
-        self, z: NDArray[np.float64], mask: NDArray[np.bool_]
+        self,
+        z: NDArray[np.float64],
+        mask: NDArray[np.bool_],
+        displacement: NDArray[np.float64] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Predict (``p += q``) and update every measured track with ``z``; start new ones."""
+        """Predict and update every measured track with ``z``; start new ones.
+
+        The prediction moves each estimate by ``displacement`` (T, 2) m, what is known of the
+        track's motion since the last step (None: no motion model, the random walk), and
+        grows its variance by ``process_var`` (``p += q``), the variance of that prediction's
+        error.
+        """
         z, mask = _check_step(z, mask, self.num_tracks)
         fresh = mask & ~self.active
         cont = mask & self.active
         r = self.measurement_var
-        p = self.variance[cont] + self.process_var
+        p = self.variance[cont] + self.process_var[cont]
         gain = p / (p + r)
+        if displacement is not None:
+            self.estimates[cont] += np.asarray(displacement, dtype=np.float64)[cont]
         self.estimates[cont] += gain[:, None] * (z[cont] - self.estimates[cont])
         self.variance[cont] = (1.0 - gain) * p
         self.estimates[fresh] = z[fresh]

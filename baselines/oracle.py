@@ -6,9 +6,19 @@ faces; report it only as the ceiling, never ranked with the others. ``needs_true
 True, so :func:`baselines.base.context_of` hands it the world.
 
 One solver call per step for all robots: true positions, true velocities (the robots' executed
-ones, the obstacles' last-step ones), preferred velocities from the task on the true positions,
-the scene's ORCA parameters, share 0.5 against robots and full responsibility (1.0, the
-paper's Eq. 5) against dynamic obstacles.
+ones), preferred velocities from the task on the true positions, the scene's ORCA parameters,
+share 0.5 against robots and full responsibility (1.0, the paper's Eq. 5) against dynamic
+obstacles and parked robots. What makes it an upper bound rather than one more ORCA variant:
+
+* ``preview`` (default True): the dynamic obstacles enter with the velocity they will have
+  after this step (their scripted motion is part of the true state), not the last one. A
+  constant-velocity prediction from the last step fails in the one step where an obstacle
+  reverses or reflects beside a robot; told the next velocity, ORCA reacts in that step.
+* ``hard_noncooperative`` (default True): when the half-planes are infeasible, linear program 3
+  keeps the lines against dynamic obstacles and parked robots hard, as it keeps static edges,
+  instead of relaxing them like the lines against robots that will yield.
+* ``margin`` (m, default 0) is added to every robot's radius in the solver, as for the
+  measured-state ORCA policies.
 
 Symmetry breaking: each preferred velocity is turned by a random angle of at most
 ``perturbation`` rad (default 0.05), drawn per robot and step from the generator seeded in
@@ -33,15 +43,29 @@ class OrcaOraclePolicy:
 
     Args:
         perturbation: rad, symmetry-breaking turn of the preferred velocity (0: off).
+        margin: m added to every robot's radius in the solver (0: none).
+        preview: give ORCA the dynamic obstacles' next velocities (True) or their last ones.
+        hard_noncooperative: keep lines against non-cooperative entities hard in LP 3.
     """
 
     name: ClassVar[str] = "orca_oracle"
     needs_true_state: ClassVar[bool] = True
 
-    def __init__(self, perturbation: float = PERTURBATION_ANGLE) -> None:
+    def __init__(
+        self,
+        perturbation: float = PERTURBATION_ANGLE,
+        margin: float = 0.0,
+        preview: bool = True,
+        hard_noncooperative: bool = True,
+    ) -> None:
         if not np.isfinite(perturbation) or perturbation < 0:
             raise ValueError(f"perturbation must be a finite angle >= 0 (rad), got {perturbation}")
+        if not np.isfinite(margin) or margin < 0:
+            raise ValueError(f"margin must be finite and >= 0 (m), got {margin}")
         self.perturbation = float(perturbation)
+        self.margin = float(margin)
+        self.preview = bool(preview)
+        self.hard_noncooperative = bool(hard_noncooperative)
         self.world: Any = None
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
@@ -69,7 +93,13 @@ class OrcaOraclePolicy:
             world.goals,
         )
         pref = rotate(pref, draw_angles(self.rng, n, self.perturbation))
-        out = solve(world.orca_inputs(pref, dynamic_share=1.0))
+        upcoming = world.next_dynamic_velocities() if self.preview else None
+        inputs = world.orca_inputs(pref, dynamic_share=1.0, dynamic_velocities=upcoming)
+        radius = inputs.radius.copy()
+        radius[:n] += self.margin
+        out = solve(
+            inputs._replace(radius=radius, hard_noncooperative=self.hard_noncooperative)
+        )
         index = {name: i for i, name in enumerate(self.context.entity_names[:n])}
         commands = {}
         for agent in observations:

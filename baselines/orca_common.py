@@ -8,9 +8,11 @@ from the measurements is the subclass's business (:meth:`MeasuredOrcaPolicy._est
 is the responsibility share against dynamic obstacles (``dynamic_share``: 0.5 is ORCA's
 reciprocity, 1.0 the paper's Eq. 5), and any margin added to the radii the solver sees
 (:meth:`MeasuredOrcaPolicy._radius_margins`; collisions are still judged on the true radii).
-``safety_margin`` (m, default 0: the paper has none) adds a fixed margin to the robot's own
-radius, against robots, dynamic obstacles and static edges alike. Preferred velocities get the
-seeded random turn of :mod:`baselines.perturbation` to break symmetric deadlocks.
+``margin`` (m, default 0: the paper has none) adds a fixed margin to the robot's own
+radius, against robots, dynamic obstacles and static edges alike. Parked robots (kind 2) are
+avoided with full responsibility and taken to be at rest, by every variant: they will not
+yield. Preferred velocities get the seeded random turn of :mod:`baselines.perturbation` to
+break symmetric deadlocks.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from baselines.helpers import measurements_of
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.solver import SolverInputs, solve_agent
-from orca_env.env.observations import KIND_DYNAMIC, Measurement
+from orca_env.env.observations import KIND_DYNAMIC, KIND_PARKED, Measurement
 from orca_env.scenes.spec import OrcaParams
 
 
@@ -43,6 +45,7 @@ def orca_command(
     params: OrcaParams,
     time_step: float,
     obstacles: PreparedObstacles,
+    hard_noncooperative: bool = False,
 ) -> NDArray[np.float64]:
     """The (2,) velocity (m/s) ORCA picks for entity ``robot`` from one robot's estimates.
 
@@ -51,16 +54,21 @@ def orca_command(
         positions, velocities: (E, 2) estimated entity positions (m) and velocities (m/s);
             ``positions[robot]`` is the robot's own estimate, ``velocities[robot]`` is ignored.
         visible: (E,) bool, the entities to avoid (``robot`` itself is skipped).
-        radii: (E,) m. kinds: (E,) 0 robot, 1 dynamic obstacle.
+        radii: (E,) m. kinds: (E,) 0 robot, 1 dynamic obstacle, 2 parked robot (avoided with
+            full responsibility and taken to be at rest: it will not yield).
         own_velocity: (2,) m/s, the velocity the half-planes are built from (the last command).
         pref_velocity: (2,) m/s.
         max_speed: m/s. dynamic_share: share of u against dynamic obstacles (0.5 or 1.0).
         params: the scene's ORCA parameters. time_step: s. obstacles: the prepared static map.
+        hard_noncooperative: keep the lines against non-cooperative entities hard in
+            linearProgram3 (see :func:`orca_env.orca_velocities`).
     """
     avoid = visible.copy()
     avoid[robot] = False
     idx = np.concatenate(((robot,), np.flatnonzero(avoid)))
     vel = velocities[idx]
+    parked = kinds[idx] == KIND_PARKED
+    vel[parked] = 0.0
     vel[0] = own_velocity
     pref = vel.copy()
     pref[0] = pref_velocity
@@ -71,13 +79,14 @@ def orca_command(
         pref_velocities=np.ascontiguousarray(pref, dtype=np.float64),
         radius=np.ascontiguousarray(radii[idx], dtype=np.float64),
         max_speed=np.full(k, float(max_speed)),
-        share=np.where(kinds[idx] == KIND_DYNAMIC, float(dynamic_share), 0.5),
+        share=np.select([kinds[idx] == KIND_DYNAMIC, parked], [float(dynamic_share), 1.0], 0.5),
         time_step=float(time_step),
         neighbor_dist=float(params.neighbor_dist),
         max_neighbors=int(params.max_neighbors),
         time_horizon=float(params.time_horizon),
         time_horizon_obst=float(params.time_horizon_obst),
         obstacles=obstacles,
+        hard_noncooperative=bool(hard_noncooperative),
     )
     return solve_agent(inputs, 0)
 
@@ -107,7 +116,9 @@ class MeasuredOrcaPolicy:
     Args:
         perturbation: rad, largest random turn of each preferred velocity per robot and step
             (symmetry breaking, :mod:`baselines.perturbation`); 0 turns it off.
-        safety_margin: m, added to the robot's own radius in the solver (0: none).
+        margin: m, added to the robot's own radius in the solver (0: none).
+        hard_noncooperative: keep the lines against dynamic obstacles and parked robots hard
+            in linearProgram3 (default False, RVO2's: every agent line is relaxed).
 
     Subclasses set ``name``, ``dynamic_share`` and implement ``_reset_estimator`` and
     ``_estimate`` (and may override ``_radius_margins``). ``act`` must be called once per
@@ -121,14 +132,18 @@ class MeasuredOrcaPolicy:
     dynamic_share: ClassVar[float] = 0.5
 
     def __init__(
-        self, perturbation: float = PERTURBATION_ANGLE, safety_margin: float = 0.0
+        self,
+        perturbation: float = PERTURBATION_ANGLE,
+        margin: float = 0.0,
+        hard_noncooperative: bool = False,
     ) -> None:
         if not np.isfinite(perturbation) or perturbation < 0:
             raise ValueError(f"perturbation must be a finite angle >= 0 (rad), got {perturbation}")
-        if not np.isfinite(safety_margin) or safety_margin < 0:
-            raise ValueError(f"safety_margin must be finite and >= 0 (m), got {safety_margin}")
+        if not np.isfinite(margin) or margin < 0:
+            raise ValueError(f"margin must be finite and >= 0 (m), got {margin}")
         self.perturbation = float(perturbation)
-        self.safety_margin = float(safety_margin)
+        self.margin = float(margin)
+        self.hard_noncooperative = bool(hard_noncooperative)
         self.context: PolicyContext | None = None
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
@@ -156,7 +171,8 @@ class MeasuredOrcaPolicy:
 
         ``z`` (T, 2) holds every robot's measurements of every entity (row ``i * E + e``),
         ``mask`` (T,) which were measured this step (rows of robots that do not act are False);
-        ``self.kinds`` (E,) holds this step's entity kinds (``measurement.kinds``).
+        ``self.kinds`` (E,) holds this step's entity kinds (``measurement.kinds``) and
+        ``self.own_commands`` (N, 2) each robot's last executed command (odometry), m/s.
         """
         raise NotImplementedError
 
@@ -174,9 +190,11 @@ class MeasuredOrcaPolicy:
         pairs = measurements_of(observations, infos)
         z = np.zeros((n, e, 2))
         mask = np.zeros((n, e), dtype=bool)
+        self.own_commands = np.zeros((n, 2))
         for _, m in pairs:
             z[m.robot] = m.positions
             mask[m.robot] = m.visible
+            self.own_commands[m.robot] = m.command
         if pairs:
             self.kinds = np.asarray(pairs[0][1].kinds)
         pos, vel = self._estimate(z.reshape(n * e, 2), mask.reshape(n * e))
@@ -217,7 +235,7 @@ class MeasuredOrcaPolicy:
             radii = np.array(m.radii, dtype=np.float64)
             if margins is not None:
                 radii += margins[i]
-            radii[i] += self.safety_margin
+            radii[i] += self.margin
             commands[agent] = orca_command(
                 i,
                 pos[i],
@@ -232,6 +250,7 @@ class MeasuredOrcaPolicy:
                 params,
                 m.time_step,
                 self.obstacles,
+                self.hard_noncooperative,
             )
         return commands
 

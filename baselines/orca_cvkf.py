@@ -30,7 +30,7 @@ first version of scene3, whose dynamic obstacles also crossed the orbit region):
   obstacle track, 2.8 cm for a new one; about 0 without noise). It matters most: without it
   (8 / 2 m/s²) scene1 had 4 robot events, scene3 164 / 20 / 221, circle (seeds 0-4) 82 robot
   events; with it 0, 6 / 0 / 55 and 0. For comparison ``orca`` had 100 / 14 / 200 on scene3
-  and ``orca`` with a fixed 2 cm ``safety_margin`` 12 / 0 / 77. 0 turns it off.
+  and ``orca`` with a fixed 2 cm ``margin`` 12 / 0 / 77. 0 turns it off.
 * ``init_speed_std`` = ``INIT_SPEED_STD`` = 1 m/s: a new track starts at its measurement, at
   rest, with this velocity uncertainty (covers the robots' and the obstacles' 0.94 m/s).
 
@@ -79,7 +79,8 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
         margin_sigmas: radius margin in 2-D position standard deviations (0: none).
         init_speed_std: m/s, velocity uncertainty of a new track.
         perturbation: rad, symmetry-breaking turn of the preferred velocity (0: off).
-        safety_margin: m, a fixed margin added to the own radius on top (default 0).
+        margin: m, a fixed margin added to the own radius on top (default 0).
+        hard_noncooperative: keep lines against non-cooperative entities hard in LP 3.
     """
 
     name: ClassVar[str] = "orca_cvkf"
@@ -93,9 +94,10 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
         margin_sigmas: float = MARGIN_SIGMAS,
         init_speed_std: float = INIT_SPEED_STD,
         perturbation: float = PERTURBATION_ANGLE,
-        safety_margin: float = 0.0,
+        margin: float = 0.0,
+        hard_noncooperative: bool = False,
     ) -> None:
-        super().__init__(perturbation, safety_margin)
+        super().__init__(perturbation, margin, hard_noncooperative)
         self.accel_std_robot = _check("accel_std_robot", accel_std_robot, "m/s²")
         self.accel_std_dynamic = _check("accel_std_dynamic", accel_std_dynamic, "m/s²")
         self.margin_sigmas = _check("margin_sigmas", margin_sigmas, "standard deviations")

@@ -1,5 +1,12 @@
 """Policies by name: the built-in ones and those other packages register.
 
+A policy is named by a SPEC: ``NAME`` or ``NAME:key=value[,key=value...]``, e.g. ``orca``,
+``orca:margin=0.05``, ``orca_kf:literal=true`` or ``orca_cvkf:margin_sigmas=0,margin=0.02``.
+The options are keyword arguments of the policy's constructor (:func:`parse_policy_spec`:
+``true`` / ``false`` become bools, then ints, floats, else the string); one the constructor
+does not take is an error that lists the ones it does. Every place that takes a policy name
+(:func:`make_policy`, the bench, the ``orca-env`` commands) takes a spec.
+
 A package adds a policy through the entry-point group ``orca_env.policies``, e.g. in its
 ``pyproject.toml``::
 
@@ -7,16 +14,19 @@ A package adds a policy through the entry-point group ``orca_env.policies``, e.g
     my_policy = "my_package.policies:MyPolicy"
 
 The entry point loads a Policy class (called with the keyword arguments of
-:func:`make_policy`) or a zero-argument factory returning a Policy. A built-in name cannot be
-overridden: the built-in wins.
+:func:`make_policy` and the spec's options) or a factory returning a Policy. A built-in name
+cannot be overridden: the built-in wins.
 
 Learned residual policies (``training.policy``, needs the ``[train]`` extra) are named
 ``residual`` (the model the project ships) or ``residual:PATH`` (a saved model; loading one
-runs pickle, so only trusted files).
+runs pickle, so only trusted files). For ``residual`` everything after the colon is the path:
+it takes no other options.
 """
 
 from __future__ import annotations
 
+import inspect
+import numbers
 from importlib.metadata import EntryPoint, entry_points
 from typing import Any
 
@@ -62,49 +72,253 @@ def policy_names() -> list[str]:
 RESIDUAL = "residual"
 """Name of the learned residual family: ``residual`` or ``residual:PATH``."""
 
+SPEC_FORM = "NAME or NAME:key=value[,key=value...]"
+"""The form of a policy spec, for messages."""
+
 
 def is_residual(name: str) -> bool:
     """Whether ``name`` names a learned residual (``residual`` or ``residual:PATH``)."""
     return name == RESIDUAL or name.startswith(RESIDUAL + ":")
 
 
+def _parse_value(text: str) -> Any:
+    """``true`` / ``false`` (any case) -> bool, then int, then float, else the string."""
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_policy_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``(NAME, options)`` of a spec ``NAME`` or ``NAME:key=value[,key=value...]``.
+
+    Values: ``true`` / ``false`` (any case) -> bool, else an int, else a float, else the
+    string (spaces around keys and values are dropped). For ``residual`` everything after the
+    colon is a model path: ``residual:PATH`` -> ``("residual", {"path": "PATH"})``. Whether
+    NAME is a known policy is not checked here.
+
+    Raises:
+        ValueError: no name, an empty option list, a part that is not ``key=value``, an empty
+            key or value, or a key given twice (the message names the spec and the part).
+    """
+    name, colon, rest = spec.partition(":")
+    if not name:
+        raise ValueError(f"policy spec {spec!r}: no policy name (the form is {SPEC_FORM})")
+    if name == RESIDUAL:
+        return name, ({"path": rest} if rest else {})
+    if not colon:
+        return name, {}
+    if not rest:
+        raise ValueError(f"policy spec {spec!r}: no options after ':' (the form is {SPEC_FORM})")
+    options: dict[str, Any] = {}
+    for part in rest.split(","):
+        key, equals, text = (s.strip() for s in part.partition("="))
+        if not equals or not key or not text:
+            raise ValueError(
+                f"policy spec {spec!r}: part {part!r} is not key=value (the form is {SPEC_FORM})"
+            )
+        if not key.isidentifier():
+            raise ValueError(f"policy spec {spec!r}: part {part!r}: {key!r} is not an option name")
+        if key in options:
+            raise ValueError(f"policy spec {spec!r}: part {part!r}: option {key!r} given twice")
+        options[key] = _parse_value(text)
+    return name, options
+
+
+def _format_value(key: str, value: Any) -> str:
+    """``value`` as a spec writes it, such that :func:`parse_policy_spec` reads it back."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if (
+        isinstance(value, str)
+        and value.strip() == value
+        and not set(value) & {",", "=", ":"}
+        and _parse_value(value) == value
+    ):
+        return value
+    raise ValueError(f"option {key}={value!r} cannot be written in a policy spec")
+
+
+def format_policy_spec(name: str, options: dict[str, Any] | None = None) -> str:
+    """The spec of policy ``name`` with ``options``: the inverse of :func:`parse_policy_spec`.
+
+    Raises:
+        ValueError: a value a spec cannot hold (e.g. a string with ``,``), or a ``residual``
+            option other than ``path``.
+    """
+    options = dict(options or {})
+    if name == RESIDUAL:
+        if set(options) - {"path"}:
+            raise ValueError(
+                f"policy {RESIDUAL!r} takes no options in a spec (only {RESIDUAL}:PATH), got "
+                f"{sorted(set(options) - {'path'})}"
+            )
+        return f"{RESIDUAL}:{options['path']}" if options.get("path") else RESIDUAL
+    if not options:
+        return name
+    return name + ":" + ",".join(f"{k}={_format_value(k, v)}" for k, v in options.items())
+
+
+def with_policy_options(spec: str, **options: Any) -> str:
+    """``spec`` with ``options`` added (or replacing those it has), e.g.
+    ``with_policy_options("orca:margin=0.1", margin=0.2) == "orca:margin=0.2"``.
+
+    Raises:
+        ValueError: an unknown policy, or an option its constructor does not take (the
+            message lists those it does; a ``residual`` takes none).
+    """
+    name, current = parse_policy_spec(spec)
+    if name == RESIDUAL and options:
+        raise ValueError(
+            f"policy spec {spec!r}: {RESIDUAL!r} takes no option {sorted(options)[0]!r} "
+            f"(everything after '{RESIDUAL}:' is a model path)"
+        )
+    merged = {**current, **options}
+    result = format_policy_spec(name, merged)
+    _check_options(result, name, policy_class(spec), merged)
+    return result
+
+
 def is_policy_name(name: str) -> bool:
-    """Whether ``make_policy(name)`` can find ``name`` (a residual's file is checked later)."""
-    return is_residual(name) or name in policy_names()
+    """Whether ``make_policy(name)`` can find the policy: ``name`` is a spec whose NAME is
+    known (a residual's file and the spec's options are checked by :func:`make_policy`)."""
+    return is_residual(name) or name.partition(":")[0] in policy_names()
 
 
-def make_policy(name: str, **kwargs: Any) -> Policy:
-    """A new policy called ``name``; ``kwargs`` go to its constructor.
+def _unknown(name: str, spec: str) -> ValueError:
+    where = "" if spec == name else f" (in spec {spec!r})"
+    return ValueError(
+        f"unknown policy {name!r}{where}; valid policies: {policy_names()} "
+        f"(and {RESIDUAL}[:PATH], a trained residual)"
+    )
+
+
+def _residual_class() -> type:
+    try:
+        from training.policy import ResidualPolicy
+    except ImportError as err:
+        raise ImportError(
+            f"policy {RESIDUAL!r} needs the [train] extra (stable-baselines3, torch): {err}"
+        ) from err
+    return ResidualPolicy
+
+
+def policy_class(spec: str) -> Any:
+    """What builds the policy of ``spec``, not called: the class of a built-in, the loaded
+    target of an entry point (a class or a factory), ``training.policy.ResidualPolicy`` for
+    ``residual[:PATH]`` (imported here; no model is loaded).
+
+    Raises:
+        ValueError: a malformed spec or an unknown name (the message lists the valid ones).
+    """
+    name, _ = parse_policy_spec(spec)
+    if name in BUILTIN_POLICIES:
+        return BUILTIN_POLICIES[name]
+    if name == RESIDUAL:
+        return _residual_class()
+    registered = _registered()
+    if name not in registered:
+        raise _unknown(name, spec)
+    return registered[name].load()
+
+
+def _accepted_options(target: Any) -> list[str] | None:
+    """The keyword arguments ``target`` takes, or None when it takes any (``**kwargs``) or its
+    signature cannot be read."""
+    try:
+        signature = inspect.signature(target)
+    except (TypeError, ValueError):
+        return None
+    names = []
+    for p in signature.parameters.values():
+        if p.kind is inspect.Parameter.VAR_KEYWORD:
+            return None
+        if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY):
+            names.append(p.name)
+    return names
+
+
+def policy_options(spec: str) -> list[str] | None:
+    """The option names the policy of ``spec`` takes (its constructor's keyword arguments),
+    or None when it takes any; nothing is built."""
+    return _accepted_options(policy_class(spec))
+
+
+def _check_options(spec: str, name: str, target: Any, options: dict[str, Any]) -> None:
+    accepted = _accepted_options(target)
+    if accepted is None:
+        return
+    for key in options:
+        if key not in accepted:
+            takes = f"its options: {', '.join(accepted)}" if accepted else "it takes none"
+            raise ValueError(f"policy spec {spec!r}: {name!r} has no option {key!r}; {takes}")
+
+
+def reads_true_state(spec: str) -> bool:
+    """The ``needs_true_state`` flag of the policy of ``spec``, read from its class without
+    building it (only an entry-point factory, which has no such flag, is called)."""
+    flag = getattr(policy_class(spec), "needs_true_state", None)
+    if isinstance(flag, bool):
+        return flag
+    return bool(make_policy(spec).needs_true_state)
+
+
+def _build(spec: str, target: Any, options: dict[str, Any], kwargs: dict[str, Any]) -> Any:
+    """``target(**options, **kwargs)``; a ValueError names the spec when it has options."""
+    try:
+        return target(**options, **kwargs)
+    except ValueError as err:
+        if not options:
+            raise
+        raise ValueError(f"policy spec {spec!r}: {err}") from err
+
+
+def make_policy(spec: str, **kwargs: Any) -> Policy:
+    """A new policy of ``spec`` (``NAME`` or ``NAME:key=value[,...]``): the spec's options and
+    ``kwargs`` go to its constructor as keyword arguments.
 
     ``residual:PATH`` loads the saved residual at PATH, ``residual`` the shipped one.
 
     Raises:
-        ValueError: an unknown name (the message lists the valid ones).
+        ValueError: a malformed spec, an unknown name (the message lists the valid ones), a
+            spec option the constructor does not take (the message lists those it does), a
+            value it rejects, or an option given both in the spec and in ``kwargs``.
         TypeError: an entry point that does not give a Policy.
     """
+    name, options = parse_policy_spec(spec)
+    both = sorted(options.keys() & kwargs.keys())
+    if both:
+        raise ValueError(
+            f"policy spec {spec!r}: option {both[0]!r} given both in the spec and as a keyword"
+        )
     if name in BUILTIN_POLICIES:
-        return BUILTIN_POLICIES[name](**kwargs)
-    if is_residual(name):
+        cls = BUILTIN_POLICIES[name]
+        _check_options(spec, name, cls, options)
+        return _build(spec, cls, options, kwargs)
+    if name == RESIDUAL:
         try:
             import stable_baselines3  # noqa: F401  (fail here, not in the middle of a load)
-
-            from training.policy import ResidualPolicy
         except ImportError as err:
             raise ImportError(
-                f"policy {name!r} needs the [train] extra (stable-baselines3, torch): {err}"
+                f"policy {spec!r} needs the [train] extra (stable-baselines3, torch): {err}"
             ) from err
-        path = name.partition(":")[2] or None
-        return ResidualPolicy(path, **kwargs)
+        return _residual_class()(**options, **kwargs)
     registered = _registered()
     if name not in registered:
-        raise ValueError(
-            f"unknown policy {name!r}; valid policies: {policy_names()} "
-            f"(and {RESIDUAL}[:PATH], a trained residual)"
-        )
+        raise _unknown(name, spec)
     target = registered[name].load()
     if not callable(target):
         raise TypeError(f"entry point {name!r} ({registered[name].value}) is not callable")
-    policy = target(**kwargs)
+    _check_options(spec, name, target, options)
+    policy = _build(spec, target, options, kwargs)
     if not isinstance(policy, Policy):
         raise TypeError(
             f"entry point {name!r} ({registered[name].value}) gave {type(policy).__name__}, "

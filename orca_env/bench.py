@@ -25,7 +25,11 @@ def episode_seed(seed: int, episode: int) -> int:
 
 @dataclass(frozen=True)
 class EpisodeJob:
-    """One episode to run: scene, policy and options by name, so it pickles to a worker."""
+    """One episode to run: scene, policy and options by name, so it pickles to a worker.
+
+    ``policy`` is a policy spec: ``NAME`` or ``NAME:key=value[,key=value...]`` (see
+    :mod:`baselines.registry`), e.g. ``orca:margin=0.05``.
+    """
 
     scene: str
     policy: str
@@ -36,7 +40,8 @@ class EpisodeJob:
 def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
     """Run one episode to its end; returns the env's episode metrics plus ``seed``, ``robots``.
 
-    With ``record`` the result also holds the env (key ``"env"``) for plots and recordings.
+    The policy is built from the job's spec (its options go to the constructor). With
+    ``record`` the result also holds the env (key ``"env"``) for plots and recordings.
     """
     from baselines.registry import make_policy
     from baselines.rollout import run_episode as rollout
@@ -71,27 +76,38 @@ def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[s
 
     Keys: ``scene``, ``policy``, ``fair`` (False for policies that read the true state),
     ``episodes``, ``collision_rate`` (fraction of episodes with at least one robot collision of
-    any kind), ``collision_rate_ci95`` (Wilson), ``collisions_per_robot_episode`` (events per
-    robot and episode), ``collision_kinds`` (robot / static / dynamic event counts, summed),
-    ``dynamic_collision_rate`` (fraction of episodes with a collision with a dynamic obstacle)
-    and its ``_ci95``, ``success_rate`` (fraction of episodes where every robot completed),
-    ``mean_completion_time`` (s, mean over robots that completed), ``extra_time`` (s, mean over
-    completed robots of the time beyond their straight-line optimum at max speed),
+    any kind), ``collision_rate_ci95`` (Wilson), ``collision_rate_1mm`` (fraction of episodes
+    with an overlap deeper than 1 mm) and its ``_ci95``, ``max_penetration`` (m, the deepest
+    overlap over the episodes and kinds, >= 0), ``collisions_per_robot_episode`` (events per
+    robot and episode), ``collision_kinds`` (``robot`` / ``static`` / ``dynamic`` event counts,
+    summed; ``robot_1mm`` / ``static_1mm`` / ``dynamic_1mm``, the events deeper than 1 mm;
+    ``robot_max_penetration`` / ``static_max_penetration`` / ``dynamic_max_penetration``, m,
+    the deepest overlap of that kind), ``dynamic_collision_rate`` (fraction of episodes with a
+    collision with a dynamic obstacle) and its ``_ci95``, ``dynamic_collision_rate_1mm``
+    (deeper than 1 mm) and its ``_ci95``, ``success_rate`` (fraction of episodes where every
+    robot completed), ``mean_completion_time`` (s, mean over robots that completed),
+    ``extra_time`` (s, mean over completed robots of the time beyond their straight-line
+    optimum at max speed),
     ``path_length_ratio`` (mean over completed robots of path length / straight-line optimum),
     ``min_separation`` (m, the smallest clearance between a robot and anything over all
     episodes; negative means overlap), ``mean_min_separation`` (m, mean over episodes),
     ``danger_time`` (s per robot-episode closer than 0.1 m to anything), ``stuck_rate``
     (fraction of robot-episodes not done at truncation).
     """
-    from baselines.registry import make_policy
+    from baselines.registry import reads_true_state
 
     n_episodes = len(episodes)
     robots = sum(e["robots"] for e in episodes)
     collided = sum(e["collided"] for e in episodes)
+    collided_1mm = sum(e["collided_1mm"] for e in episodes)
     dynamic_hit = sum(e["collisions"]["dynamic"] > 0 for e in episodes)
-    kinds = {
-        k: int(sum(e["collisions"][k] for e in episodes)) for k in ("robot", "static", "dynamic")
-    }
+    dynamic_hit_1mm = sum(e["collisions_1mm"]["dynamic"] > 0 for e in episodes)
+    names = ("robot", "static", "dynamic")
+    kinds: dict[str, Any] = {k: int(sum(e["collisions"][k] for e in episodes)) for k in names}
+    events = sum(kinds.values())
+    depth = {k: max((float(e["max_penetration"][k]) for e in episodes), default=0.0) for k in names}
+    kinds.update({f"{k}_1mm": int(sum(e["collisions_1mm"][k] for e in episodes)) for k in names})
+    kinds.update({f"{k}_max_penetration": depth[k] for k in names})
     times, extra, ratio = [], [], []
     for e in episodes:
         speed = e.get("max_speed", 1.0)
@@ -105,14 +121,19 @@ def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[s
     return {
         "scene": scene,
         "policy": policy,
-        "fair": not make_policy(policy).needs_true_state,
+        "fair": not reads_true_state(policy),  # the class flag; nothing is built
         "episodes": n_episodes,
         "collision_rate": collided / n_episodes if n_episodes else 0.0,
         "collision_rate_ci95": wilson_interval(collided, n_episodes),
-        "collisions_per_robot_episode": sum(kinds.values()) / robots if robots else 0.0,
+        "collision_rate_1mm": collided_1mm / n_episodes if n_episodes else 0.0,
+        "collision_rate_1mm_ci95": wilson_interval(collided_1mm, n_episodes),
+        "max_penetration": max(0.0, *depth.values()),
+        "collisions_per_robot_episode": events / robots if robots else 0.0,
         "collision_kinds": kinds,
         "dynamic_collision_rate": dynamic_hit / n_episodes if n_episodes else 0.0,
         "dynamic_collision_rate_ci95": wilson_interval(dynamic_hit, n_episodes),
+        "dynamic_collision_rate_1mm": dynamic_hit_1mm / n_episodes if n_episodes else 0.0,
+        "dynamic_collision_rate_1mm_ci95": wilson_interval(dynamic_hit_1mm, n_episodes),
         "success_rate": sum(e["success"] for e in episodes) / n_episodes if n_episodes else 0.0,
         "mean_completion_time": float(np.mean(times)) if times else None,
         "extra_time": float(np.mean(extra)) if extra else None,
@@ -133,13 +154,21 @@ def bench(
     options: dict[str, Any] | None = None,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """Every scene x policy pair over ``episodes`` episodes; one row per pair (see summarize)."""
+    """Every scene x policy pair over ``episodes`` episodes; one row per pair (see summarize).
+
+    ``policies`` are specs (``NAME`` or ``NAME:key=value[,...]``); a row's ``policy`` is the
+    whole spec, so two variants of one policy are two rows.
+
+    Raises:
+        ValueError: an unknown scene or policy, a malformed spec or an option the policy does
+            not take, before any episode runs.
+    """
     from baselines.registry import make_policy
     from orca_env.scenes import load_scene
 
     opts = dict(options or {})
-    for name in policies:
-        make_policy(name)  # unknown names fail here, before any work
+    for spec in policies:
+        make_policy(spec)  # unknown names and bad options fail here, before any work
     for name in scenes:
         load_scene(name, **{k: v for k, v in opts.items() if k in SCENE_OPTIONS})
     jobs = [
@@ -181,13 +210,14 @@ def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[
 def format_markdown(rows: list[dict[str, Any]]) -> str:
     """A markdown table of bench rows (unfair entries marked with an asterisk)."""
     head = (
-        "| scene | policy | episodes | collision rate [95 % CI] | dynamic collisions | "
-        "collisions / robot-episode | robot / static / dynamic | success | mean completion "
-        "(s) | min separation (m) | stuck |"
+        "| scene | policy | episodes | collision rate [95 % CI] | collision rate > 1 mm [95 % "
+        "CI] | dynamic collisions | collisions / robot-episode | robot / static / dynamic | "
+        "success | mean completion (s) | min separation (m) | max depth (mm) | stuck |"
     )
-    lines = [head, "|---|---|---:|---|---:|---:|---|---:|---:|---:|---:|"]
+    lines = [head, "|---|---|---:|---|---|---:|---:|---|---:|---:|---:|---:|---:|"]
     for r in rows:
         low, high = r["collision_rate_ci95"]
+        low_1mm, high_1mm = r["collision_rate_1mm_ci95"]
         k = r["collision_kinds"]
         completion = (
             "-" if r["mean_completion_time"] is None else f"{r['mean_completion_time']:.2f}"
@@ -195,10 +225,12 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
         name = r["policy"] + ("" if r["fair"] else " *")
         lines.append(
             f"| {r['scene']} | {name} | {r['episodes']} | {r['collision_rate']:.3f} "
-            f"[{low:.3f}, {high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
+            f"[{low:.3f}, {high:.3f}] | {r['collision_rate_1mm']:.3f} "
+            f"[{low_1mm:.3f}, {high_1mm:.3f}] | {r['dynamic_collision_rate']:.3f} | "
             f"{r['collisions_per_robot_episode']:.3f} | {k['robot']} / {k['static']} / "
             f"{k['dynamic']} | {r['success_rate']:.3f} | {completion} | "
-            f"{r['min_separation']:.3f} | {r['stuck_rate']:.3f} |"
+            f"{r['min_separation']:.3f} | {1000 * r['max_penetration']:.1f} | "
+            f"{r['stuck_rate']:.3f} |"
         )
     if any(not r["fair"] for r in rows):
         lines.append("\n\\* reads the true state: an upper bound, not a fair entry.")
@@ -208,6 +240,7 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
 SWEEP_PARAMETERS = {
     "obstacle_speed_ratio": "dynamic obstacles' max speed / robots' max speed",
     "noise_std": "position noise standard deviation per axis (m)",
+    "margin": "safety margin added to each robot's own radius by the policy (m)",
 }
 """Parameters :func:`sweep` can vary, with their axis labels."""
 
@@ -221,29 +254,52 @@ def sweep(
     seed: int = 0,
     workers: int = 1,
     progress: bool = True,
+    options: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Bench rows of ``scene`` for every value of ``parameter`` (each row gains ``parameter``
     and ``value``). ``obstacle_speed_ratio`` is the dynamic obstacles' speed in units of the
-    robots' max speed; ``noise_std`` is in metres."""
+    robots' max speed; ``noise_std`` is in metres; ``margin`` (m) is set (or replaced) in
+    every policy spec's options (``orca`` runs as ``orca:margin=VALUE``), and the rows keep
+    the spec as given, one line per policy in :func:`plot_sweep`. ``options`` are environment
+    options for every run (the swept one wins).
+
+    Raises:
+        ValueError: an unknown parameter, scene or policy, or (``margin``) a policy that
+            takes no ``margin`` option, before any episode runs.
+    """
+    from baselines.registry import make_policy, with_policy_options
     from orca_env.scenes import load_scene
 
     if parameter not in SWEEP_PARAMETERS:
         raise ValueError(f"parameter must be one of {sorted(SWEEP_PARAMETERS)}, got {parameter!r}")
-    robot_speed = load_scene(scene).max_speed
+    opts = dict(options or {})
+    given = list(policies)
+    if parameter == "margin":
+        variants = [[with_policy_options(p, margin=float(v)) for p in given] for v in values]
+        for spec in dict.fromkeys(s for specs in variants for s in specs):
+            make_policy(spec)  # a bad margin value fails here, before any work
+    else:
+        variants = [given for _ in values]
+    scene_options = {k: v for k, v in opts.items() if k in SCENE_OPTIONS}
+    robot_speed = load_scene(scene, **scene_options).max_speed
     rows = []
-    for value in values:
+    for value, specs in zip(values, variants, strict=True):
+        run_options = dict(opts)
         if parameter == "obstacle_speed_ratio":
-            options = {"obstacle_speed": float(value) * robot_speed}
-        else:
-            options = {"noise_std": float(value)}
-        for row in bench([scene], policies, episodes, seed, workers, options, progress):
-            rows.append({**row, "parameter": parameter, "value": float(value)})
+            run_options["obstacle_speed"] = float(value) * robot_speed
+        elif parameter == "noise_std":
+            run_options["noise_std"] = float(value)
+        found = bench([scene], specs, episodes, seed, workers, run_options, progress)
+        for spec, row in zip(given, found, strict=True):
+            rows.append({**row, "policy": spec, "parameter": parameter, "value": float(value)})
     return rows
 
 
 SWEEP_METRICS = {
     "collision_rate": "collision rate (episodes with any collision)",
     "dynamic_collision_rate": "episodes with a collision with a dynamic obstacle",
+    "collision_rate_1mm": "collision rate, overlaps deeper than 1 mm",
+    "dynamic_collision_rate_1mm": "episodes with a dynamic obstacle overlap deeper than 1 mm",
 }
 """Rates :func:`plot_sweep` can draw (each has a ``_ci95`` interval in the rows)."""
 

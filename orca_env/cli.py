@@ -9,6 +9,9 @@ import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import get_args
+
+from orca_env.scenes.spec import FinishedKind
 
 
 def _cmd_perf(args: argparse.Namespace) -> int:
@@ -175,10 +178,19 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--time-step", type=float, default=None, help="s")
     parser.add_argument("--max-cycles", type=int, default=None, help="steps")
+    parser.add_argument(
+        "--finished-robots",
+        choices=list(get_args(FinishedKind)),
+        default=None,
+        help="what a robot does once done: parked (default), cooperative (the old behaviour), "
+        "rvo2 (keeps avoiding)",
+    )
 
 
 def _check_names(scenes: list[str], policies: list[str]) -> None:
-    from baselines.registry import is_policy_name, policy_names
+    """Exit with a one-line message on an unknown scene, or an unknown policy, a malformed
+    policy spec or an option (or value) the policy does not take."""
+    from baselines.registry import is_policy_name, is_residual, make_policy, policy_names
     from orca_env.scenes import list_scenes
 
     for scene in scenes:
@@ -193,6 +205,11 @@ def _check_names(scenes: list[str], policies: list[str]) -> None:
                 f"orca-env: unknown policy {policy!r}; policies: {policy_names()} "
                 "(and residual[:PATH], a trained residual)"
             )
+        if not is_residual(policy):  # a residual's model is loaded once, later
+            try:
+                make_policy(policy)  # the spec's options and their values
+            except (ValueError, TypeError) as err:
+                raise SystemExit(f"orca-env: {err}") from None
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -260,12 +277,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from baselines.registry import policy_names
+    from baselines.registry import BUILTIN_POLICIES
     from orca_env.bench import EpisodeJob, bench, episode_seed, format_markdown, run_episode
     from orca_env.env.rendering import trajectory_figure
 
     scenes = ["scene1", "scene2", "scene3"]
-    policies = [p for p in policy_names() if p in _BUILTIN_ORDER]
+    policies = list(BUILTIN_POLICIES)  # every built-in, in the registry's order
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(
@@ -300,11 +317,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from baselines.registry import policy_names
+    from baselines.registry import policy_names, policy_options, with_policy_options
     from orca_env.bench import plot_sweep, sweep
 
-    policies = args.policies or policy_names()
+    policies = args.policies
+    if not policies and args.parameter == "margin":  # those that take a margin
+        takes = {p: policy_options(p) for p in policy_names()}  # None: takes any option
+        policies = [p for p, options in takes.items() if options is None or "margin" in options]
+    policies = policies or policy_names()
     _check_names([args.scene], policies)
+    if args.parameter == "margin":
+        for policy in policies:
+            try:
+                with_policy_options(policy, margin=0.0)
+            except (ValueError, ImportError) as err:
+                raise SystemExit(f"orca-env: sweep --parameter margin: {err}") from None
     rows = sweep(
         args.scene,
         policies,
@@ -317,13 +344,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     print(
         f"| {args.parameter} | policy | episodes | collision rate [95 % CI] | "
-        "dynamic collision rate | success |\n|---:|---|---:|---|---:|---:|"
+        "> 1 mm [95 % CI] | dynamic collision rate | success |\n"
+        "|---:|---|---:|---|---|---:|---:|"
     )
     for r in rows:
         low, high = r["collision_rate_ci95"]
+        deep_low, deep_high = r["collision_rate_1mm_ci95"]
         print(
             f"| {r['value']:g} | {r['policy']} | {r['episodes']} | {r['collision_rate']:.3f} "
-            f"[{low:.3f}, {high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
+            f"[{low:.3f}, {high:.3f}] | {r['collision_rate_1mm']:.3f} "
+            f"[{deep_low:.3f}, {deep_high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
             f"{r['success_rate']:.3f} |"
         )
     if args.json:
@@ -336,17 +366,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-_BUILTIN_ORDER = ("greedy", "orca", "orca_kf", "orca_cvkf", "apf", "orca_oracle")
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``orca-env``."""
+    from orca_env.bench import SWEEP_METRICS, SWEEP_PARAMETERS
+
     parser = argparse.ArgumentParser(prog="orca-env", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="one episode of a scene under a policy, its metrics printed")
     run.add_argument("scene", help="a built-in scene name or a scene file")
-    run.add_argument("--policy", required=True)
+    run.add_argument(
+        "--policy",
+        required=True,
+        help="a policy spec: NAME or NAME:key=value[,key=value...] (constructor options, e.g. "
+        "orca:margin=0.05); residual[:PATH] for a trained residual",
+    )
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--gif", default=None, help="record the episode to this .gif or .mp4")
     run.add_argument("--plot", default=None, help="write the trajectory figure here")
@@ -359,7 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--policies",
         nargs="+",
         default=None,
-        help="default: every built-in and registered one; residual[:PATH] for a trained residual",
+        help="policy specs, NAME or NAME:key=value[,key=value...] (constructor options, e.g. "
+        "orca:margin=0.05 orca_kf:literal=true; one row each); default: every built-in and "
+        "registered one; residual[:PATH] for a trained residual",
     )
     bench_cmd.add_argument("--episodes", type=int, default=20)
     bench_cmd.add_argument("--seed", type=int, default=0)
@@ -380,13 +416,25 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--no-progress", action="store_true")
     reproduce.set_defaults(func=_cmd_reproduce)
 
-    sweep_cmd = sub.add_parser("sweep", help="collision rate against obstacle speed or noise")
+    sweep_cmd = sub.add_parser(
+        "sweep", help="collision rate against obstacle speed, noise or the policies' margin"
+    )
     sweep_cmd.add_argument("--scene", default="scene3")
     sweep_cmd.add_argument(
-        "--parameter", choices=["obstacle_speed_ratio", "noise_std"], required=True
+        "--parameter",
+        choices=list(SWEEP_PARAMETERS),
+        required=True,
+        help="; ".join(f"{k}: {v}" for k, v in SWEEP_PARAMETERS.items())
+        + " (margin=VALUE is set in every policy spec)",
     )
     sweep_cmd.add_argument("--values", type=float, nargs="+", required=True)
-    sweep_cmd.add_argument("--policies", nargs="+", default=None, help="default: all")
+    sweep_cmd.add_argument(
+        "--policies",
+        nargs="+",
+        default=None,
+        help="policy specs as for bench (NAME or NAME:key=value[,...]); default: all (with "
+        "--parameter margin: all that take a margin)",
+    )
     sweep_cmd.add_argument("--episodes", type=int, default=50)
     sweep_cmd.add_argument("--seed", type=int, default=0)
     sweep_cmd.add_argument("--workers", type=int, default=1)
@@ -394,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_cmd.add_argument("--plot", default=None, help="figure path (png, pdf, svg)")
     sweep_cmd.add_argument(
         "--metric",
-        choices=["collision_rate", "dynamic_collision_rate"],
+        choices=list(SWEEP_METRICS),
         default="collision_rate",
         help="the rate the figure draws",
     )

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from orca_env.bench import bench, episode_seed, wilson_interval
+from orca_env.bench import bench, episode_seed, format_markdown, summarize, wilson_interval
 from orca_env.cli import main
 
 SMALL = {"num_robots": 4, "max_cycles": 120}
@@ -21,6 +21,16 @@ ROW_KEYS = {
     "min_separation", "stuck_rate",
 }  # fmt: skip
 """The keys the issue names for every bench row (more are allowed)."""
+DEPTH_KEYS = {
+    "collision_rate_1mm", "collision_rate_1mm_ci95", "max_penetration",
+    "dynamic_collision_rate_1mm", "dynamic_collision_rate_1mm_ci95",
+}  # fmt: skip
+"""The keys of contact depth (overlaps deeper than 1 mm, deepest overlap) in every row."""
+KIND_KEYS = {
+    "robot", "static", "dynamic", "robot_1mm", "static_1mm", "dynamic_1mm",
+    "robot_max_penetration", "static_max_penetration", "dynamic_max_penetration",
+}  # fmt: skip
+"""The keys of a row's ``collision_kinds``."""
 
 
 def _bench_json(tmp_path: Path, name: str, *extra: str) -> list[dict]:
@@ -36,11 +46,20 @@ def test_bench_rows_have_the_schema(tmp_path: Path) -> None:
     rows = _bench_json(tmp_path, "a.json")
     assert [(r["scene"], r["policy"]) for r in rows] == [("scene1", "greedy"), ("scene1", "orca")]
     for row in rows:
-        assert set(row) >= ROW_KEYS
+        assert set(row) >= ROW_KEYS | DEPTH_KEYS
         assert row["episodes"] == 3
         low, high = row["collision_rate_ci95"]
         assert 0.0 <= low <= row["collision_rate"] <= high <= 1.0
-        assert set(row["collision_kinds"]) == {"robot", "static", "dynamic"}
+        low, high = row["collision_rate_1mm_ci95"]
+        assert 0.0 <= low <= row["collision_rate_1mm"] <= high <= 1.0
+        assert row["collision_rate_1mm"] <= row["collision_rate"]
+        kinds = row["collision_kinds"]
+        assert set(kinds) == KIND_KEYS
+        assert all(0 <= kinds[f"{k}_1mm"] <= kinds[k] for k in ("robot", "static", "dynamic"))
+        assert row["max_penetration"] == max(
+            kinds[f"{k}_max_penetration"] for k in ("robot", "static", "dynamic")
+        )
+        assert row["max_penetration"] >= max(0.0, -row["min_separation"]) - 1e-12
         assert 0.0 <= row["success_rate"] <= 1.0 and 0.0 <= row["stuck_rate"] <= 1.0
 
 
@@ -59,6 +78,73 @@ def test_markdown_output(tmp_path: Path) -> None:
     text = out.read_text()
     assert text.startswith("Made by `orca-env bench --scenes scene1 --policies greedy orca")
     assert "\n| scene | policy |" in text and "| scene1 | orca |" in text
+
+
+def hand_episode(
+    collisions: tuple[int, int, int] = (0, 0, 0),
+    deep: tuple[int, int, int] = (0, 0, 0),
+    depth: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> dict:
+    """Metrics of a hand-made episode of 2 robots (both done); tuples: robot, static, dynamic."""
+    kinds = ("robot", "static", "dynamic")
+    return {
+        "collisions": dict(zip(kinds, collisions, strict=True)),
+        "collided": sum(collisions) > 0,
+        "collisions_per_robot": {k: [c, 0] for k, c in zip(kinds, collisions, strict=True)},
+        "collisions_1mm": dict(zip(kinds, deep, strict=True)),
+        "collided_1mm": sum(deep) > 0,
+        "max_penetration": dict(zip(kinds, depth, strict=True)),
+        "completion_time": [10.0, 10.0],
+        "success": True,
+        "stuck": 0,
+        "time": 10.0,
+        "path_length": [5.0, 5.0],
+        "optimal_path_length": [5.0, 5.0],
+        "min_clearance": -max(depth) if max(depth) > 0 else 0.1,
+        "danger_time": [0.0, 0.0],
+        "seed": 0,
+        "robots": 2,
+        "max_speed": 1.0,
+    }
+
+
+def test_summarize_counts_contact_depth() -> None:
+    episodes = [
+        hand_episode((1, 0, 0), depth=(0.0005, 0.0, 0.0)),  # touching by 0.5 mm only
+        hand_episode((0, 1, 2), deep=(0, 1, 1), depth=(0.0, 0.002, 0.004)),
+        hand_episode((0, 0, 1), depth=(0.0, 0.0, 0.0008)),
+        hand_episode(),
+    ]
+    row = summarize("scene1", "orca", episodes)
+    assert row["collision_rate"] == 0.75 and row["dynamic_collision_rate"] == 0.5
+    assert row["collision_rate_1mm"] == 0.25
+    assert row["collision_rate_1mm_ci95"] == wilson_interval(1, 4)
+    assert row["dynamic_collision_rate_1mm"] == 0.25
+    assert row["dynamic_collision_rate_1mm_ci95"] == wilson_interval(1, 4)
+    assert row["max_penetration"] == 0.004
+    assert row["collisions_per_robot_episode"] == 5 / 8  # events deeper than 1 mm not again
+    assert row["collision_kinds"] == {
+        "robot": 1, "static": 1, "dynamic": 3,
+        "robot_1mm": 0, "static_1mm": 1, "dynamic_1mm": 1,
+        "robot_max_penetration": 0.0005, "static_max_penetration": 0.002,
+        "dynamic_max_penetration": 0.004,
+    }  # fmt: skip
+    assert isinstance(row["collision_kinds"]["robot_1mm"], int)
+    table = format_markdown([row])
+    assert "| collision rate [95 % CI] | collision rate > 1 mm [95 % CI] |" in table
+    assert "| min separation (m) | max depth (mm) |" in table
+    low, high = wilson_interval(1, 4)
+    assert "| 0.750 [" in table and f"| 0.250 [{low:.3f}, {high:.3f}] |" in table
+    assert "| -0.004 | 4.0 |" in table
+    header, rule, line = table.splitlines()[:3]
+    assert header.count("|") == rule.count("|") == line.count("|")
+
+
+def test_summarize_without_contacts_has_zero_depth() -> None:
+    row = summarize("scene1", "orca", [hand_episode(), hand_episode()])
+    assert row["collision_rate_1mm"] == 0.0 and row["max_penetration"] == 0.0
+    assert row["collision_rate_1mm_ci95"] == wilson_interval(0, 2)
+    assert all(v == 0 for v in row["collision_kinds"].values())
 
 
 def test_episode_seeds_derive_from_the_bench_seed() -> None:
@@ -159,3 +245,161 @@ def test_sweep_rows_and_plot(tmp_path: Path) -> None:
         plot_sweep(rows, str(tmp_path / "x.png"), metric="speed")
     with pytest.raises(ValueError, match="parameter must be one of"):
         sweep("scene3", ["greedy"], "speed", [1.0], 1, progress=False)
+
+
+TINY = {"num_robots": 4, "max_cycles": 20}
+"""Tinier episodes than SMALL (1 s) for the policy-spec tests."""
+
+
+def test_two_variants_of_one_policy_are_two_rows() -> None:
+    rows = bench(["scene1"], ["orca", "orca:margin=0.05"], 1, options=TINY, progress=False)
+    assert [r["policy"] for r in rows] == ["orca", "orca:margin=0.05"]
+    assert all(r["fair"] and r["episodes"] == 1 for r in rows)
+
+
+def test_fair_comes_from_the_class_flag(monkeypatch: pytest.MonkeyPatch) -> None:
+    from baselines.oracle import OrcaOraclePolicy
+    from orca_env.bench import EpisodeJob, run_episode
+
+    episode = run_episode(EpisodeJob("scene1", "orca_oracle", 0, TINY))
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("summarize built the policy")
+
+    monkeypatch.setattr(OrcaOraclePolicy, "__init__", refuse)
+    assert summarize("scene1", "orca_oracle", [episode])["fair"] is False
+    assert summarize("scene1", "orca:margin=0.05", [episode])["fair"] is True
+
+
+def _no_episodes(monkeypatch: pytest.MonkeyPatch) -> None:
+    import orca_env.bench
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("an episode ran before the specs were checked")
+
+    monkeypatch.setattr(orca_env.bench, "_run_all", refuse)
+
+
+def test_bad_policy_options_fail_before_any_episode(monkeypatch: pytest.MonkeyPatch) -> None:
+    from orca_env.bench import sweep
+
+    _no_episodes(monkeypatch)
+    with pytest.raises(ValueError, match="'orca' has no option 'margn'"):
+        bench(["scene1"], ["orca", "orca:margn=0.05"], 1, options=TINY, progress=False)
+    with pytest.raises(ValueError, match="not key=value"):
+        bench(["scene1"], ["orca:margin"], 1, options=TINY, progress=False)
+    with pytest.raises(ValueError, match="'greedy' has no option 'margin'"):
+        sweep("scene1", ["orca", "greedy"], "margin", [0.0], 1, progress=False, options=TINY)
+    with pytest.raises(ValueError, match="margin must be"):  # the second value is bad
+        sweep("scene1", ["orca"], "margin", [0.0, -1.0], 1, progress=False, options=TINY)
+
+
+def test_sweep_over_margin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import orca_env.bench
+    from orca_env.bench import plot_sweep, sweep
+
+    ran: list[list[str]] = []
+    real_bench = orca_env.bench.bench
+
+    def spy(scenes: list[str], policies: list[str], *args: object, **kwargs: object) -> list:
+        ran.append(list(policies))
+        return real_bench(scenes, policies, *args, **kwargs)
+
+    monkeypatch.setattr(orca_env.bench, "bench", spy)
+    policies = ["orca", "orca_kf:literal=true,margin=0.3"]
+    rows = sweep("scene1", policies, "margin", [0.0, 0.05], 1, progress=False, options=TINY)
+    assert ran == [
+        ["orca:margin=0.0", "orca_kf:literal=true,margin=0.0"],
+        ["orca:margin=0.05", "orca_kf:literal=true,margin=0.05"],
+    ]
+    assert [(r["value"], r["policy"]) for r in rows] == [
+        (0.0, "orca"), (0.0, "orca_kf:literal=true,margin=0.3"),
+        (0.05, "orca"), (0.05, "orca_kf:literal=true,margin=0.3"),
+    ]  # fmt: skip
+    assert all(r["parameter"] == "margin" and r["episodes"] == 1 and r["fair"] for r in rows)
+    assert Image.open(plot_sweep(rows, str(tmp_path / "margin.png"))).format == "PNG"
+
+
+def test_cli_bench_takes_policy_specs(tmp_path: Path) -> None:
+    out = tmp_path / "specs.json"
+    args = ["bench", "--scenes", "scene1", "--policies", "orca", "orca:margin=0.02",
+            "--episodes", "1", "--num-robots", "4", "--max-cycles", "20", "--json", str(out),
+            "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    assert [r["policy"] for r in json.loads(out.read_text())] == ["orca", "orca:margin=0.02"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["bench", "--policies", "orca:margn=0.02", "--episodes", "1"], "no option 'margn'"),
+        (["bench", "--policies", "orca:margin", "--episodes", "1"], "not key=value"),
+        (["bench", "--policies", "orca:margin=-1", "--episodes", "1"], "margin must be"),
+        (["run", "scene1", "--policy", "greedy:margin=0.1"], "'greedy' has no option"),
+        (["bench", "--policies", "orcaa:margin=0.1", "--episodes", "1"], "unknown policy"),
+        (["sweep", "--parameter", "margin", "--values", "0", "--policies", "orca", "greedy"],
+         "'greedy' has no option 'margin'"),
+    ],
+)  # fmt: skip
+def test_cli_bad_specs_are_one_line_errors(
+    args: list[str], message: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _no_episodes(monkeypatch)
+    with pytest.raises(SystemExit, match=message) as err:
+        main(args)
+    text = str(err.value.code)
+    assert text.startswith("orca-env: ") and "\n" not in text
+
+
+def test_cli_bad_spec_exit_status() -> None:
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-m", "orca_env.cli", "bench", "--policies", "orca:margn=1"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 1 and result.stdout == ""
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("orca-env: policy spec 'orca:margn=1'") and "margin" in last
+
+
+def test_cli_sweep_parameters_and_reproduce_policies(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import orca_env.bench
+    from baselines.registry import BUILTIN_POLICIES
+    from orca_env.bench import SWEEP_PARAMETERS
+    from orca_env.cli import build_parser
+
+    for parameter in SWEEP_PARAMETERS:
+        parsed = build_parser().parse_args(["sweep", "--parameter", parameter, "--values", "0"])
+        assert parsed.parameter == parameter
+    seen: list[list[str]] = []
+
+    def stop(scenes: list[str], policies: list[str], *args: object, **kwargs: object) -> None:
+        seen.append(list(policies))
+        raise KeyboardInterrupt  # stop reproduce before any episode
+
+    monkeypatch.setattr(orca_env.bench, "bench", stop)
+    with pytest.raises(KeyboardInterrupt):
+        main(["reproduce", "--episodes", "1", "--out", str(tmp_path / "out")])
+    assert seen == [list(BUILTIN_POLICIES)]
+
+
+def test_cli_sweep_over_margin_defaults_to_policies_with_a_margin(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import orca_env.bench
+
+    seen: list[list[str]] = []
+
+    def fake_sweep(scene: str, policies: list[str], *args: object, **kwargs: object) -> list:
+        seen.append(list(policies))
+        return []
+
+    monkeypatch.setattr(orca_env.bench, "sweep", fake_sweep)
+    assert main(["sweep", "--scene", "scene1", "--parameter", "margin", "--values", "0"]) == 0
+    (policies,) = seen
+    assert {"orca", "orca_kf", "orca_cvkf"} <= set(policies)
+    assert "greedy" not in policies and "apf" not in policies

@@ -1,9 +1,10 @@
 """The committed leaderboard is what its commands produce.
 
-The fast tests check that LEADERBOARD.md shows the committed JSON rows of its three tables
-(main, blocks, learned) under the commands that made them; the slow ones
-(``./scripts/test -m slow``) rerun three scene-3 cells and the shipped residual's cell of 200
-episodes and compare them with the committed rows exactly.
+The fast tests check that LEADERBOARD.md shows the committed JSON rows of its tables under the
+commands that made them; the slow ones (``./scripts/test -m slow``) rerun three scene-3 cells,
+the oracle's cells of every scene but blocks (and check that it is an upper bound: at most 1 %
+of episodes with an overlap deeper than 1 mm) and the shipped residual's cell, 200 episodes
+each, and compare them with the committed rows exactly.
 """
 
 from __future__ import annotations
@@ -19,6 +20,11 @@ ROOT = Path(__file__).resolve().parent.parent
 ROWS = ROOT / "docs" / "leaderboard" / "main.json"
 BLOCKS = ROOT / "docs" / "leaderboard" / "blocks.json"
 LEARNED = ROOT / "docs" / "leaderboard" / "residual.json"
+SECTIONS = {
+    name: ROOT / "docs" / "leaderboard" / f"{name}.json"
+    for name in ("blocks", "residual", "oracle_before", "oracle_steps", "readings")
+}
+"""The tables of LEADERBOARD.md below the main one, each under its own command."""
 
 
 def test_leaderboard_shows_the_committed_rows() -> None:
@@ -29,7 +35,7 @@ def test_leaderboard_shows_the_committed_rows() -> None:
     assert all(r["episodes"] >= 200 for r in rows)
 
 
-@pytest.mark.parametrize("path", [BLOCKS, LEARNED], ids=["blocks", "learned"])
+@pytest.mark.parametrize("path", list(SECTIONS.values()), ids=list(SECTIONS))
 def test_leaderboard_sections_show_their_rows_under_their_command(path: Path) -> None:
     rows = json.loads(path.read_text())
     text = (ROOT / "LEADERBOARD.md").read_text()
@@ -51,13 +57,34 @@ def test_blocks_has_every_builtin_policy_at_1_cm_noise() -> None:
     assert "--scenes blocks" in text and "--noise 0.01" in text
 
 
-def test_learned_rows_share_the_episodes_of_the_main_table() -> None:
-    learned = {r["policy"]: r for r in json.loads(LEARNED.read_text())}
+@pytest.mark.parametrize("name", ["residual", "readings", "oracle_steps"])
+def test_section_rows_share_the_episodes_of_the_main_table(name: str) -> None:
+    """The same seeds, so a policy that is also in the main table has the identical row."""
+    section = json.loads(SECTIONS[name].read_text())
     main = {(r["scene"], r["policy"]): r for r in json.loads(ROWS.read_text())}
-    assert "residual" in learned
-    for name, row in learned.items():
-        if name != "residual":  # the same seeds, so the baselines' rows are identical
-            assert row == main[(row["scene"], name)]
+    shared = [r for r in section if (r["scene"], r["policy"]) in main]
+    assert shared or name == "oracle_steps"
+    for row in shared:
+        assert row == main[(row["scene"], row["policy"])]
+
+
+def test_main_table_has_every_scene_but_blocks_and_every_builtin_policy() -> None:
+    from baselines.registry import BUILTIN_POLICIES
+    from orca_env.scenes import list_scenes
+
+    rows = json.loads(ROWS.read_text())
+    assert {r["scene"] for r in rows} == set(list_scenes()) - {"blocks"}
+    assert {r["policy"] for r in rows} == set(BUILTIN_POLICIES)
+    for r in rows:  # both rates and the depth are there
+        assert {"collision_rate_1mm", "collision_rate_1mm_ci95", "max_penetration"} <= set(r)
+
+
+def test_oracle_is_an_upper_bound_on_every_scene_but_blocks() -> None:
+    rows = [r for r in json.loads(ROWS.read_text()) if r["policy"] == "orca_oracle"]
+    assert len(rows) == len({r["scene"] for r in rows}) >= 7
+    for r in rows:
+        assert r["collision_rate_1mm"] <= 0.01, r
+        assert not r["fair"]
 
 
 @pytest.mark.slow
@@ -70,6 +97,14 @@ def test_scene3_cells_reproduce_exactly() -> None:
 
 
 @pytest.mark.slow
+def test_oracle_cells_reproduce_exactly() -> None:
+    committed = [r for r in json.loads(ROWS.read_text()) if r["policy"] == "orca_oracle"]
+    scenes = [r["scene"] for r in committed]
+    assert bench(scenes, ["orca_oracle"], 200, seed=0, workers=2, progress=False) == committed
+
+
+@pytest.mark.slow
 def test_shipped_residual_cell_reproduces_exactly() -> None:
     committed = [r for r in json.loads(LEARNED.read_text()) if r["policy"] == "residual"]
-    assert bench(["scene3"], ["residual"], 200, seed=0, workers=2, progress=False) == committed
+    scene = committed[0]["scene"]
+    assert bench([scene], ["residual"], 200, seed=0, workers=2, progress=False) == committed

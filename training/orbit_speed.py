@@ -1,6 +1,6 @@
-"""How fast and how far out policies orbit in scene 3 (the README's completion-time finding).
+"""How fast and how far out policies orbit (the README's completion-time finding).
 
-    python -m training.orbit_speed --policies orca_kf residual --episodes 3
+    python -m training.orbit_speed --scene scene3_erratic --policies orca_kf residual --episodes 3
 
 For each policy and bench episode k of seed 0 (``episode_seed(0, k)``): the median distance from
 the orbit centre and the median speed of the robots while they are inside 1.1 m of it, from the
@@ -23,9 +23,10 @@ INSIDE = 1.1
 """m: the orbit region of scenes 1 and 3."""
 
 
-def orbit_figures(policy: str, seed: int) -> tuple[float, float]:
-    """(median radius m, median speed m/s) inside the orbit region, one scene-3 episode."""
-    env = parallel_env("scene3")
+def orbit_figures(policy: str, seed: int, scene: str = "scene3_erratic") -> tuple[float, float]:
+    """(median radius m, median speed m/s) inside the orbit region, one episode of ``scene``
+    (an ``approach_orbit_return`` scene; by default the one the shipped residual learned)."""
+    env = parallel_env(scene)
     run_episode(env, make_policy(policy), seed=seed)
     trajectory = np.asarray(env.trajectory)  # (T + 1, N, 2)
     centre = np.asarray(env.scene.task.center)
@@ -37,12 +38,13 @@ def orbit_figures(policy: str, seed: int) -> tuple[float, float]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m training.orbit_speed", description=__doc__)
+    parser.add_argument("--scene", default="scene3_erratic", help="an orbiting scene")
     parser.add_argument("--policies", nargs="+", default=["orca_kf", "residual"])
     parser.add_argument("--episodes", type=int, default=3, help="bench episodes 0 .. N-1, seed 0")
     args = parser.parse_args(argv)
     for policy in args.policies:
         for k in range(args.episodes):
-            radius, speed = orbit_figures(policy, episode_seed(0, k))
+            radius, speed = orbit_figures(policy, episode_seed(0, k), args.scene)
             print(f"{policy:>10} episode {k}: median radius {radius:.3f} m, speed {speed:.3f} m/s")
     return 0
 

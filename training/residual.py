@@ -73,7 +73,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--timesteps", type=int, default=12_000_000, help="robot-steps to train (default 12M)"
     )
     parser.add_argument("--seed", type=int, default=0, help="training seed (model, episodes)")
-    parser.add_argument("--base", choices=BASES, default="orca_kf", help="baseline under it")
+    parser.add_argument(
+        "--base",
+        default="orca_kf",
+        help=f"baseline under it: {', '.join(BASES)}, with options as NAME:key=value[,...]",
+    )
     parser.add_argument("--mode", choices=MODES, default="output", help="where c goes")
     parser.add_argument(
         "--max-correction",

@@ -45,7 +45,7 @@ from pettingzoo import ParallelEnv
 
 from baselines.base import PolicyContext, context_of
 from baselines.orca_common import MeasuredOrcaPolicy
-from baselines.registry import make_policy
+from baselines.registry import make_policy, parse_policy_spec
 from orca_env.env.parallel import OrcaParallelEnv, check_action, parallel_env
 from orca_env.scenes.spec import Scene
 
@@ -97,7 +97,8 @@ class ResidualConfig:
     """What a residual is: its base, mode and correction size (saved with every model).
 
     Attributes:
-        base: the baseline giving v_base (one of :data:`BASES`).
+        base: the baseline giving v_base: a policy spec whose name is one of :data:`BASES`,
+            with options if any (``orca_kf:reading=random_walk``, ``orca_cvkf:margin=0.02``).
         mode: ``output`` or ``preferred``.
         max_correction: the largest correction per axis, as a fraction of the robot's max speed.
     """
@@ -107,8 +108,12 @@ class ResidualConfig:
     max_correction: float = 0.5
 
     def __post_init__(self) -> None:
-        if self.base not in BASES:
-            raise ValueError(f"base must be one of {list(BASES)}, got {self.base!r}")
+        name, _ = parse_policy_spec(self.base)
+        if name not in BASES:
+            raise ValueError(
+                f"base must be one of {list(BASES)} (with options: NAME:key=value), "
+                f"got {self.base!r}"
+            )
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {list(MODES)}, got {self.mode!r}")
         if not (np.isfinite(self.max_correction) and 0 < self.max_correction <= 2):

@@ -59,6 +59,12 @@ def polygon_signed_distances(
     return out
 
 
+@njit(cache=True, inline="always")
+def _contact(gap: float, was: bool, tolerance: float) -> bool:
+    """Whether a pair is in contact now: deeper than ``tolerance``, or was and has not separated."""
+    return gap < -tolerance or (was and gap <= 0.0)
+
+
 @njit(cache=True)
 def update_contacts(
     robot_pos: np.ndarray,
@@ -70,20 +76,30 @@ def update_contacts(
     in_static: np.ndarray,
     in_dynamic: np.ndarray,
     tolerance: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Contact events of one step and every robot's clearance; updates the contact flags.
+    deep_robot: np.ndarray,
+    deep_static: np.ndarray,
+    deep_dynamic: np.ndarray,
+    deep_tolerance: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Contact events of one step, per-kind gaps and clearances; updates the contact flags.
 
     A pair is in contact when it overlaps by more than ``tolerance``, or was in contact and has
-    not separated yet (gap <= 0). Args: robot and dynamic-obstacle positions (N, 2), (M, 2) and
-    radii; ``static_signed`` (N, K) signed distances of the robot centres to the polygons; the
-    (N, N), (N, K), (N, M) bool contact flags of the last step (updated in place).
+    not separated yet (gap <= 0). Deep contacts follow the same rule with ``deep_tolerance``
+    and their own flags. Args: robot and dynamic-obstacle positions (N, 2), (M, 2) and radii;
+    ``static_signed`` (N, K) signed distances of the robot centres to the polygons; the (N, N),
+    (N, K), (N, M) bool contact flags of the last step, then the deep ones (updated in place).
 
     Returns:
         events (N, 3) int: new contacts with robots, static polygons, dynamic obstacles;
-        clearance (N,): the smallest gap to anything, m (negative when overlapping).
+        deep_events (N, 3) int: new deep contacts, same columns;
+        gaps (N, 3): the smallest gap to a robot, a static polygon, a dynamic obstacle, m
+        (negative when overlapping, inf when there is none of that kind);
+        clearance (N,): the smallest gap to anything (the row minimum of ``gaps``), m.
     """
     n = robot_pos.shape[0]
     events = np.zeros((n, 3), dtype=np.int64)
+    deep_events = np.zeros((n, 3), dtype=np.int64)
+    gaps = np.full((n, 3), np.inf)
     clearance = np.full(n, np.inf)
     for i in range(n):
         for j in range(n):
@@ -92,28 +108,41 @@ def update_contacts(
             dx = robot_pos[i, 0] - robot_pos[j, 0]
             dy = robot_pos[i, 1] - robot_pos[j, 1]
             gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - robot_radius[j]
-            clearance[i] = min(clearance[i], gap)
-            now = gap < -tolerance or (in_robot[i, j] and gap <= 0.0)
+            gaps[i, 0] = min(gaps[i, 0], gap)
+            now = _contact(gap, in_robot[i, j], tolerance)
             if now and not in_robot[i, j]:
                 events[i, 0] += 1
             in_robot[i, j] = now
+            deep = _contact(gap, deep_robot[i, j], deep_tolerance)
+            if deep and not deep_robot[i, j]:
+                deep_events[i, 0] += 1
+            deep_robot[i, j] = deep
         for p in range(static_signed.shape[1]):
             gap = static_signed[i, p] - robot_radius[i]
-            clearance[i] = min(clearance[i], gap)
-            now = gap < -tolerance or (in_static[i, p] and gap <= 0.0)
+            gaps[i, 1] = min(gaps[i, 1], gap)
+            now = _contact(gap, in_static[i, p], tolerance)
             if now and not in_static[i, p]:
                 events[i, 1] += 1
             in_static[i, p] = now
+            deep = _contact(gap, deep_static[i, p], deep_tolerance)
+            if deep and not deep_static[i, p]:
+                deep_events[i, 1] += 1
+            deep_static[i, p] = deep
         for m in range(dyn_pos.shape[0]):
             dx = robot_pos[i, 0] - dyn_pos[m, 0]
             dy = robot_pos[i, 1] - dyn_pos[m, 1]
             gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - dyn_radius[m]
-            clearance[i] = min(clearance[i], gap)
-            now = gap < -tolerance or (in_dynamic[i, m] and gap <= 0.0)
+            gaps[i, 2] = min(gaps[i, 2], gap)
+            now = _contact(gap, in_dynamic[i, m], tolerance)
             if now and not in_dynamic[i, m]:
                 events[i, 2] += 1
             in_dynamic[i, m] = now
-    return events, clearance
+            deep = _contact(gap, deep_dynamic[i, m], deep_tolerance)
+            if deep and not deep_dynamic[i, m]:
+                deep_events[i, 2] += 1
+            deep_dynamic[i, m] = deep
+        clearance[i] = min(gaps[i, 0], gaps[i, 1], gaps[i, 2])
+    return events, deep_events, gaps, clearance
 
 
 @njit(cache=True, inline="always")

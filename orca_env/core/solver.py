@@ -70,13 +70,17 @@ def _solve_all(
     tree_left: np.ndarray,
     tree_right: np.ndarray,
     tree_bounds: np.ndarray,
+    hard_noncooperative: bool,
     only_agent: int,
     out: np.ndarray,
 ) -> tuple[np.ndarray, int, np.ndarray]:
     """Write every agent's new velocity into ``out`` (N, 2).
 
-    With ``only_agent >= 0`` just that agent is solved, and its lines, number of obstacle lines
-    and agent neighbours are returned (for inspection); otherwise empty arrays are returned.
+    With ``hard_noncooperative`` the lines against non-cooperative neighbours (share 1) come
+    right after the obstacle lines and linearProgram3 keeps them hard too (RVO2 relaxes them).
+    With ``only_agent >= 0`` just that agent is solved, and its lines, number of hard lines
+    (obstacle lines, then the non-cooperative ones if kept hard) and agent neighbours in line
+    order are returned (for inspection); otherwise empty arrays are returned.
     """
     n = positions.shape[0]
     n_edges = points.shape[0]
@@ -94,6 +98,8 @@ def _solve_all(
     inv_tau_obst = 1.0 / time_horizon_obst
     num_lines = 0
     num_obst = 0
+    num_hard = 0
+    line_agents = np.empty(k_cap, dtype=np.int64)
     for i in range(n):
         if only_agent >= 0 and i != only_agent:
             continue
@@ -134,32 +140,41 @@ def _solve_all(
                 lines,
             )
         num_lines = num_obst
-        for k in range(nbr_count[i]):
-            j = nbr_idx[i, k]
-            lpx, lpy, ldx, ldy = agent_line(
-                positions[j, 0] - px,
-                positions[j, 1] - py,
-                vx - velocities[j, 0],
-                vy - velocities[j, 1],
-                vx,
-                vy,
-                radius[i] + radius[j],
-                inv_tau,
-                inv_dt,
-                share[j],
-                1.0 if i < j else -1.0,
-            )
-            lines[num_lines, 0] = lpx
-            lines[num_lines, 1] = lpy
-            lines[num_lines, 2] = ldx
-            lines[num_lines, 3] = ldy
-            num_lines += 1
+        num_hard = num_obst
+        # RVO2 order: agents nearest first. Kept hard: non-cooperative ones first (pass 0).
+        for hard_pass in range(2 if hard_noncooperative else 1):
+            for k in range(nbr_count[i]):
+                j = nbr_idx[i, k]
+                if hard_noncooperative and (share[j] >= 1.0) != (hard_pass == 0):
+                    continue
+                lpx, lpy, ldx, ldy = agent_line(
+                    positions[j, 0] - px,
+                    positions[j, 1] - py,
+                    vx - velocities[j, 0],
+                    vy - velocities[j, 1],
+                    vx,
+                    vy,
+                    radius[i] + radius[j],
+                    inv_tau,
+                    inv_dt,
+                    share[j],
+                    1.0 if i < j else -1.0,
+                )
+                lines[num_lines, 0] = lpx
+                lines[num_lines, 1] = lpy
+                lines[num_lines, 2] = ldx
+                lines[num_lines, 3] = ldy
+                num_lines += 1
+                if only_agent >= 0:
+                    line_agents[num_lines - num_obst - 1] = j
+            if hard_pass == 0 and hard_noncooperative:
+                num_hard = num_lines
         fail, rx, ry = linear_program2(
             lines, num_lines, max_speed[i], pref_velocities[i, 0], pref_velocities[i, 1], False
         )
         if fail < num_lines:
             rx, ry = linear_program3(
-                lines, num_lines, num_obst, fail, max_speed[i], rx, ry, scratch
+                lines, num_lines, num_hard, fail, max_speed[i], rx, ry, scratch
             )
             if fail < num_obst:
                 rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
@@ -171,9 +186,9 @@ def _solve_all(
         out[i, 0] = rx
         out[i, 1] = ry
     if only_agent < 0:
-        return lines[:0].copy(), 0, nbr_idx[0, :0].copy() if n > 0 else np.empty(0, np.int64)
-    neighbors = nbr_idx[only_agent, : nbr_count[only_agent]].copy()
-    return lines[:num_lines].copy(), num_obst, neighbors
+        return lines[:0].copy(), 0, line_agents[:0].copy()
+    neighbors = line_agents[: num_lines - num_obst].copy()
+    return lines[:num_lines].copy(), num_hard, neighbors
 
 
 class SolverInputs(NamedTuple):
@@ -191,6 +206,7 @@ class SolverInputs(NamedTuple):
     time_horizon: float
     time_horizon_obst: float
     obstacles: PreparedObstacles
+    hard_noncooperative: bool = False
 
 
 def _state_array(name: str, value: ArrayLike, n: int | None) -> NDArray[np.float64]:
@@ -250,8 +266,11 @@ def validate_inputs(
     time_horizon_obst: float,
     obstacles: PreparedObstacles | Iterable[ArrayLike] = (),
     cooperative: ArrayLike | None = None,
+    hard_noncooperative: bool = False,
 ) -> SolverInputs:
     """Check and convert :func:`orca_velocities` arguments (ValueError names the argument)."""
+    if not isinstance(hard_noncooperative, (bool, np.bool_)):
+        raise ValueError(f"hard_noncooperative must be a bool, got {hard_noncooperative!r}")
     pos = _state_array("positions", positions, None)
     n = pos.shape[0]
     vel = _state_array("velocities", velocities, n)
@@ -284,6 +303,7 @@ def validate_inputs(
         _scalar("time_horizon", time_horizon, positive=True),
         _scalar("time_horizon_obst", time_horizon_obst, positive=True),
         prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        bool(hard_noncooperative),
     )
 
 
@@ -301,6 +321,7 @@ def _kernel_args(inputs: SolverInputs) -> tuple:
         obst.tree_left,
         obst.tree_right,
         obst.tree_bounds,
+        bool(inputs.hard_noncooperative),
     )
 
 
@@ -341,6 +362,7 @@ def orca_velocities(
     time_horizon_obst: float,
     obstacles: PreparedObstacles | Iterable[ArrayLike] = (),
     cooperative: ArrayLike | None = None,
+    hard_noncooperative: bool = False,
 ) -> NDArray[np.float64]:
     """The velocity RVO2's ``Agent::computeNewVelocity`` chooses for every agent, in float64.
 
@@ -363,6 +385,10 @@ def orca_velocities(
         cooperative: (N,) bool, default all True. Agent i takes half of the escape vector u
             against a cooperative neighbour (ORCA) and all of it against a non-cooperative one
             (the paper's Eq. 5).
+        hard_noncooperative: when the half-planes are infeasible, RVO2's linearProgram3 keeps
+            the obstacle lines hard and relaxes every agent line (default, False). True keeps
+            the lines against non-cooperative neighbours hard as well: they will not yield, so
+            relaxing them means planning a contact.
 
     Returns:
         (N, 2) float64 new velocities, m/s, each within its agent's max-speed disc.
@@ -384,6 +410,7 @@ def orca_velocities(
         time_horizon_obst=time_horizon_obst,
         obstacles=obstacles,
         cooperative=cooperative,
+        hard_noncooperative=hard_noncooperative,
     )
     return solve(inputs)
 
@@ -395,8 +422,9 @@ def orca_lines(
 
     Returns:
         lines: (L, 4) rows ``(px, py, dx, dy)``; the permitted side is left of the direction.
-        num_obstacle_lines: the first this many rows come from obstacles (kept hard by
-            linearProgram3), the rest from agents, nearest first.
+        num_hard_lines: the first this many rows are kept hard by linearProgram3: the
+            obstacle lines, then (with ``hard_noncooperative``) the lines against
+            non-cooperative agents, nearest first; the rest come from agents, nearest first.
         neighbors: indices of the agents behind the agent rows, in the same order.
     """
     n = inputs.positions.shape[0]

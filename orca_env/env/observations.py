@@ -15,7 +15,7 @@ L = ``k_static``:
 
 Each of the K entity slots (other robots and dynamic obstacles, nearest first by measured
 distance) holds: relative position now (2), relative position one step earlier (2), kind
-(0 robot, 1 dynamic obstacle), radius, mask (1 present, 0 empty slot).
+(0 robot, 1 dynamic obstacle, 2 parked robot), radius, mask (1 present, 0 empty slot).
 All entity positions are noisy measurements (no true state). Empty slots are zeros with mask 0.
 """
 
@@ -31,7 +31,10 @@ from orca_env.world.collisions import StaticMap
 
 ENTITY_FIELDS = 7
 STATIC_FIELDS = 3
-KIND_ROBOT, KIND_DYNAMIC = 0, 1
+KIND_ROBOT, KIND_DYNAMIC, KIND_PARKED = 0, 1, 2
+"""Entity kinds in measurements and observations: a robot, a dynamic obstacle (does not run
+ORCA), a parked robot (done with its task, motionless; scenes with ``finished_robots =
+parked``)."""
 
 
 def observation_size(k_nearest: int, k_static: int, history: int) -> int:
@@ -53,7 +56,7 @@ class Measurement(NamedTuple):
         num_robots: N.
         positions: (E, 2) measured positions, m (zeros where not visible: check ``visible``).
         visible: (E,) bool.
-        kinds: (E,) int, 0 robot, 1 dynamic obstacle.
+        kinds: (E,) int, 0 robot, 1 dynamic obstacle, 2 parked robot (done, motionless).
         radii: (E,) m (known sizes).
         command: (2,) m/s, this robot's last command (odometry).
         pref_velocity: (2,) m/s, what the task asks for now.

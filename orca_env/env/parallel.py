@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 
 from orca_env.env.observations import (
     KIND_DYNAMIC,
+    KIND_PARKED,
     KIND_ROBOT,
     Measurement,
     build_observations,
@@ -107,20 +108,27 @@ class OrcaParallelEnv(ParallelEnv):
     generator), at rest, headings toward the first target; dynamic obstacles at their starts.
 
     ## Episode End
-    A robot terminates when it completes its task (it then stays, motionless, as an obstacle for
-    the others). All robots are truncated after ``max_cycles`` steps. When the episode ends every
-    robot's ``infos`` carries ``"episode"``: the metrics of the whole episode (collisions by kind,
-    completion times, path lengths, minimum clearance, stuck robots, time in danger).
+    A robot terminates when it completes its task. By default it is then parked: motionless
+    from that step on, and measured by the others as kind 2 (parked), which the ORCA baselines
+    avoid with full responsibility (``finished_robots``: ``parked``, ``cooperative`` or
+    ``rvo2``, see :class:`~orca_env.scenes.spec.Scene`). All robots are truncated after
+    ``max_cycles`` steps. When the episode ends every robot's ``infos`` carries ``"episode"``:
+    the metrics of the whole episode (collisions by kind, collisions deeper than 1 mm and the
+    deepest overlap by kind, completion times, path lengths, minimum clearance, stuck robots,
+    time in danger).
 
     ## Arguments
     ``scene``: a built-in scene name (``orca_env.scenes.list_scenes()``) or a TOML file path.
     ``num_robots``, ``noise_std`` (m), ``sensing_range`` (m), ``dynamics`` (``holonomic``,
     ``holonomic_accel``, ``unicycle``), ``obstacle_speed`` (m/s), ``time_step`` (s),
-    ``max_cycles``: override the scene. ``render_mode``: ``None``, ``"rgb_array"`` or
-    ``"human"``. ``k_nearest``, ``k_static``, ``history``: observation sizes. Unknown options
-    raise TypeError.
+    ``max_cycles``, ``finished_robots``: override the scene. ``render_mode``: ``None``,
+    ``"rgb_array"`` or ``"human"``. ``k_nearest``, ``k_static``, ``history``: observation
+    sizes. Unknown options raise TypeError.
 
     ## Version History
+    * v1: finished robots are parked and measured as such; ``max_neighbors`` covers every
+      other entity in every scene file; scene3 has constant-velocity obstacles (its v0 is
+      ``scene3_erratic`` v0).
     * v0: initial version.
     """
 
@@ -142,6 +150,7 @@ class OrcaParallelEnv(ParallelEnv):
         obstacle_speed: float | None = None,
         time_step: float | None = None,
         max_cycles: int | None = None,
+        finished_robots: str | None = None,
         render_mode: str | None = None,
         k_nearest: int = 6,
         k_static: int = 4,
@@ -158,6 +167,7 @@ class OrcaParallelEnv(ParallelEnv):
                     obstacle_speed,
                     time_step,
                     max_cycles,
+                    finished_robots,
                 )
             ):
                 raise ValueError("scene overrides need a scene name or path, not a Scene")
@@ -172,6 +182,7 @@ class OrcaParallelEnv(ParallelEnv):
                 obstacle_speed=obstacle_speed,
                 time_step=time_step,
                 max_cycles=max_cycles,
+                finished_robots=finished_robots,
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -239,6 +250,8 @@ class OrcaParallelEnv(ParallelEnv):
         self._measured, self._visible = self._measure()
         self._previous, self._previous_visible = self._measured, self._visible
         self._collisions = {k: np.zeros(n, dtype=np.int64) for k in PENALTY_COLLISION}
+        self._collisions_1mm = {k: np.zeros(n, dtype=np.int64) for k in PENALTY_COLLISION}
+        self._max_penetration = {k: np.zeros(n) for k in PENALTY_COLLISION}
         self._path_length = np.zeros(n)
         self._min_clearance = np.full(n, np.inf)
         self._danger_time = np.zeros(n)
@@ -258,9 +271,16 @@ class OrcaParallelEnv(ParallelEnv):
             self.np_random,
         )
 
+    def current_kinds(self) -> NDArray[np.int64]:
+        """(E,) this step's entity kinds: robots, parked robots, dynamic obstacles."""
+        kinds = self.entity_kinds.copy()
+        kinds[: self.scene.num_robots][self.world.parked] = KIND_PARKED
+        return kinds
+
     def _observe(self, agents: list[str]) -> tuple[dict, dict]:
         world, scene = self.world, self.scene
         n = scene.num_robots
+        kinds = self.current_kinds()
         idx = np.arange(n)
         own = self._measured[idx, idx]
         target, pref = tasks.targets_and_preferred(
@@ -272,7 +292,7 @@ class OrcaParallelEnv(ParallelEnv):
             self._previous,
             self._visible,
             self._previous_visible,
-            self.entity_kinds,
+            kinds,
             radii,
             target,
             pref,
@@ -286,7 +306,7 @@ class OrcaParallelEnv(ParallelEnv):
         measured, visible, commands = self._measured, self._visible, world.commands
         speeds, sizes = self._speed_list, self._radius_list
         # Fresh arrays per call: infos of different calls must not share memory.
-        kinds, radii = self.entity_kinds.copy(), radii.copy()
+        radii = radii.copy()
         t, dt = world.time, scene.time_step
         for agent in agents:
             i = self.agent_name_mapping[agent]
@@ -368,6 +388,12 @@ class OrcaParallelEnv(ParallelEnv):
         for kind, penalty in PENALTY_COLLISION.items():
             contacts[kind] = events = getattr(result.contacts, kind)
             self._collisions[kind] += events
+            self._collisions_1mm[kind] += getattr(result.contacts, f"{kind}_1mm")
+            np.maximum(
+                self._max_penetration[kind],
+                result.contacts.penetration(kind),
+                out=self._max_penetration[kind],
+            )
             reward -= penalty * events
         self.last_step = StepOutcome(progress, contacts, result.clearance, result.finished)
         reward += REWARD_DONE * result.finished
@@ -397,7 +423,10 @@ class OrcaParallelEnv(ParallelEnv):
         """Metrics of the episode so far (final once the episode ended).
 
         Keys: ``collisions`` (events by kind, summed over robots), ``collided`` (any event),
-        ``collisions_per_robot`` (by kind, (N,) lists), ``completion_time`` (s per robot, None
+        ``collisions_per_robot`` (by kind, (N,) lists), ``collisions_1mm`` (events of overlaps
+        deeper than 1 mm, ``DEEP_CONTACT_DEPTH``, by kind, summed over robots),
+        ``collided_1mm`` (any such event), ``max_penetration`` (m by kind, the deepest overlap
+        of the episode, 0.0 if none), ``completion_time`` (s per robot, None
         if not done), ``success`` (every robot done), ``stuck`` (robots not done), ``time``
         (s), ``path_length`` (m per robot), ``optimal_path_length`` (m, straight lines through
         the task's points; for approach/orbit/return: in, one ring turn, out),
@@ -410,6 +439,11 @@ class OrcaParallelEnv(ParallelEnv):
             "collisions": {k: int(v.sum()) for k, v in self._collisions.items()},
             "collided": bool(sum(int(v.sum()) for v in self._collisions.values()) > 0),
             "collisions_per_robot": {k: v.tolist() for k, v in self._collisions.items()},
+            "collisions_1mm": {k: int(v.sum()) for k, v in self._collisions_1mm.items()},
+            "collided_1mm": bool(sum(int(v.sum()) for v in self._collisions_1mm.values()) > 0),
+            "max_penetration": {
+                k: float(v.max(initial=0.0)) for k, v in self._max_penetration.items()
+            },
             "completion_time": done_time,
             "success": bool(state.done.all()),
             "stuck": int((~state.done).sum()),

@@ -1,8 +1,8 @@
 """Register every built-in scene in PettingZoo's and Gymnasium's registries.
 
-Ids are ``orca_env/{scene}-v{version}``: ``pettingzoo.make("parallel", "orca_env/scene3-v0")``,
+Ids are ``orca_env/{scene}-v{version}``: ``pettingzoo.make("parallel", "orca_env/scene3-v1")``,
 ``pettingzoo.make("aec", ...)``, and the single-agent view with
-``gymnasium.make("orca_env:orca_env/scene3-v0")`` (Gymnasium's ``module:id`` form imports
+``gymnasium.make("orca_env:orca_env/scene3-v1")`` (Gymnasium's ``module:id`` form imports
 ``orca_env`` first, which registers everything).
 """
 

@@ -102,6 +102,7 @@ import math
 import os
 import re
 import sys
+import warnings
 from collections.abc import Collection, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -116,6 +117,7 @@ from orca_env.scenes import layouts
 from orca_env.scenes.spec import (
     DynamicObstacleSpec,
     DynamicsKind,
+    FinishedKind,
     MotionKind,
     OrcaParams,
     Scene,
@@ -184,6 +186,7 @@ SCENE_OPTIONS = (
     "obstacle_speed",
     "time_step",
     "max_cycles",
+    "finished_robots",
 )
 """The options :func:`load_scene` applies to a scene (its keyword arguments)."""
 
@@ -198,6 +201,7 @@ def load_scene(
     obstacle_speed: float | None = None,
     time_step: float | None = None,
     max_cycles: int | None = None,
+    finished_robots: str | None = None,
 ) -> Scene:
     """Read, validate and return a scene, with options applied.
 
@@ -213,6 +217,9 @@ def load_scene(
         time_step: s (> 0); unless ``max_cycles`` is given too, the step budget is rescaled
             so that the episode keeps its duration in seconds.
         max_cycles: steps before truncation (> 0).
+        finished_robots: what a robot does once its task is done (see
+            :class:`~orca_env.scenes.spec.Scene`): ``parked`` (default), ``cooperative`` or
+            ``rvo2``.
 
     Raises:
         ValueError: an unknown name, invalid TOML, or a field or option that fails validation;
@@ -229,6 +236,7 @@ def load_scene(
         obstacle_speed=obstacle_speed,
         time_step=time_step,
         max_cycles=max_cycles,
+        finished_robots=finished_robots,
     )
     try:
         with open(path, "rb") as f:
@@ -270,6 +278,7 @@ class _Options:
     obstacle_speed: float | None
     time_step: float | None
     max_cycles: int | None
+    finished_robots: FinishedKind | None
 
     @classmethod
     def check(cls, label: str, **values: Any) -> _Options:
@@ -299,6 +308,9 @@ class _Options:
         kinds = get_args(DynamicsKind)
         if values["dynamics"] is not None and values["dynamics"] not in kinds:
             raise fail("dynamics", f"must be one of {', '.join(kinds)}")
+        finished = get_args(FinishedKind)
+        if values["finished_robots"] is not None and values["finished_robots"] not in finished:
+            raise fail("finished_robots", f"must be one of {', '.join(finished)}")
         as_float = {
             k: None if values[k] is None else float(values[k])
             for k in ("noise_std", "sensing_range", "obstacle_speed", "time_step")
@@ -306,7 +318,12 @@ class _Options:
         as_int = {
             k: None if values[k] is None else int(values[k]) for k in ("num_robots", "max_cycles")
         }
-        return cls(dynamics=values["dynamics"], **as_float, **as_int)
+        return cls(
+            dynamics=values["dynamics"],
+            finished_robots=values["finished_robots"],
+            **as_float,
+            **as_int,
+        )
 
 
 class _Table:
@@ -519,6 +536,7 @@ def _build(top: _Table, source: str, builtin_id: str | None, options: _Options) 
         max_cycles = file_cycles
 
     _check_clearances(top.label, robots, task, obstacles, movers)
+    _warn_few_neighbors(top.label, orca, robots.starts.shape[0], len(movers))
     return Scene(
         id=scene_id,
         version=version,
@@ -541,7 +559,30 @@ def _build(top: _Table, source: str, builtin_id: str | None, options: _Options) 
         random_layout=robots.layout == "random",
         random_area=None if robots.random_area is None else _frozen(robots.random_area),
         random_min_gap=robots.random_min_gap,
+        finished_robots=options.finished_robots or "parked",
     )
+
+
+class NeighborCountWarning(UserWarning):
+    """A scene's ``orca.max_neighbors`` is below the number of other entities it can have."""
+
+
+def _warn_few_neighbors(label: str, orca: OrcaParams, num_robots: int, num_dynamic: int) -> None:
+    """Warn when ORCA may ignore a close entity: ``max_neighbors`` below N - 1 + M.
+
+    ORCA then builds half-planes for the ``max_neighbors`` nearest only, and a robot can run
+    into the next one (measured on the scene versions that had 10: the true-state oracle's
+    residual contacts in ``crossing`` went from 10 % of episodes to 0 % with 20).
+    """
+    others = num_robots - 1 + num_dynamic
+    if orca.max_neighbors < others:
+        warnings.warn(
+            f"{label}: orca.max_neighbors = {orca.max_neighbors} is below the {others} other "
+            f"entities a robot can meet ({num_robots - 1} robots, {num_dynamic} dynamic "
+            "obstacles): ORCA ignores all but the nearest max_neighbors",
+            NeighborCountWarning,
+            stacklevel=4,
+        )
 
 
 def _robots(

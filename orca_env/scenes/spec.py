@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 TaskKind = Literal["approach_orbit_return", "goto", "waypoints"]
 MotionKind = Literal["bounce", "back_and_forth", "waypoints", "random_waypoints", "pursue"]
 DynamicsKind = Literal["holonomic", "holonomic_accel", "unicycle"]
+FinishedKind = Literal["parked", "cooperative", "rvo2"]
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,14 @@ class Scene:
         random_min_gap: m, smallest free gap between two drawn robot discs (and between a
             drawn disc and a static obstacle) in ``random_layout`` scenes; see
             :func:`orca_env.scenes.layouts.random_scene_layout`.
+        finished_robots: what a robot does once its task is done. ``parked`` (default): it
+            stops dead (velocity exactly zero from the step it finishes) and the others measure
+            it as a parked entity, which the ORCA baselines avoid with full responsibility (it
+            will not yield). ``cooperative``: it stops, but is measured as a robot, so ORCA
+            takes only half of the avoidance against it (the behaviour of scene versions
+            before this option; its velocity is stale for one step). ``rvo2``: RVO2's
+            convention, it keeps running ORCA on the true state with a zero preferred
+            velocity (yields to the others, share 0.5) and is measured as a robot.
     """
 
     id: str
@@ -138,6 +147,7 @@ class Scene:
     random_layout: bool = False
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float = 0.0
+    finished_robots: FinishedKind = "parked"
 
     @property
     def num_robots(self) -> int:

@@ -1,4 +1,4 @@
-"""Contacts on the true state, counted as events (the start of a contact).
+"""Contacts on the true state, counted as events (the start of a contact), and their depth.
 
 Robots are discs; two discs are in contact when they overlap by more than
 ``CONTACT_TOLERANCE`` (centre distance below the sum of the radii minus 1 um), a disc and a
@@ -8,6 +8,11 @@ Nothing happens physically on contact: the simulation is kinematic, discs may ov
 ORCA's own "already colliding" branch (separate within one step) is what pushes robots apart.
 A contact that lasts several steps is one event; it ends, and can count again, only once the
 two have separated (gap > 0), so touching-distance jitter does not produce new events.
+
+Depth, not only counts: deep contacts (overlap deeper than ``DEEP_CONTACT_DEPTH``, 1 mm) are
+counted the same way with their own flags (one event from the moment the overlap exceeds
+1 mm until the pair separates), and every step reports each robot's smallest gap per kind
+(robot, static, dynamic), from which the deepest overlap, max(0, -gap), follows.
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ from orca_env.core.proximity import polygon_signed_distances, update_contacts
 
 CONTACT_TOLERANCE = 1e-6
 """m: overlap depth below which touching discs are not in contact."""
+DEEP_CONTACT_DEPTH = 1e-3
+"""m: overlap depth beyond which a contact also counts as a deep (> 1 mm) contact event."""
+CONTACT_KINDS = ("robot", "static", "dynamic")
+"""The kinds of contact, in the column order of :attr:`ContactCounts.gaps`."""
 
 
 class StaticMap:
@@ -54,23 +63,50 @@ class StaticMap:
 
 @dataclass
 class ContactCounts:
-    """Contact events of one step per robot, by kind: (N,) int arrays."""
+    """Contact events of one step per robot, by kind, and the gaps after the step.
+
+    Attributes:
+        robot, static, dynamic: (N,) int, contacts started (overlap > ``CONTACT_TOLERANCE``).
+        robot_1mm, static_1mm, dynamic_1mm: (N,) int, deep contacts started (overlap >
+            ``DEEP_CONTACT_DEPTH``).
+        gaps: (N, 3) m, each robot's smallest gap to a robot, a static polygon, a dynamic
+            obstacle (columns in ``CONTACT_KINDS`` order; negative when overlapping, inf when
+            there is none of that kind).
+    """
 
     robot: NDArray[np.int64]
     static: NDArray[np.int64]
     dynamic: NDArray[np.int64]
+    robot_1mm: NDArray[np.int64]
+    static_1mm: NDArray[np.int64]
+    dynamic_1mm: NDArray[np.int64]
+    gaps: NDArray[np.float64]
+
+    def penetration(self, kind: str) -> NDArray[np.float64]:
+        """(N,) m, each robot's deepest overlap with ``kind`` after the step (0 when none)."""
+        return np.maximum(0.0, -self.gaps[:, CONTACT_KINDS.index(kind)])
 
 
 class CollisionTracker:
-    """Remembers which pairs are in contact, to count only the starts of contacts."""
+    """Remembers which pairs are in (deep) contact, to count only the starts of contacts."""
 
     def __init__(self, num_robots: int, num_static: int, num_dynamic: int) -> None:
         self._robot = np.zeros((num_robots, num_robots), dtype=bool)
         self._static = np.zeros((num_robots, num_static), dtype=bool)
         self._dynamic = np.zeros((num_robots, num_dynamic), dtype=bool)
+        self._deep_robot = np.zeros_like(self._robot)
+        self._deep_static = np.zeros_like(self._static)
+        self._deep_dynamic = np.zeros_like(self._dynamic)
 
     def reset(self) -> None:
-        for contact in (self._robot, self._static, self._dynamic):
+        for contact in (
+            self._robot,
+            self._static,
+            self._dynamic,
+            self._deep_robot,
+            self._deep_static,
+            self._deep_dynamic,
+        ):
             contact[...] = False
 
     def update(
@@ -81,12 +117,13 @@ class CollisionTracker:
         dyn_pos: NDArray[np.float64],
         dyn_radius: NDArray[np.float64],
     ) -> tuple[ContactCounts, NDArray[np.float64]]:
-        """Contact events of this step, and each robot's clearance (m) to anything (N,).
+        """Contact events and gaps of this step, and each robot's clearance (m) to anything (N,).
 
         Clearance is the smallest gap between the robot's disc and another robot's disc, a
-        static polygon or a dynamic obstacle's disc; negative when overlapping, inf when alone.
+        static polygon or a dynamic obstacle's disc; negative when overlapping, inf when alone
+        (the row minimum of the counts' ``gaps``).
         """
-        events, clearance = update_contacts(
+        events, deep, gaps, clearance = update_contacts(
             robot_pos,
             robot_radius,
             dyn_pos,
@@ -96,6 +133,12 @@ class CollisionTracker:
             self._static,
             self._dynamic,
             CONTACT_TOLERANCE,
+            self._deep_robot,
+            self._deep_static,
+            self._deep_dynamic,
+            DEEP_CONTACT_DEPTH,
         )
-        counts = (events[:, 0], events[:, 1], events[:, 2])
-        return ContactCounts(*counts), clearance
+        counts = ContactCounts(
+            events[:, 0], events[:, 1], events[:, 2], deep[:, 0], deep[:, 1], deep[:, 2], gaps
+        )
+        return counts, clearance

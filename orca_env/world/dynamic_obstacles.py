@@ -7,6 +7,7 @@ never overshoots a target point.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
@@ -112,6 +113,18 @@ class DynamicObstacles:
                     nx, ny = px + ox * (reach / dist), py + oy * (reach / dist)
             self.velocities[k] = ((nx - px) / dt, (ny - py) / dt)
             self.positions[k] = (nx, ny)
+
+    def next_velocities(
+        self, dt: float, robot_positions: NDArray[np.float64], rng: np.random.Generator
+    ) -> NDArray[np.float64]:
+        """(M, 2) m/s: the velocities the next :meth:`step` will give, without taking it.
+
+        Steps a copy (with a copy of ``rng``, so random targets are the ones the real step will
+        draw): the scripted motions are known to whoever reads the true state (the oracle).
+        """
+        preview = copy.deepcopy(self)
+        preview.step(dt, robot_positions, copy.deepcopy(rng))
+        return preview.velocities
 
     def _advance_target(self, k: int, spec: DynamicObstacleSpec, rng: np.random.Generator) -> None:
         if spec.motion == "random_waypoints":

@@ -2,8 +2,15 @@
 
 The step is two-phase, like RVO2's ``doStep``: every command is given from one snapshot, then
 robots and dynamic obstacles are integrated together (explicit Euler, ``time_step``), contacts
-are detected on the new true state, and the task advances. A robot that has finished its task
-stays where it is, motionless, and is still an obstacle to the others.
+are detected on the new true state, and the task advances.
+
+What a robot does once its task is done is the scene's ``finished_robots``: ``parked``
+(default) stops it dead, velocity exactly zero from the step it finishes, and :attr:`World.parked`
+marks it so that sensing reports it as a parked entity (ORCA then avoids it with full
+responsibility: it will not yield); ``cooperative`` stops it the same way, one step later, and
+reports it as a robot (the behaviour before the option existed: the others expect it to take
+half of the avoidance, which it never does); ``rvo2`` keeps it running ORCA on the true state
+with a zero preferred velocity, as RVO2's agents do at their goals, so it yields.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.obstacles import prepare_obstacles
-from orca_env.core.solver import SolverInputs
+from orca_env.core.solver import SolverInputs, solve
 from orca_env.scenes import tasks
 from orca_env.scenes.layouts import random_scene_layout
 from orca_env.scenes.spec import Scene
@@ -71,6 +78,7 @@ class World:
     def reset(self, rng: np.random.Generator) -> None:
         """Back to the start (a new random layout for random scenes), drawing from ``rng``."""
         scene = self.scene
+        self._rng = rng
         if scene.random_layout:
             self.starts, self.goals = random_scene_layout(scene, rng)
         self.positions = self.starts.copy()
@@ -96,6 +104,13 @@ class World:
         )
         self.time = 0.0
 
+    @property
+    def parked(self) -> NDArray[np.bool_]:
+        """(N,) bool: robots that are done and parked (only with ``finished_robots = parked``)."""
+        if self.scene.finished_robots != "parked":
+            return np.zeros(self.num_robots, dtype=bool)
+        return self.task_state.done.copy()
+
     def entity_positions(self) -> NDArray[np.float64]:
         """(N + M, 2) true positions, robots first, then dynamic obstacles."""
         return np.concatenate([self.positions, self.dynamic.positions])
@@ -103,25 +118,38 @@ class World:
     def entity_radii(self) -> NDArray[np.float64]:
         return np.concatenate([self.radius, self.dynamic.radii])
 
+    def next_dynamic_velocities(self) -> NDArray[np.float64]:
+        """(M, 2) m/s: what the dynamic obstacles' velocities will be after the next step (their
+        scripted motions are part of the true state; random targets are the ones the episode's
+        generator will draw). For the oracle."""
+        return self.dynamic.next_velocities(self.scene.time_step, self.positions, self._rng)
+
     def orca_inputs(
-        self, pref_velocities: NDArray[np.float64], dynamic_share: float = 0.5
+        self,
+        pref_velocities: NDArray[np.float64],
+        dynamic_share: float = 0.5,
+        dynamic_velocities: NDArray[np.float64] | None = None,
     ) -> SolverInputs:
         """Solver inputs for ORCA on the true state: robots first, then the dynamic obstacles
         as agents moving with their last velocity (which they also keep as preference).
 
         ``pref_velocities`` (N, 2) are the robots'; ``dynamic_share`` is the robots' share
-        against the dynamic obstacles (0.5 plain ORCA, 1.0 the paper's Eq. 5). The world's
-        arrays are valid by construction, so ``orca_velocities``' checks are skipped.
+        against the dynamic obstacles (0.5 plain ORCA, 1.0 the paper's Eq. 5), and against
+        parked robots. ``dynamic_velocities`` (M, 2) replaces the obstacles' last velocities
+        (the oracle passes their next ones). The world's arrays are valid by construction, so
+        ``orca_velocities``' checks are skipped.
         """
-        n, orca = self.num_robots, self.scene.orca
+        orca = self.scene.orca
         dyn_obst = self.dynamic
+        dyn_vel = dyn_obst.velocities if dynamic_velocities is None else dynamic_velocities
+        robot_share = np.where(self.parked, float(dynamic_share), 0.5)
         return SolverInputs(
             positions=np.concatenate([self.positions, dyn_obst.positions]),
-            velocities=np.concatenate([self.velocities, dyn_obst.velocities]),
-            pref_velocities=np.concatenate([pref_velocities, dyn_obst.velocities]),
+            velocities=np.concatenate([self.velocities, dyn_vel]),
+            pref_velocities=np.concatenate([pref_velocities, dyn_vel]),
             radius=np.concatenate([self.radius, dyn_obst.radii]),
             max_speed=np.concatenate([self.max_speed, dyn_obst.max_speeds]),
-            share=np.concatenate([np.full(n, 0.5), np.full(len(dyn_obst), float(dynamic_share))]),
+            share=np.concatenate([robot_share, np.full(len(dyn_obst), float(dynamic_share))]),
             time_step=float(self.scene.time_step),
             neighbor_dist=float(orca.neighbor_dist),
             max_neighbors=int(orca.max_neighbors),
@@ -136,6 +164,10 @@ class World:
         dt = scene.time_step
         done = self.task_state.done
         commands = np.where(done[:, None], 0.0, dyn.clip_to_disc(commands, self.max_speed))
+        if scene.finished_robots == "rvo2" and done.any():
+            # RVO2's agents keep running ORCA at their goals: zero preference, share 0.5.
+            avoid = solve(self.orca_inputs(np.zeros_like(self.positions)))[: self.num_robots]
+            commands[done] = avoid[done]
         self.commands = commands
         if scene.dynamics == "holonomic":
             vel = dyn.holonomic(commands, self.max_speed)
@@ -162,4 +194,7 @@ class World:
         finished = tasks.advance(
             scene.task, self.task_state, self.positions, self.starts, self.goals, self.time
         )
+        if scene.finished_robots == "parked" and finished.any():
+            # Parked from the step it finishes: nobody sees a stale velocity.
+            self.velocities = np.where(finished[:, None], 0.0, self.velocities)
         return StepResult(contacts, clearance, finished)

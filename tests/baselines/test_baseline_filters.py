@@ -52,15 +52,68 @@ def test_orca_kf_uses_these_process_variances() -> None:
     from baseline_helpers import open_context
 
     from baselines import OrcaKalmanPolicy
+    from baselines.orca_kf import OTHER_PROCESS_FRACTION, OWN_PROCESS_FRACTION
 
     context = open_context()
     default, literal = OrcaKalmanPolicy(), OrcaKalmanPolicy(literal=True)
-    default.reset(context, seed=0)
-    literal.reset(context, seed=0)
+    walk = OrcaKalmanPolicy(reading="random_walk")
+    for policy in (default, literal, walk):
+        policy.reset(context, seed=0)
     scene = context.scene
-    assert default.filter.process_var == pytest.approx((scene.max_speed * scene.time_step) ** 2)
-    assert literal.filter.process_var == 0.0 and literal.filter.literal
+    n, e = context.num_robots, len(context.entity_names)
+    step = scene.max_speed * scene.time_step
+    assert default.reading == "predicted" and walk.reading == "random_walk"
+    assert literal.reading == "literal" and OrcaKalmanPolicy(reading="literal").literal
+    q = default.filter.process_var.reshape(n, e)
+    own = np.eye(n, e, dtype=bool)
+    np.testing.assert_allclose(q[own], (OWN_PROCESS_FRACTION * step) ** 2)
+    np.testing.assert_allclose(q[~own], (OTHER_PROCESS_FRACTION * step) ** 2)
+    np.testing.assert_allclose(walk.filter.process_var, step**2)
+    assert not literal.filter.process_var.any() and literal.filter.literal
     assert default.filter.measurement_var == pytest.approx(scene.noise_std**2)
+    with pytest.raises(ValueError, match="reading"):
+        OrcaKalmanPolicy(reading="nope")
+
+
+def test_position_kalman_displacement_moves_the_prediction() -> None:
+    """With the true displacement and no process noise the estimate converges on a moving
+    target (the running mean of prediction-corrected measurements), where Eq. 8 freezes."""
+    rng = np.random.default_rng(0)
+    steps, velocity, dt = 200, np.array([0.5, -0.2]), 0.05
+    truth = np.arange(steps)[:, None, None] * velocity * dt + np.zeros((1, TRACKS, 2))
+    z = truth + rng.normal(0.0, NOISE, truth.shape)
+    moving = PositionKalman(TRACKS, NOISE**2, process_var=0.0)
+    frozen = PositionKalman(TRACKS, NOISE**2, process_var=0.0)
+    mask = np.ones(TRACKS, dtype=bool)
+    for k in range(steps):
+        est, _ = moving.step(z[k], mask, np.broadcast_to(velocity * dt, (TRACKS, 2)))
+        stale, _ = frozen.step(z[k], mask)
+    assert np.sqrt(np.mean((est - truth[-1]) ** 2)) < 0.2 * NOISE
+    assert np.sqrt(np.mean((stale - truth[-1]) ** 2)) > 100 * NOISE
+
+
+def test_predicted_reading_cuts_the_own_position_error() -> None:
+    """Odometry predicts the robot's own track: its error falls far below the sensor's."""
+    import orca_env
+    from baselines.base import context_of
+    from baselines.registry import make_policy
+
+    errors: dict[str, list[float]] = {"orca_kf": [], "orca_kf:reading=random_walk": []}
+    for spec, errs in errors.items():
+        env = orca_env.parallel_env("scene1")
+        policy = make_policy(spec)
+        observations, infos = env.reset(seed=3)
+        policy.reset(context_of(env, policy), seed=3)
+        n = env.scene.num_robots
+        for step in range(120):
+            actions = policy.act(observations, infos)
+            own = policy.filter.estimates.reshape(n, -1, 2)[np.arange(n), np.arange(n)]
+            if step >= 20:  # past the start-up of the filters
+                errs.extend(np.linalg.norm(own - env.world.positions, axis=1).tolist())
+            observations, _, _, _, infos = env.step(actions)
+    predicted = np.sqrt(np.mean(np.square(errors["orca_kf"])))
+    walk = np.sqrt(np.mean(np.square(errors["orca_kf:reading=random_walk"])))
+    assert predicted < 0.3 * NOISE < walk
 
 
 @pytest.mark.parametrize(

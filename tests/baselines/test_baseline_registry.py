@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 import textwrap
 from pathlib import Path
@@ -9,6 +10,16 @@ from pathlib import Path
 import pytest
 
 from baselines import BUILTIN_POLICIES, ENTRY_POINT_GROUP, Policy, make_policy, policy_names
+from baselines.orca import OrcaPolicy
+from baselines.registry import (
+    format_policy_spec,
+    is_policy_name,
+    parse_policy_spec,
+    policy_class,
+    policy_options,
+    reads_true_state,
+    with_policy_options,
+)
 
 CONTRACT = ["greedy", "orca", "orca_kf", "orca_cvkf", "apf", "orca_oracle"]
 
@@ -87,3 +98,122 @@ def test_entry_point_policies_show_up(tmp_path: Path, monkeypatch: pytest.Monkey
         make_policy("not_a_policy")
     with pytest.raises(ValueError, match="slow_greedy"):
         make_policy("missing")
+
+
+@pytest.mark.parametrize(
+    ("spec", "expected"),
+    [
+        ("orca", ("orca", {})),
+        ("orca:margin=0.05", ("orca", {"margin": 0.05})),
+        ("orca_kf:literal=true", ("orca_kf", {"literal": True})),
+        ("orca_kf:literal=FALSE", ("orca_kf", {"literal": False})),
+        ("orca_cvkf:margin_sigmas=0,margin=0.02",
+         ("orca_cvkf", {"margin_sigmas": 0, "margin": 0.02})),
+        ("x:a=-3,b=1e-3,c=abc, d = two words ",
+         ("x", {"a": -3, "b": 0.001, "c": "abc", "d": "two words"})),
+        ("residual", ("residual", {})),
+        ("residual:models/a,b=c:d.zip", ("residual", {"path": "models/a,b=c:d.zip"})),
+    ],
+)  # fmt: skip
+def test_parse_policy_spec(spec: str, expected: tuple) -> None:
+    assert parse_policy_spec(spec) == expected
+    _, options = parse_policy_spec(spec)
+    for key, value in options.items():
+        assert type(value) is type(expected[1][key])  # 0 stays an int, true a bool
+
+
+@pytest.mark.parametrize(
+    ("spec", "part"),
+    [
+        ("orca:", "no options"),
+        (":margin=1", "no policy name"),
+        ("orca:margin", "'margin'"),
+        ("orca:=0.1", "'=0.1'"),
+        ("orca:margin=", "'margin='"),
+        ("orca:margin=0.1,", "part ''"),
+        ("orca:margin=0.1,,literal=true", "part ''"),
+        ("orca:margin=0.1,margin=0.2", "given twice"),
+        ("orca:bad key=1", "not an option name"),
+    ],
+)
+def test_malformed_specs_name_the_spec_and_the_part(spec: str, part: str) -> None:
+    for call in (parse_policy_spec, make_policy):
+        with pytest.raises(ValueError, match=re.escape(part)) as err:
+            call(spec)
+        assert repr(spec) in str(err.value)
+
+
+def test_spec_options_reach_the_constructor() -> None:
+    orca = make_policy("orca:margin=0.05,perturbation=0")
+    assert isinstance(orca, OrcaPolicy) and orca.margin == 0.05 and orca.perturbation == 0.0
+    assert make_policy("orca_kf:literal=true").literal
+    assert not make_policy("orca_kf:literal=False").literal
+    cvkf = make_policy("orca_cvkf:margin_sigmas=0,margin=0.02")
+    assert cvkf.margin_sigmas == 0.0 and cvkf.margin == 0.02
+    assert make_policy("orca:margin=0.05", perturbation=0.0).perturbation == 0.0
+    with pytest.raises(ValueError, match="'margin' given both"):
+        make_policy("orca:margin=0.05", margin=0.1)
+    with pytest.raises(ValueError, match=r"'orca:margin=-1'.*margin must be"):
+        make_policy("orca:margin=-1")
+
+
+def test_unknown_option_lists_the_accepted_ones() -> None:
+    with pytest.raises(ValueError, match="'orca' has no option 'margn'") as err:
+        make_policy("orca:margn=0.05")
+    assert "'orca:margn=0.05'" in str(err.value)
+    listed = str(err.value).partition("its options: ")[2].split(", ")
+    assert {"perturbation", "margin"} <= set(listed)
+    with pytest.raises(ValueError, match="'orca_kf' has no option 'literl'") as err:
+        make_policy("orca_kf:literl=true")
+    for name in ("literal", "process_var", "perturbation", "margin"):
+        assert name in str(err.value)
+    with pytest.raises(ValueError, match="'greedy' has no option 'margin'; it takes none"):
+        make_policy("greedy:margin=0.1")
+    with pytest.raises(ValueError, match=r"unknown policy 'orcaa'.*'orcaa:margin=1'"):
+        make_policy("orcaa:margin=1")
+
+
+def test_is_policy_name_takes_specs() -> None:
+    assert is_policy_name("orca:margin=0.05") and is_policy_name("orca_kf:literal=true")
+    assert is_policy_name("residual") and is_policy_name("residual:some/model")
+    assert not is_policy_name("orcaa:margin=0.05") and not is_policy_name("orcaa")
+
+
+def test_policy_class_does_not_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("policy_class built a policy")
+
+    for name, cls in BUILTIN_POLICIES.items():
+        monkeypatch.setattr(cls, "__init__", refuse)
+        assert policy_class(name) is cls
+        assert policy_class(f"{name}:anything=1") is cls  # options are not checked either
+    pytest.importorskip("training.policy")
+    from training.policy import ResidualPolicy
+
+    monkeypatch.setattr(ResidualPolicy, "__init__", refuse)
+    # No model is loaded: neither the shipped one nor a missing file.
+    assert policy_class("residual") is ResidualPolicy
+    assert policy_class("residual:/no/such/model.zip") is ResidualPolicy
+    assert reads_true_state("orca_oracle") and not reads_true_state("orca:margin=0.1")
+    assert not reads_true_state("residual:/no/such/model.zip")
+    with pytest.raises(ValueError, match="unknown policy 'nope'"):
+        policy_class("nope")
+
+
+def test_options_and_with_policy_options() -> None:
+    assert {"perturbation", "margin"} <= set(policy_options("orca") or ())
+    assert policy_options("greedy") == []
+    assert with_policy_options("orca", margin=0.1) == "orca:margin=0.1"
+    assert with_policy_options("orca:perturbation=0,margin=0.5", margin=0.0) == (
+        "orca:perturbation=0,margin=0.0"
+    )
+    assert with_policy_options("orca_kf:literal=true", margin=2) == "orca_kf:literal=true,margin=2"
+    spec = "orca_cvkf:margin_sigmas=0.5,margin=0.02"
+    assert format_policy_spec(*parse_policy_spec(spec)) == spec
+    assert format_policy_spec("residual", {"path": "a/b"}) == "residual:a/b"
+    with pytest.raises(ValueError, match="'greedy' has no option 'margin'"):
+        with_policy_options("greedy", margin=0.1)
+    with pytest.raises(ValueError, match="'residual' takes no option 'margin'"):
+        with_policy_options("residual:some/model", margin=0.1)
+    with pytest.raises(ValueError, match="cannot be written"):
+        format_policy_spec("orca", {"margin": "a,b"})

@@ -121,3 +121,63 @@ def test_perturbation_is_seeded(name: str) -> None:
     d = quiet.act(observations, infos)
     for k in c:
         np.testing.assert_array_equal(c[k], d[k])
+
+
+def test_oracle_has_no_dynamic_contact_on_scene3() -> None:
+    """scene3 (v1) poses the paper's question: non-cooperative obstacles on constant-velocity
+    legs, no faster than the robots. The true-state oracle never touches one (20 seeds; the
+    leaderboard's 200 episodes are a slow test)."""
+    from orca_env.bench import bench
+
+    row = bench(["scene3"], ["orca_oracle"], 20, seed=0, workers=1, progress=False)[0]
+    assert row["collision_kinds"]["dynamic"] == 0, row
+    assert row["collision_rate_1mm"] == 0.0, row
+
+
+@pytest.mark.parametrize("name", ["orca", "orca_kf", "orca_cvkf"])
+def test_parked_robots_are_avoided_with_full_responsibility(name: str) -> None:
+    """A parked robot (kind 2) is non-cooperative and at rest for every ORCA baseline: the
+    command equals ORCA's with ``cooperative=False`` and zero velocity for it, whatever its
+    measured history."""
+    from baseline_helpers import measurement, open_context
+
+    from baselines.orca_common import orca_command
+    from orca_env.env.observations import KIND_PARKED
+
+    context = open_context("scene1", num_robots=2)
+    policy = make_policy(
+        name, perturbation=0.0, **({"margin_sigmas": 0.0} if name == "orca_cvkf" else {})
+    )
+    policy.reset(context, seed=0)
+    positions = np.array([[0.0, 0.0], [0.5, 0.0]])
+    kinds = np.array([KIND_ROBOT, KIND_ROBOT])
+    infos = {"robot_0": {"measurement": measurement(0, positions, kinds, pref=(0.9, 0.0))}}
+    policy.act({"robot_0": np.zeros(1)}, infos)  # first step: tracks start
+    parked = np.array([KIND_ROBOT, KIND_PARKED])
+    moved = positions + np.array([[0.0, 0.0], [0.02, 0.0]])  # noise would give it a velocity
+    m = measurement(0, moved, parked, pref=(0.9, 0.0))
+    command = policy.act({"robot_0": np.zeros(1)}, {"robot_0": {"measurement": m}})["robot_0"]
+    estimates = policy.track({"robot_0": np.zeros(1)}, {"robot_0": {"measurement": m}})
+    scene = context.scene
+    expected = orca_env.orca_velocities(
+        estimates.positions[0],
+        np.zeros((2, 2)),
+        np.array([[0.9, 0.0], [0.0, 0.0]]),
+        radius=scene.radius,
+        max_speed=scene.max_speed,
+        time_step=scene.time_step,
+        neighbor_dist=scene.orca.neighbor_dist,
+        max_neighbors=scene.orca.max_neighbors,
+        time_horizon=scene.orca.time_horizon,
+        time_horizon_obst=scene.orca.time_horizon_obst,
+        cooperative=np.array([True, False]),
+    )[0]
+    assert np.hypot(*command) > 0.0
+    if name == "orca":  # raw positions: the track above is the same measurement again
+        np.testing.assert_allclose(command, expected, atol=1e-9)
+    cooperative = orca_command(
+        0, estimates.positions[0], np.zeros((2, 2)), np.ones(2, bool),
+        np.full(2, scene.radius), kinds, np.zeros(2), np.array([0.9, 0.0]), scene.max_speed,
+        1.0, scene.orca, scene.time_step, policy.obstacles,
+    )  # fmt: skip
+    assert not np.allclose(cooperative, expected)  # the share matters in this state

@@ -19,9 +19,15 @@ from numpy.typing import NDArray
 from scipy import stats
 
 import orca_env
-import orca_env.scene1_v0
-import orca_env.scene3_v0
-from orca_env.env.observations import ENTITY_FIELDS, KIND_DYNAMIC, observation_size
+import orca_env.scene1_v1
+import orca_env.scene3_v1
+from orca_env.env.observations import (
+    ENTITY_FIELDS,
+    KIND_DYNAMIC,
+    KIND_PARKED,
+    KIND_ROBOT,
+    observation_size,
+)
 from orca_env.env.parallel import (
     OPTIONS,
     PENALTY_COLLISION,
@@ -37,6 +43,9 @@ EPISODE_KEYS = {
     "collisions",
     "collided",
     "collisions_per_robot",
+    "collisions_1mm",
+    "collided_1mm",
+    "max_penetration",
     "completion_time",
     "success",
     "stuck",
@@ -529,6 +538,62 @@ def test_actions_for_finished_robots_are_ignored() -> None:
     assert infos["robot_1"]["measurement"].visible[0]
 
 
+def finish_robot_0(env: OrcaParallelEnv) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Reset ``env``, step with preferred velocities until robot 0 is done; the last obs, infos."""
+    obs, infos = env.reset(seed=0)
+    while "robot_0" in env.agents:
+        actions = {a: infos[a]["measurement"].pref_velocity for a in env.agents}
+        obs, _, _, _, infos = env.step(actions)
+    return obs, infos
+
+
+def test_finished_robots_are_parked_and_seen_as_parked() -> None:
+    """Default: velocity exactly zero from the finishing step, measured as kind 2 (parked)."""
+    env = OrcaParallelEnv(dataclasses.replace(near_goal_scene(), noise_std=0.01))
+    obs, infos = finish_robot_0(env)
+    assert env.scene.finished_robots == "parked"
+    np.testing.assert_array_equal(env.world.velocities[0], [0.0, 0.0])
+    assert env.world.parked.tolist() == [True, False]
+    m = infos["robot_1"]["measurement"]
+    assert m.kinds.tolist() == [KIND_PARKED, KIND_ROBOT]
+    slots = entity_slots(env, obs["robot_1"])
+    assert slots[0, 4] == KIND_PARKED and slots[0, 6] == 1.0
+    env.step({"robot_1": np.zeros(2)})
+    np.testing.assert_array_equal(env.world.velocities[0], [0.0, 0.0])
+
+
+def test_finished_robots_cooperative_is_the_old_behaviour() -> None:
+    """``cooperative``: stopped, but measured as a robot (and its velocity is stale one step)."""
+    scene = dataclasses.replace(near_goal_scene(), finished_robots="cooperative")
+    env = OrcaParallelEnv(scene)
+    _, infos = finish_robot_0(env)
+    assert not env.world.parked.any()
+    assert infos["robot_1"]["measurement"].kinds.tolist() == [KIND_ROBOT, KIND_ROBOT]
+    assert np.hypot(*env.world.velocities[0]) > 0.0  # the finishing step's velocity
+    env.step({"robot_1": np.zeros(2)})
+    np.testing.assert_array_equal(env.world.velocities[0], [0.0, 0.0])
+
+
+def test_finished_robots_rvo2_keep_avoiding() -> None:
+    """``rvo2``: a finished robot yields to one heading straight at it, as RVO2's agents do."""
+    scene = dataclasses.replace(near_goal_scene(), finished_robots="rvo2")
+    env = OrcaParallelEnv(scene)
+    finish_robot_0(env)
+    parked = env.world.positions[0].copy()
+    for _ in range(40):  # robot 1 drives straight through robot 0's spot
+        toward = env.world.positions[0] - env.world.positions[1]
+        env.step({"robot_1": toward / np.linalg.norm(toward)})
+    assert np.linalg.norm(env.world.positions[0] - parked) > 0.01
+    assert env.world.task_state.done[0] and not env.world.parked.any()
+
+
+def test_finished_robots_option_reaches_the_env() -> None:
+    for mode in ("parked", "cooperative", "rvo2"):
+        assert orca_env.parallel_env("scene1", finished_robots=mode).scene.finished_robots == mode
+    with pytest.raises(ValueError, match="finished_robots"):
+        orca_env.parallel_env("scene1", finished_robots="gone")
+
+
 # -- options ------------------------------------------------------------------------------
 
 
@@ -537,8 +602,8 @@ def test_actions_for_finished_robots_are_ignored() -> None:
     [
         pytest.param(lambda **kw: orca_env.parallel_env("scene1", **kw), id="parallel_env"),
         pytest.param(lambda **kw: orca_env.env("scene1", **kw), id="env"),
-        pytest.param(lambda **kw: orca_env.scene1_v0.parallel_env(**kw), id="scene1_v0"),
-        pytest.param(lambda **kw: orca_env.scene3_v0.env(**kw), id="scene3_v0.env"),
+        pytest.param(lambda **kw: orca_env.scene1_v1.parallel_env(**kw), id="scene1_v1"),
+        pytest.param(lambda **kw: orca_env.scene3_v1.env(**kw), id="scene3_v1.env"),
     ],
 )
 def test_unknown_option_lists_valid_ones(make: Any) -> None:
@@ -700,6 +765,10 @@ def test_orca_on_true_state_completes_scene1() -> None:
     assert episode["collisions"] == {"robot": 0, "static": 0, "dynamic": 0}
     assert not episode["collided"]
     assert episode["collisions_per_robot"] == {k: [0] * n for k in ("robot", "static", "dynamic")}
+    assert episode["collisions_1mm"] == {"robot": 0, "static": 0, "dynamic": 0}
+    assert not episode["collided_1mm"]
+    assert set(episode["max_penetration"]) == {"robot", "static", "dynamic"}
+    assert all(0.0 <= d <= 1e-6 for d in episode["max_penetration"].values())
     assert episode["time"] == pytest.approx(steps * env.scene.time_step)
     assert all(0 < t <= episode["time"] + 1e-9 for t in episode["completion_time"])
     assert max(episode["completion_time"]) == pytest.approx(episode["time"])
@@ -728,7 +797,9 @@ def test_zero_actions_until_truncation() -> None:
     assert episode["completion_time"] == [None] * n
     assert episode["path_length"] == [0.0] * n
     assert episode["time"] == pytest.approx(25 * env.scene.time_step)
-    assert not episode["collided"]
+    assert not episode["collided"] and not episode["collided_1mm"]
+    assert episode["collisions_1mm"] == {"robot": 0, "static": 0, "dynamic": 0}
+    assert episode["max_penetration"] == {"robot": 0.0, "static": 0.0, "dynamic": 0.0}
     assert episode["min_clearance"] > 0
     assert episode["danger_time"] == [0.0] * n
 
@@ -824,6 +895,45 @@ def test_robot_contact_counted_once_per_start() -> None:
     assert env.episode_metrics()["collisions_per_robot"]["robot"] == [2, 2]
 
 
+def test_contact_depth_metrics() -> None:
+    """Overlaps deeper than 1 mm count apart, once per start; the deepest overlap is kept."""
+    env = OrcaParallelEnv(contact_scene())
+    env.reset(seed=0)
+    assert drive(env, (0.5, 0.0), (-0.5, 0.0), 14) == [0] * 14  # exactly touching
+    # 0.004 m/s for one step: 0.5 mm deep, a contact but not a deep one.
+    assert drive(env, (0.004, 0.0), (0.0, 0.0), 1) == [2]
+    metrics = env.episode_metrics()
+    assert metrics["collided"] and not metrics["collided_1mm"]
+    assert metrics["collisions_1mm"] == {"robot": 0, "static": 0, "dynamic": 0}
+    assert metrics["max_penetration"]["robot"] == pytest.approx(0.0005, abs=1e-12)
+    # 1.5 mm further (2 mm deep), then held for a while: one deep event per robot.
+    assert drive(env, (0.012, 0.0), (0.0, 0.0), 1) == [2]
+    assert drive(env, (0.0, 0.0), (0.0, 0.0), 4) == [2] * 4
+    metrics = env.episode_metrics()
+    assert metrics["collided_1mm"]
+    assert metrics["collisions_1mm"] == {"robot": 2, "static": 0, "dynamic": 0}
+    assert metrics["max_penetration"] == pytest.approx(
+        {"robot": 0.002, "static": 0.0, "dynamic": 0.0}, abs=1e-12
+    )
+    # Back off to 0.5 mm: still the same contact, and the deepest overlap stays 2 mm.
+    drive(env, (-0.012, 0.0), (0.0, 0.0), 1)
+    assert env.episode_metrics()["max_penetration"]["robot"] == pytest.approx(0.002, abs=1e-12)
+    assert env.episode_metrics()["collisions_1mm"]["robot"] == 2
+    # Separate, then pass through each other: a second contact, deep; the centres come within
+    # 0.5 mm of each other (the 0.5 mm offset stays), an overlap of 0.25 - 0.0005 m.
+    assert drive(env, (-0.5, 0.0), (0.5, 0.0), 2) == [2, 2]
+    assert drive(env, (0.5, 0.0), (-0.5, 0.0), 6)[-1] == 4
+    metrics = env.episode_metrics()
+    assert metrics["collisions_1mm"] == {"robot": 4, "static": 0, "dynamic": 0}
+    assert metrics["max_penetration"]["robot"] == pytest.approx(0.2495, abs=1e-9)
+    assert metrics["max_penetration"]["static"] == metrics["max_penetration"]["dynamic"] == 0.0
+    # Reset starts over.
+    env.reset(seed=0)
+    metrics = env.episode_metrics()
+    assert metrics["collisions_1mm"] == {"robot": 0, "static": 0, "dynamic": 0}
+    assert metrics["max_penetration"] == {"robot": 0.0, "static": 0.0, "dynamic": 0.0}
+
+
 def test_static_contact_counted_once_per_start() -> None:
     """A robot resting against a wall is no contact; pushing in counts once until it leaves."""
     box = np.array([[0.5, -0.5], [1.5, -0.5], [1.5, 0.5], [0.5, 0.5]])  # counter-clockwise
@@ -845,6 +955,8 @@ def test_static_contact_counted_once_per_start() -> None:
     metrics = env.episode_metrics()
     assert metrics["collisions_per_robot"]["static"] == [2, 0]
     assert metrics["collisions"]["robot"] == metrics["collisions"]["dynamic"] == 0
+    assert metrics["collisions_1mm"] == {"robot": 0, "static": 2, "dynamic": 0}
+    assert metrics["max_penetration"]["static"] > 2 * 0.125  # the centre went inside the box
 
 
 def test_dynamic_contact_counted_once_per_pass() -> None:

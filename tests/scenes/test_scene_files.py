@@ -16,7 +16,7 @@ from orca_env.reference.rvo2_examples import blocks_example
 from orca_env.scenes import Scene, list_scenes, load_scene
 from orca_env.scenes.loader import DATA_DIR
 
-SCENES = ["blocks", "circle", "crossing", "random", "scene1", "scene2", "scene3"]
+SCENES = ["blocks", "circle", "crossing", "random", "scene1", "scene2", "scene3", "scene3_erratic"]
 PAPER_SPEED = 0.94  # m/s, the paper's robots
 
 
@@ -150,10 +150,59 @@ def test_paper_numbers() -> None:
     assert s3.num_robots == 12 and len(s3.obstacles) == 2 and len(s3.dynamic_obstacles) == 2
     assert not np.allclose(s3.task.center, s1.task.center)
     np.testing.assert_allclose(np.linalg.norm(s3.starts - s3.task.center, axis=1), 2.0)
-    assert {d.motion for d in s3.dynamic_obstacles} == {"back_and_forth", "bounce"}
+    assert [d.motion for d in s3.dynamic_obstacles] == ["back_and_forth"] * 2
     for d in s3.dynamic_obstacles:
         assert d.max_speed == s3.max_speed and d.radius == 0.15
     assert s3.task.orbit_radius == 1.1
+
+
+def test_scene3_reverses_only_far_from_robots() -> None:
+    """The issue's rule: the obstacles move on long straight lines at constant velocity and
+    reverse only where no robot can be within two time horizons of travel."""
+    s = load_scene("scene3")
+    tau = s.orca.time_horizon
+    center = s.task.center
+    # where a robot can be: starts on the 2 m circle, the orbit inside it, the way between
+    reach = np.linalg.norm(s.starts - center, axis=1).max() + s.radius
+    assert reach == pytest.approx(2.0 + s.radius)
+    for d in s.dynamic_obstacles:
+        assert d.motion == "back_and_forth" and d.points.shape == (2, 2)
+        assert d.max_speed == s.max_speed
+        a, b = d.points
+        assert np.linalg.norm(b - a) == pytest.approx(12.0, abs=0.01)
+        # it starts on its line
+        assert point_segment_distance(d.start[None], a[None], b[None])[0] < 1e-3
+        clearance = 2 * tau * s.max_speed + s.radius + d.radius
+        for end in d.points:
+            assert np.linalg.norm(end - center) > 6.0
+            assert np.linalg.norm(s.starts - end, axis=1).min() >= clearance
+            ring = abs(np.linalg.norm(end - center) - s.task.orbit_radius)
+            assert ring >= clearance
+            assert np.linalg.norm(end - center) - reach - d.radius >= 2 * tau * s.max_speed
+        # the line itself stays out of the orbit region
+        gap = point_segment_distance(center[None], a[None], b[None])[0]
+        assert gap - d.radius > s.task.orbit_radius
+
+
+def test_scene3_erratic_is_the_old_scene3() -> None:
+    """scene3_erratic (version 0) keeps the first scene3: the same task, robots and box at
+    210 deg, a box at 90 deg, a short back-and-forth line and a bounce obstacle."""
+    old, new = load_scene("scene3_erratic"), load_scene("scene3")
+    assert old.version == 0 and new.version == 1
+    np.testing.assert_array_equal(old.starts, new.starts)
+    np.testing.assert_array_equal(old.task.center, new.task.center)
+    assert (old.radius, old.max_speed, old.orca) == (new.radius, new.max_speed, new.orca)
+    assert [d.motion for d in old.dynamic_obstacles] == ["back_and_forth", "bounce"]
+    for d in old.dynamic_obstacles:
+        assert d.max_speed == old.max_speed and d.radius == 0.15
+    shuttle, bouncer = old.dynamic_obstacles
+    assert np.linalg.norm(shuttle.points[1] - shuttle.points[0]) == pytest.approx(1.6)
+    np.testing.assert_array_equal(bouncer.start, [2.45, 0.2])
+    np.testing.assert_array_equal(bouncer.area, [2.2, -0.6, 2.7, 1.6])
+    boxes = sorted((tuple(p.min(axis=0)), tuple(p.max(axis=0))) for p in old.obstacles)
+    assert boxes == [((-0.4, -0.35), (-0.2, -0.15)), ((0.9, 1.9), (1.1, 2.1))]
+    new_boxes = sorted((tuple(p.min(axis=0)), tuple(p.max(axis=0))) for p in new.obstacles)
+    assert new_boxes == [((-0.4, -0.35), (-0.2, -0.15)), ((2.199, 1.15), (2.399, 1.35))]
 
 
 def test_scene2_aisle() -> None:
@@ -172,9 +221,10 @@ def test_scene2_aisle() -> None:
     np.testing.assert_allclose(mirrored[key], s.task.goals[np.lexsort(s.task.goals.T)])
 
 
-def test_scene3_obstacles_off_straight_paths() -> None:
+@pytest.mark.parametrize("name", ["scene3", "scene3_erratic"])
+def test_scene3_obstacles_off_straight_paths(name: str) -> None:
     """Boxes leave every straight approach path free, and moving obstacles never hit a box."""
-    s = load_scene("scene3")
+    s = load_scene(name)
     for poly in s.obstacles:
         ends = np.roll(poly, -1, axis=0)
         for start in s.starts:
@@ -196,17 +246,20 @@ def test_scene3_obstacles_off_straight_paths() -> None:
                     or (poly[:, 1] <= lo[1]).all()
                     or (poly[:, 1] >= hi[1]).all()
                 )
-    mover = next(d for d in s.dynamic_obstacles if d.motion == "back_and_forth")
-    # It stays out of the orbit region and crosses approach paths, where a robot's share of
-    # the avoidance (Eq. 5) decides whether it gets out of the way.
-    center_dist = point_segment_distance(s.task.center[None], mover.points[:1], mover.points[1:])
-    assert center_dist.min() - mover.radius > s.task.orbit_ring + s.radius
-    crossed = 0
-    for start in s.starts:
-        samples = start + np.linspace(0, 1, 400)[:, None] * (s.task.center - start)
-        gap = point_segment_distance(samples, mover.points[:1], mover.points[1:]).min()
-        crossed += gap < mover.radius + s.radius
-    assert crossed >= 2
+    # Each back-and-forth mover stays out of the orbit region and crosses approach paths,
+    # where a robot's share of the avoidance (Eq. 5) decides whether it gets out of the way.
+    movers = [d for d in s.dynamic_obstacles if d.motion == "back_and_forth"]
+    assert movers
+    for mover in movers:
+        a, b = mover.points[:1], mover.points[1:]
+        center_dist = point_segment_distance(s.task.center[None], a, b)
+        assert center_dist.min() - mover.radius > s.task.orbit_ring + s.radius
+        crossed = 0
+        for start in s.starts:
+            samples = start + np.linspace(0, 1, 400)[:, None] * (s.task.center - start)
+            gap = point_segment_distance(samples, a, b).min()
+            crossed += gap < mover.radius + s.radius
+        assert crossed >= 2
 
 
 def test_blocks_is_rvo2s_example_with_goals_per_robot() -> None:
@@ -223,7 +276,9 @@ def test_blocks_is_rvo2s_example_with_goals_per_robot() -> None:
         np.testing.assert_array_equal(a, b)
     assert (s.radius, s.max_speed, s.time_step) == (ex.radius, ex.max_speed, ex.time_step)
     assert s.orca.neighbor_dist == ex.neighbor_dist
-    assert s.orca.max_neighbors == ex.max_neighbors
+    # RVO2's example caps neighbours at 10; the scene covers every other robot instead
+    assert ex.max_neighbors == 10
+    assert s.orca.max_neighbors == s.num_robots - 1 == 99
     assert s.orca.time_horizon == ex.time_horizon
     assert s.orca.time_horizon_obst == ex.time_horizon_obst
     assert s.task.goal_tolerance == 1.0 and ex.goal_tolerance == 20.0

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from orca_env.scenes import load_scene
-from orca_env.scenes.loader import DATA_DIR
+from orca_env.scenes import list_scenes, load_scene
+from orca_env.scenes.loader import DATA_DIR, NeighborCountWarning
 
 MINIMAL = """
 id = "mine"
@@ -51,6 +52,18 @@ def write(tmp_path: Path, text: str) -> Path:
     return path
 
 
+def neighbor_warnings(scene: str | Path, **options: object) -> list[warnings.WarningMessage]:
+    """The NeighborCountWarnings that loading ``scene`` with ``options`` emits."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        load_scene(scene, **options)  # type: ignore[arg-type]
+    return [w for w in caught if issubclass(w.category, NeighborCountWarning)]
+
+
+# more robots than the built-in max_neighbors covers: the warning is expected there
+more_robots = pytest.mark.filterwarnings("ignore::orca_env.scenes.loader.NeighborCountWarning")
+
+
 def error(scene: str | Path, **options: object) -> str:
     with pytest.raises(ValueError) as info:
         load_scene(scene, **options)  # type: ignore[arg-type]
@@ -60,6 +73,7 @@ def error(scene: str | Path, **options: object) -> str:
 # ---------------------------------------------------------------- options
 
 
+@more_robots
 @pytest.mark.parametrize("n", [1, 5, 20, 50])
 def test_num_robots_circle(n: int) -> None:
     s = load_scene("circle", num_robots=n)
@@ -75,6 +89,7 @@ def test_num_robots_orbit_scenes(name: str) -> None:
     np.testing.assert_allclose(np.linalg.norm(s.starts - s.task.center, axis=1), 2.0)
 
 
+@more_robots
 @pytest.mark.parametrize(("n", "split"), [(12, (6, 6)), (13, (7, 6)), (2, (1, 1)), (40, (20, 20))])
 def test_num_robots_crossing_split_in_half(n: int, split: tuple[int, int]) -> None:
     s = load_scene("crossing", num_robots=n)
@@ -86,6 +101,7 @@ def test_num_robots_crossing_split_in_half(n: int, split: tuple[int, int]) -> No
     assert (along_x | along_y).all()
 
 
+@more_robots
 def test_num_robots_crossing_groups_do_not_overlap() -> None:
     s = load_scene("crossing", num_robots=100)  # loading checks every pair
     # each robot travels the same distance, goals stay past the crossing centre
@@ -94,6 +110,7 @@ def test_num_robots_crossing_groups_do_not_overlap() -> None:
     assert (np.max(s.task.goals, axis=1) >= 3.0 - 1e-9).all()
 
 
+@more_robots
 @pytest.mark.parametrize("n", [3, 12, 48])
 def test_num_robots_random_keeps_density(n: int) -> None:
     base = load_scene("random")
@@ -121,6 +138,7 @@ def test_num_robots_invalid(bad: object) -> None:
     )
 
 
+@more_robots
 def test_num_robots_too_many_overlap() -> None:
     assert "overlap at start" in error("circle", num_robots=200)
     assert load_scene("circle", num_robots=94).num_robots == 94
@@ -148,6 +166,8 @@ def test_noise_std(name: str, value: float) -> None:
         ("max_cycles", 0, "must be a positive integer"),
         ("max_cycles", 1.5, "must be a positive integer"),
         ("dynamics", "tank", "must be one of holonomic, holonomic_accel, unicycle"),
+        ("finished_robots", "nope", "must be one of parked, cooperative, rvo2"),
+        ("finished_robots", 3, "must be one of parked, cooperative, rvo2"),
     ],
 )
 def test_invalid_options(option: str, value: object, what: str) -> None:
@@ -163,14 +183,17 @@ def test_sensing_range_and_dynamics() -> None:
         assert load_scene("scene1", dynamics=kind).dynamics == kind
 
 
+@pytest.mark.parametrize("name", ["scene3", "scene3_erratic"])
 @pytest.mark.parametrize("speed", [0.5, 0.94, 1.5, 3.0])
-def test_obstacle_speed(speed: float) -> None:
-    base = load_scene("scene3")
-    s = load_scene("scene3", obstacle_speed=speed)
+def test_obstacle_speed(name: str, speed: float) -> None:
+    base = load_scene(name)
+    s = load_scene(name, obstacle_speed=speed)
     assert s.max_speed == base.max_speed
     for old, new in zip(base.dynamic_obstacles, s.dynamic_obstacles, strict=True):
         assert new.max_speed == speed
         np.testing.assert_array_equal(new.start, old.start)
+        if new.motion == "back_and_forth":
+            np.testing.assert_array_equal(new.points, old.points)
         if new.motion == "bounce":
             assert np.linalg.norm(new.velocity) == pytest.approx(speed)
             direction = old.velocity / np.linalg.norm(old.velocity)
@@ -226,7 +249,7 @@ def test_random_seed_changes_initial_layout(tmp_path: Path) -> None:
         ("scene1", r"^max_accel =", "max_acel =", "dynamics.max_acel", "max_accel"),
         ("scene2", r"^vertices =", "vertice =", "obstacles[0].vertice", "vertices"),
         ("scene2", r"^goal_shift =", "goal_shfit =", "robots.goal_shfit", "goal_shift"),
-        ("scene3", r"^velocity =", "velocty =", "dynamic_obstacles[1].velocty", "velocity"),
+        ("scene3_erratic", r"^velocity =", "velocty =", "dynamic_obstacles[1].velocty", "velocity"),
         ("crossing", r"^row_length =", "row_lenght =", "robots.groups[0].row_lenght", "row_length"),
         ("random", r"^min_gap =", "min_gapp =", "robots.min_gapp", "min_gap"),
     ],
@@ -261,7 +284,7 @@ def test_unknown_field_without_close_match_lists_known(tmp_path: Path) -> None:
             "task.goals is not used by task kind 'approach_orbit_return'",
         ),
         (
-            "scene3",
+            "scene3_erratic",
             r"^velocity = .*$",
             "velocity = [0.752, 0.564]\npoints = [[0.0, 0.0], [1.0, 0.0]]",
             "dynamic_obstacles[1].points is not used by motion 'bounce'",
@@ -290,8 +313,8 @@ def test_field_not_used_by_choice(
         ("scene1", r"^\[orca\]\n(.*\n){4}", "orca"),
         ("scene1", r"^\[task\]\n(.*\n){9}", "task"),
         ("scene2", r"^goals = .*\n", "task.goals"),
-        ("scene3", r"^velocity = .*\n", "dynamic_obstacles[1].velocity"),
-        ("scene3", r"^area = .*\n", "dynamic_obstacles[1].area"),
+        ("scene3_erratic", r"^velocity = .*\n", "dynamic_obstacles[1].velocity"),
+        ("scene3_erratic", r"^area = .*\n", "dynamic_obstacles[1].area"),
         ("crossing", r"^goal = .*\n", "robots.groups[0].goal"),
     ],
 )
@@ -312,7 +335,7 @@ def test_missing_required_field(tmp_path: Path, name: str, pattern: str, field: 
         ("scene1", r"^count = 12", "count = 12.5", "robots.count must be an integer, got float"),
         (
             "scene1",
-            r"^max_neighbors = 10",
+            r"^max_neighbors = 11",
             "max_neighbors = true",
             "orca.max_neighbors must be an integer, got boolean True",
         ),
@@ -339,7 +362,7 @@ def test_missing_required_field(tmp_path: Path, name: str, pattern: str, field: 
             "obstacles[0].vertices must be a list of [x, y] points; its rows",
         ),
         (
-            "scene3",
+            "scene3_erratic",
             r'^motion = "bounce"',
             'motion = "teleport"',
             "dynamic_obstacles[1].motion must be one of",
@@ -373,7 +396,7 @@ def test_section_must_be_a_table(tmp_path: Path) -> None:
         ("scene1", r"^time_step = 0.05", "time_step = 0.0", "time_step must be > 0, got 0.0"),
         ("scene1", r"^time_step = 0.05", "time_step = -0.05", "time_step must be > 0"),
         ("scene1", r"^max_cycles = 1200", "max_cycles = 0", "max_cycles must be >= 1, got 0"),
-        ("scene1", r"^version = 0", "version = -1", "version must be >= 0, got -1"),
+        ("scene1", r"^version = 1", "version = -1", "version must be >= 0, got -1"),
         ("scene1", r"^max_speed = 0.94", "max_speed = -0.94", "robots.max_speed must be > 0"),
         ("scene1", r"^count = 12", "count = 0", "robots.count must be >= 1, got 0"),
         ("scene1", r"^circle_radius = 2.0", "circle_radius = 0.0", "robots.circle_radius must"),
@@ -385,7 +408,7 @@ def test_section_must_be_a_table(tmp_path: Path) -> None:
         ("scene1", r"^noise_std = 0.01", "noise_std = -0.01", "sensing.noise_std must be >= 0"),
         ("scene1", r"^range = inf", "range = 0", "sensing.range must be > 0"),
         ("scene1", r"^neighbor_dist = 4.0", "neighbor_dist = 0", "orca.neighbor_dist must be > 0"),
-        ("scene1", r"^max_neighbors = 10", "max_neighbors = 0", "orca.max_neighbors must be >= 1"),
+        ("scene1", r"^max_neighbors = 11", "max_neighbors = 0", "orca.max_neighbors must be >= 1"),
         ("scene1", r"^time_horizon = 2.0", "time_horizon = -2.0", "orca.time_horizon must be > 0"),
         ("scene1", r"^time_horizon_obst = 2.0", "time_horizon_obst = 0", "orca.time_horizon_obst"),
         ("scene1", r"^max_accel = 2.0", "max_accel = 0", "dynamics.max_accel must be > 0"),
@@ -400,12 +423,17 @@ def test_section_must_be_a_table(tmp_path: Path) -> None:
             "dynamic_obstacles[0].max_speed must be > 0",
         ),
         (
-            "scene3",
+            "scene3_erratic",
             r"^velocity = .*$",
             "velocity = [2.0, 0.0]",
             "dynamic_obstacles[1].velocity speed must be > 0 and <= max_speed",
         ),
-        ("scene3", r"^velocity = .*$", "velocity = [0.0, 0.0]", "dynamic_obstacles[1].velocity"),
+        (
+            "scene3_erratic",
+            r"^velocity = .*$",
+            "velocity = [0.0, 0.0]",
+            "dynamic_obstacles[1].velocity",
+        ),
         (
             "scene3",
             r"^points = .*$",
@@ -418,7 +446,12 @@ def test_section_must_be_a_table(tmp_path: Path) -> None:
             "points = [[0.0, 0.8], [0.0, 0.8]]",
             "dynamic_obstacles[0].points has two consecutive equal points",
         ),
-        ("scene3", r"^start = \[2.45, 0.2\]", "start = [2.65, 0.2]", "dynamic_obstacles[1].start"),
+        (
+            "scene3_erratic",
+            r"^start = \[2.45, 0.2\]",
+            "start = [2.65, 0.2]",
+            "dynamic_obstacles[1].start",
+        ),
         ("random", r"^area = .*$", "area = [2.0, -2.0, -2.0, 2.0]", "robots.area needs x_min"),
         ("random", r"^min_gap = 0.1", "min_gap = -0.1", "robots.min_gap must be >= 0"),
         ("crossing", r"^spacing = 0.4", "spacing = 0", "robots.groups[0].spacing must be > 0"),
@@ -530,26 +563,85 @@ def test_goal_inside_obstacle_clearance(tmp_path: Path) -> None:
     assert msg.startswith(f"{path}: task.goals: the goal of robot") and "obstacles[" in msg
 
 
-def test_dynamic_obstacle_overlaps_robot(tmp_path: Path) -> None:
-    path = variant(
-        tmp_path,
-        "scene3",
-        r'^motion = "back_and_forth"',
-        'motion = "back_and_forth"\nstart = [2.9, 1.0]',
-    )
+# scene3's first mover has a start of its own; scene3_erratic's starts at its first point
+_MOVED_START = {
+    "scene3": (r"^start = \[0.690, -1.047\].*$", "start = {}"),
+    "scene3_erratic": (r'^motion = "back_and_forth"', 'motion = "back_and_forth"\nstart = {}'),
+}
+
+
+@pytest.mark.parametrize("name", ["scene3", "scene3_erratic"])
+def test_dynamic_obstacle_overlaps_robot(tmp_path: Path, name: str) -> None:
+    # robot 0 starts at (1.0, 0.5) + 2 m at 15 deg = (2.93, 1.02) in both scenes
+    pattern, new = _MOVED_START[name]
+    path = variant(tmp_path, name, pattern, new.format("[2.9, 1.0]"))
     assert error(path).startswith(f"{path}: dynamic_obstacles[0].start [2.9, 1.0] overlaps robot 0")
 
 
-def test_dynamic_obstacle_overlaps_box(tmp_path: Path) -> None:
-    path = variant(
-        tmp_path,
-        "scene3",
-        r'^motion = "back_and_forth"',
-        'motion = "back_and_forth"\nstart = [1.0, 1.8]',
-    )
+@pytest.mark.parametrize(
+    ("name", "start"),
+    [
+        ("scene3", "[2.3, 1.25]"),  # inside the box at 30 deg, x 2.199..2.399, y 1.15..1.35
+        ("scene3_erratic", "[1.0, 1.8]"),  # 0.1 m below the box at 90 deg, x 0.9..1.1, y 1.9..
+    ],
+)
+def test_dynamic_obstacle_overlaps_box(tmp_path: Path, name: str, start: str) -> None:
+    pattern, new = _MOVED_START[name]
+    path = variant(tmp_path, name, pattern, new.format(start))
     assert error(path).startswith(
-        f"{path}: dynamic_obstacles[0].start [1.0, 1.8] overlaps obstacles[0]"
+        f"{path}: dynamic_obstacles[0].start {start} overlaps obstacles[0]"
     )
+
+
+# ---------------------------------------------------------------- max_neighbors warning
+
+
+@pytest.mark.parametrize("name", list_scenes())
+def test_builtin_scenes_cover_every_neighbor(name: str) -> None:
+    """At its own robot count, every built-in scene's max_neighbors covers every other robot
+    and dynamic obstacle, so it loads without a NeighborCountWarning."""
+    assert neighbor_warnings(name) == []
+    s = load_scene(name)
+    assert s.orca.max_neighbors >= s.num_robots - 1 + len(s.dynamic_obstacles)
+
+
+@pytest.mark.parametrize(("n", "warns"), [(12, False), (13, True), (20, True)])
+def test_more_robots_than_max_neighbors_warns(n: int, warns: bool) -> None:
+    caught = neighbor_warnings("circle", num_robots=n)  # max_neighbors = 11
+    assert len(caught) == int(warns)
+    if warns:
+        msg = str(caught[0].message)
+        assert msg.startswith("circle.toml: orca.max_neighbors = 11 is below the ")
+        assert f"({n - 1} robots, 0 dynamic obstacles)" in msg
+        assert issubclass(caught[0].category, UserWarning)
+        assert caught[0].filename == __file__  # it points at the caller of load_scene
+
+
+def test_max_neighbors_counts_dynamic_obstacles(tmp_path: Path) -> None:
+    """scene3: 11 other robots + 2 dynamic obstacles = 13 entities; its 13 is enough (see
+    test_builtin_scenes_cover_every_neighbor), 12 is too few."""
+    path = variant(tmp_path, "scene3", r"^max_neighbors = 13", "max_neighbors = 12")
+    with pytest.warns(NeighborCountWarning, match=r"is below the 13 other entities") as caught:
+        s = load_scene(path)
+    assert s.orca.max_neighbors == 12  # a warning, not an error: the scene still loads
+    assert str(caught[0].message).startswith(f"{path}: orca.max_neighbors = 12")
+    assert "(11 robots, 2 dynamic obstacles)" in str(caught[0].message)
+
+
+# ---------------------------------------------------------------- finished robots
+
+
+@pytest.mark.parametrize("kind", ["parked", "cooperative", "rvo2"])
+def test_finished_robots(kind: str) -> None:
+    assert load_scene("scene1").finished_robots == "parked"
+    assert load_scene("scene1", finished_robots=kind).finished_robots == kind
+    assert load_scene("blocks", finished_robots=kind).finished_robots == kind
+
+
+def test_finished_robots_invalid() -> None:
+    msg = error("scene1", finished_robots="nope")
+    assert msg.startswith("scene1.toml: option finished_robots must be one of ")
+    assert "parked" in msg and "cooperative" in msg and "rvo2" in msg and "'nope'" in msg
 
 
 # ---------------------------------------------------------------- waypoints and other motions

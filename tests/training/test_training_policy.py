@@ -117,11 +117,12 @@ def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None
     meta = json.loads(json_path.read_text())
     for key in ("command", "seed", "wall_time_s", "machine", "timesteps", "training_episodes"):
         assert key in meta, key
-    assert meta["scene"] == "scene3" and meta["disjoint_from_eval"] is True
+    assert meta["scene"] == "scene3_erratic" and meta["disjoint_from_eval"] is True
+    assert meta["residual"]["base"] == "orca_kf:reading=random_walk"  # what it was trained on
     assert meta["wall_time_s"] <= 45 * 60
     policy = make_policy("residual")
     assert isinstance(policy, ResidualPolicy) and policy.path == SHIPPED_MODEL
-    row = bench(["scene3"], ["residual"], 1, seed=0, workers=1, progress=False)[0]
+    row = bench(["scene3_erratic"], ["residual"], 1, seed=0, workers=1, progress=False)[0]
     assert row["episodes"] == 1 and row["fair"] is True
 
 
@@ -176,4 +177,4 @@ def test_orbit_speed_script(capsys: pytest.CaptureFixture[str]) -> None:
 
     assert orbit_speed.main(["--policies", "orca_kf", "--episodes", "1"]) == 0
     line = capsys.readouterr().out.strip()
-    assert line == "orca_kf episode 0: median radius 0.819 m, speed 0.500 m/s"
+    assert line == "orca_kf episode 0: median radius 0.818 m, speed 0.500 m/s"

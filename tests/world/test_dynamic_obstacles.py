@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 import orca_env
+from orca_env.core.geometry import point_segment_distance
 from orca_env.scenes.spec import DynamicObstacleSpec
 from orca_env.world.dynamic_obstacles import DynamicObstacles
 
@@ -303,9 +304,11 @@ def test_no_motion_exceeds_max_speed(
     np.testing.assert_allclose(velocities, np.diff(positions, axis=0) / dt, atol=1e-9)
 
 
-def test_obstacle_speed_option_in_the_env() -> None:
-    """scene3 with obstacle_speed 1.5: the obstacles move at up to, and reach, 1.5 m/s."""
-    env = orca_env.parallel_env("scene3", obstacle_speed=1.5, max_cycles=120)
+@pytest.mark.parametrize("name", ["scene3", "scene3_erratic"])
+def test_obstacle_speed_option_in_the_env(name: str) -> None:
+    """obstacle_speed 1.5: the obstacles move at up to, and reach, 1.5 m/s, and keep to their
+    lines (back_and_forth) and areas (bounce)."""
+    env = orca_env.parallel_env(name, obstacle_speed=1.5, max_cycles=120)
     env.reset(seed=0)
     assert all(s.max_speed == 1.5 for s in env.scene.dynamic_obstacles)
     while env.agents:
@@ -314,7 +317,14 @@ def test_obstacle_speed_option_in_the_env() -> None:
     dt = env.scene.time_step
     assert (lengths <= 1.5 * dt * (1 + 1e-9)).all()
     assert np.median(lengths, axis=0) == pytest.approx([1.5 * dt, 1.5 * dt])
-    area = env.scene.dynamic_obstacles[1].area
-    r = env.scene.dynamic_obstacles[1].radius
-    bouncer = env.dynamic_trajectory[:, 1]
-    assert (bouncer >= area[:2] + r - 1e-9).all() and (bouncer <= area[2:] - r + 1e-9).all()
+    for k, ob in enumerate(env.scene.dynamic_obstacles):
+        path = env.dynamic_trajectory[:, k]
+        if ob.motion == "bounce":
+            lo, hi = ob.area[:2] + ob.radius, ob.area[2:] - ob.radius
+            assert (path >= lo - 1e-9).all() and (path <= hi + 1e-9).all()
+        if ob.motion == "back_and_forth":
+            a, b = ob.points[:1], ob.points[1:]
+            assert point_segment_distance(path, a, b).max() < 1e-3  # points rounded to mm
+    assert any(ob.motion == "bounce" for ob in env.scene.dynamic_obstacles) == (
+        name == "scene3_erratic"
+    )

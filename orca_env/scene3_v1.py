@@ -1,4 +1,4 @@
-"""The ``scene3`` scene, version 0, PettingZoo style: ``from orca_env import scene3_v0``."""
+"""The ``scene3`` scene, version 1, PettingZoo style: ``from orca_env import scene3_v1``."""
 
 from functools import partial
 

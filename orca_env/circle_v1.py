@@ -1,4 +1,4 @@
-"""The ``circle`` scene, version 0, PettingZoo style: ``from orca_env import circle_v0``."""
+"""The ``circle`` scene, version 1, PettingZoo style: ``from orca_env import circle_v1``."""
 
 from functools import partial
 

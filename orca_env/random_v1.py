@@ -1,4 +1,4 @@
-"""The ``random`` scene, version 0, PettingZoo style: ``from orca_env import random_v0``."""
+"""The ``random`` scene, version 1, PettingZoo style: ``from orca_env import random_v1``."""
 
 from functools import partial
 

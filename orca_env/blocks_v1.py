@@ -1,4 +1,4 @@
-"""The ``blocks`` scene, version 0, PettingZoo style: ``from orca_env import blocks_v0``."""
+"""The ``blocks`` scene, version 1, PettingZoo style: ``from orca_env import blocks_v1``."""
 
 from functools import partial
 

@@ -1,4 +1,4 @@
-"""The ``crossing`` scene, version 0, PettingZoo style: ``from orca_env import crossing_v0``."""
+"""The ``crossing`` scene, version 1, PettingZoo style: ``from orca_env import crossing_v1``."""
 
 from functools import partial
 
