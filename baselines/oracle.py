@@ -17,8 +17,10 @@ obstacles and parked robots. What makes it an upper bound rather than one more O
 * ``hard_noncooperative`` (default True): when the half-planes are infeasible, linear program 3
   keeps the lines against dynamic obstacles and parked robots hard, as it keeps static edges,
   instead of relaxing them like the lines against robots that will yield.
-* ``margin`` (m, default 0) is added to every robot's radius in the solver, as for the
-  measured-state ORCA policies.
+* ``margin`` (m, default ``ORACLE_MARGIN`` = 5 mm) is added to every robot's radius in the
+  solver, as the measured-state ORCA policies can add one: when the half-planes are infeasible
+  in a crush (scene2's aisle mouth, random), linear program 3 relaxes the lines against robots,
+  and without a margin that let true-state robots overlap by up to 6 mm (LEADERBOARD.md).
 
 Symmetry breaking: each preferred velocity is turned by a random angle of at most
 ``perturbation`` rad (default 0.05), drawn per robot and step from the generator seeded in
@@ -38,12 +40,16 @@ from orca_env.core.solver import solve
 from orca_env.scenes import tasks
 
 
+ORACLE_MARGIN = 0.005
+"""m: the oracle's default margin on its own radius (see the module docstring)."""
+
+
 class OrcaOraclePolicy:
     """ORCA with full responsibility on the true state: the upper bound, not a fair entry.
 
     Args:
         perturbation: rad, symmetry-breaking turn of the preferred velocity (0: off).
-        margin: m added to every robot's radius in the solver (0: none).
+        margin: m added to every robot's radius in the solver (default ``ORACLE_MARGIN``).
         preview: give ORCA the dynamic obstacles' next velocities (True) or their last ones.
         hard_noncooperative: keep lines against non-cooperative entities hard in LP 3.
     """
@@ -54,7 +60,7 @@ class OrcaOraclePolicy:
     def __init__(
         self,
         perturbation: float = PERTURBATION_ANGLE,
-        margin: float = 0.0,
+        margin: float = ORACLE_MARGIN,
         preview: bool = True,
         hard_noncooperative: bool = True,
     ) -> None:
