@@ -7,6 +7,7 @@ on how many worker processes ran them: results are put back in submission order.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -90,13 +91,22 @@ def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[s
     optimum at max speed),
     ``path_length_ratio`` (mean over completed robots of path length / straight-line optimum),
     ``min_separation`` (m, the smallest clearance between a robot and anything over all
-    episodes; negative means overlap), ``mean_min_separation`` (m, mean over episodes),
-    ``danger_time`` (s per robot-episode closer than 0.1 m to anything), ``stuck_rate``
-    (fraction of robot-episodes not done at truncation).
+    episodes; negative means overlap; None when there was nothing to be near, a lone robot in
+    an empty scene, whose clearance is infinite), ``mean_min_separation`` (m, mean over the
+    episodes with a finite clearance; None when none has one), ``danger_time`` (s per
+    robot-episode closer than 0.1 m to anything), ``stuck_rate`` (fraction of robot-episodes
+    not done at truncation). Every value is finite or None, so rows are strict JSON.
+
+    Raises:
+        ValueError: no episodes.
     """
     from baselines.registry import reads_true_state
 
     n_episodes = len(episodes)
+    if not n_episodes:
+        raise ValueError(f"summarize {scene!r} x {policy!r}: no episodes to summarize")
+    clearances = [float(e["min_clearance"]) for e in episodes]
+    finite = [c for c in clearances if math.isfinite(c)]
     robots = sum(e["robots"] for e in episodes)
     collided = sum(e["collided"] for e in episodes)
     collided_1mm = sum(e["collided_1mm"] for e in episodes)
@@ -138,8 +148,8 @@ def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[s
         "mean_completion_time": float(np.mean(times)) if times else None,
         "extra_time": float(np.mean(extra)) if extra else None,
         "path_length_ratio": float(np.mean(ratio)) if ratio else None,
-        "min_separation": float(min(e["min_clearance"] for e in episodes)),
-        "mean_min_separation": float(np.mean([e["min_clearance"] for e in episodes])),
+        "min_separation": min(finite) if finite else None,
+        "mean_min_separation": float(np.mean(finite)) if finite else None,
         "danger_time": float(sum(sum(e["danger_time"]) for e in episodes) / robots),
         "stuck_rate": sum(e["stuck"] for e in episodes) / robots if robots else 0.0,
     }
@@ -160,12 +170,14 @@ def bench(
     whole spec, so two variants of one policy are two rows.
 
     Raises:
-        ValueError: an unknown scene or policy, a malformed spec or an option the policy does
-            not take, before any episode runs.
+        ValueError: ``episodes`` or ``workers`` below 1, a negative ``seed``, an unknown scene
+            or policy, a malformed spec or an option the policy does not take, before any
+            episode runs.
     """
     from baselines.registry import make_policy
     from orca_env.scenes import load_scene
 
+    check_counts(episodes=episodes, workers=workers, seed=seed)
     opts = dict(options or {})
     for spec in policies:
         make_policy(spec)  # unknown names and bad options fail here, before any work
@@ -186,9 +198,36 @@ def bench(
     return rows
 
 
+def check_counts(**counts: int) -> None:
+    """ValueError naming the first bad one: ``seed`` must be an integer >= 0, any other
+    count (``episodes``, ``workers``) an integer >= 1."""
+    for name, value in counts.items():
+        low = 0 if name == "seed" else 1
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def to_json(value: Any) -> str:
+    """Strict JSON text (RFC 8259, indented, newline-terminated) of bench rows, sweep rows or
+    episode metrics: an infinite float (a clearance with nothing to be near) is written as
+    ``null``; NaN raises ValueError."""
+    return json.dumps(_no_infinities(value), indent=2, allow_nan=False) + "\n"
+
+
+def _no_infinities(value: Any) -> Any:
+    if isinstance(value, (float, np.floating)) and math.isinf(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _no_infinities(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_no_infinities(v) for v in value]
+    return value
+
+
 def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
+    workers = min(workers, len(jobs))  # no idle processes
     bar = tqdm(total=len(jobs), desc="episodes", unit="ep", disable=not progress, leave=False)
     try:
         if workers <= 1:
@@ -222,6 +261,7 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
         completion = (
             "-" if r["mean_completion_time"] is None else f"{r['mean_completion_time']:.2f}"
         )
+        separation = "-" if r["min_separation"] is None else f"{r['min_separation']:.3f}"
         name = r["policy"] + ("" if r["fair"] else " *")
         lines.append(
             f"| {r['scene']} | {name} | {r['episodes']} | {r['collision_rate']:.3f} "
@@ -229,7 +269,7 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
             f"[{low_1mm:.3f}, {high_1mm:.3f}] | {r['dynamic_collision_rate']:.3f} | "
             f"{r['collisions_per_robot_episode']:.3f} | {k['robot']} / {k['static']} / "
             f"{k['dynamic']} | {r['success_rate']:.3f} | {completion} | "
-            f"{r['min_separation']:.3f} | {1000 * r['max_penetration']:.1f} | "
+            f"{separation} | {1000 * r['max_penetration']:.1f} | "
             f"{r['stuck_rate']:.3f} |"
         )
     if any(not r["fair"] for r in rows):
@@ -264,14 +304,23 @@ def sweep(
     options for every run (the swept one wins).
 
     Raises:
-        ValueError: an unknown parameter, scene or policy, or (``margin``) a policy that
-            takes no ``margin`` option, before any episode runs.
+        ValueError: an unknown parameter, scene or policy, a bad count (see :func:`bench`), a
+            value the parameter cannot take (e.g. a negative noise), or (``margin``) a policy
+            that takes no ``margin`` option, before any episode runs.
     """
     from baselines.registry import make_policy, with_policy_options
     from orca_env.scenes import load_scene
 
     if parameter not in SWEEP_PARAMETERS:
         raise ValueError(f"parameter must be one of {sorted(SWEEP_PARAMETERS)}, got {parameter!r}")
+    check_counts(episodes=episodes, workers=workers, seed=seed)
+    if not values:
+        raise ValueError(f"sweep over {parameter}: no values")
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"sweep over {parameter}: values must be numbers, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"sweep over {parameter}: values must be finite, got {value!r}")
     opts = dict(options or {})
     given = list(policies)
     if parameter == "margin":
@@ -282,13 +331,20 @@ def sweep(
         variants = [given for _ in values]
     scene_options = {k: v for k, v in opts.items() if k in SCENE_OPTIONS}
     robot_speed = load_scene(scene, **scene_options).max_speed
-    rows = []
-    for value, specs in zip(values, variants, strict=True):
+    runs = []
+    for value in values:
         run_options = dict(opts)
         if parameter == "obstacle_speed_ratio":
             run_options["obstacle_speed"] = float(value) * robot_speed
         elif parameter == "noise_std":
             run_options["noise_std"] = float(value)
+        try:  # every value is checked before the first runs
+            load_scene(scene, **{k: v for k, v in run_options.items() if k in SCENE_OPTIONS})
+        except ValueError as err:
+            raise ValueError(f"sweep over {parameter}, value {value:g}: {err}") from None
+        runs.append(run_options)
+    rows = []
+    for value, specs, run_options in zip(values, variants, runs, strict=True):
         found = bench([scene], specs, episodes, seed, workers, run_options, progress)
         for spec, row in zip(given, found, strict=True):
             rows.append({**row, "policy": spec, "parameter": parameter, "value": float(value)})

@@ -1,22 +1,132 @@
-"""The ``orca-env`` command line."""
+"""The ``orca-env`` command line.
+
+Every error is one line on stderr, ``orca-env: MESSAGE``, with exit status 2 (argparse's usage
+errors exit 2 too); ``orca-env --debug COMMAND ...`` shows the traceback instead. Counts,
+seeds and other numbers are checked as they are parsed, and output paths (their folders made)
+before any episode runs.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
 import shlex
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import get_args
 
 from orca_env.scenes.spec import FinishedKind
 
 
+class CliError(Exception):
+    """An error ``orca-env`` reports as one line, ``orca-env: MESSAGE`` (exit status 2)."""
+
+
+_USER_ERRORS = (CliError, ValueError, OSError, ImportError, RuntimeError)
+"""What bad input or a missing tool raises; anything else is reported as unexpected."""
+
+RESIDUAL_HELP = (
+    "residual (the shipped model) or residual:PATH (a saved one, PATH.zip + PATH.json). "
+    "Loading a model unpickles code stored in its zip and runs it, as Stable-Baselines3's "
+    "load does: only load model files you trust"
+)
+
+
+def _integer(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer from ``low`` (to ``high``)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            bound = f">= {low}" if high is None else f"from {low} to {high:,}"
+            raise argparse.ArgumentTypeError(f"must be an integer {bound}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _number(
+    low: float | None = None, *, strict: bool = False, allow_inf: bool = False
+) -> Callable[[str], float]:
+    """An argparse type: a float, finite (or ``inf`` where allowed), above ``low``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+        if math.isnan(value) or (math.isinf(value) and not (allow_inf and value > 0)):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+        if low is not None and (value <= low if strict else value < low):
+            raise argparse.ArgumentTypeError(
+                f"must be {'>' if strict else '>='} {low:g}, got {text!r}"
+            )
+        return value
+
+    return parse
+
+
+_POSITIVE = _integer(1)
+_SEED = _integer(0)
+
+
+def _seed_argument(parser: argparse.ArgumentParser, what: str = "seed") -> None:
+    parser.add_argument("--seed", type=_SEED, default=0, help=f"{what} (an integer >= 0)")
+
+
+def _output_file(path: str | None, option: str, suffixes: Sequence[str] = ()) -> Path | None:
+    """Check an output file before any work: a suffix among ``suffixes`` (when given), not a
+    folder, its folder made if missing and writable. CliError naming ``option`` otherwise."""
+    if path is None:
+        return None
+    out = Path(path)
+    if suffixes and out.suffix.lower() not in suffixes:
+        raise CliError(
+            f"{option} {path}: the suffix must be one of {', '.join(suffixes)}, "
+            f"got {repr(out.suffix) if out.suffix else 'none'}"
+        )
+    if out.is_dir():
+        raise CliError(f"{option} {path}: is a directory; give a file path")
+    _output_folder(out.parent, option, shown=path)
+    if out.exists() and not os.access(out, os.W_OK):
+        raise CliError(f"{option} {path}: the file is not writable")
+    return out
+
+
+def _output_folder(path: str | Path, option: str, shown: str | None = None) -> Path:
+    """Make the folder ``path`` (and its parents) if missing; CliError naming ``option`` when
+    it cannot be made or written into."""
+    folder = Path(path)
+    label = f"{option} {shown if shown is not None else path}"
+    blocker = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+    if blocker is not None:
+        raise CliError(f"{label}: {blocker} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CliError(f"{label}: cannot make the folder {folder}: {err.strerror or err}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CliError(f"{label}: the folder {folder} is not writable")
+    return folder
+
+
+def _figure_suffixes() -> tuple[str, ...]:
+    """The suffixes matplotlib can save a figure as (``.png``, ``.pdf``, ``.svg``, ...)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple(f".{s}" for s in sorted(FigureCanvasBase.get_supported_filetypes()))
+
+
 def _cmd_perf(args: argparse.Namespace) -> int:
     from orca_env.perf import format_table, growth, rows_as_dicts, run_perf, startup_seconds
 
+    json_out = _output_file(args.json, "--json")
     use_pyrvo = not args.no_pyrvo
     if use_pyrvo:
         try:
@@ -44,8 +154,10 @@ def _cmd_perf(args: argparse.Namespace) -> int:
         cold_inner, cold_wall = startup_seconds(cold=True)
         print(f"cold compile (empty cache): {cold_inner:.2f} s ({cold_wall:.2f} s process)")
         report["startup_cold_s"] = cold_inner
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=2))
+    if json_out is not None:
+        from orca_env.bench import to_json
+
+        json_out.write_text(to_json(report))
     return 0
 
 
@@ -54,6 +166,8 @@ def _cmd_example(args: argparse.Namespace) -> int:
 
     from orca_env.reference.rvo2_examples import EXAMPLES, run_example
 
+    if args.plot is not None:
+        _output_file(args.plot, "--plot", _figure_suffixes())
     example = EXAMPLES[args.name]()
     solvers = ["orca_env", "pyrvo"] if args.compare else [args.solver]
     print(
@@ -104,6 +218,7 @@ def _cmd_example(args: argparse.Namespace) -> int:
 def _cmd_perf_env(args: argparse.Namespace) -> int:
     from orca_env.perf import env_steps_per_second, pyrvo_loop_steps_per_second
 
+    _check_names([args.scene], [])
     figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
     print("| what | robot-steps per second |\n|---|---:|")
     print(
@@ -125,7 +240,7 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     from orca_env.env.single_agent import orca_on_true_state
     from orca_env.scenes import list_scenes
 
-    out_dir = Path(args.out)
+    out_dir = _output_folder(args.out, "--out") if args.out else Path()
     print(
         "| scene | id | robots | static | dynamic | steps | picture |\n"
         "|---|---|---:|---:|---:|---:|---|"
@@ -162,22 +277,42 @@ def _scene_options(args: argparse.Namespace) -> dict:
 
 
 def _add_scene_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--num-robots", type=int, default=None, help="robot count")
+    from orca_env.scenes.loader import MAX_CYCLES, MAX_ROBOTS
+
+    parser.add_argument(
+        "--num-robots",
+        type=_integer(1, MAX_ROBOTS),
+        default=None,
+        help=f"robot count (1 to {MAX_ROBOTS:,})",
+    )
     parser.add_argument(
         "--noise",
-        type=float,
+        type=_number(0.0),
         default=None,
-        help="position noise standard deviation per axis, m (0.01: 1 cm^2)",
+        help="position noise standard deviation per axis, m, >= 0 (0.01: 1 cm^2)",
     )
-    parser.add_argument("--sensing-range", type=float, default=None, help="m")
+    parser.add_argument(
+        "--sensing-range",
+        type=_number(0.0, strict=True, allow_inf=True),
+        default=None,
+        help="m, > 0 (inf: everything)",
+    )
     parser.add_argument(
         "--dynamics", choices=["holonomic", "holonomic_accel", "unicycle"], default=None
     )
     parser.add_argument(
-        "--obstacle-speed", type=float, default=None, help="max speed of the dynamic obstacles, m/s"
+        "--obstacle-speed",
+        type=_number(0.0, strict=True),
+        default=None,
+        help="max speed of the dynamic obstacles, m/s, > 0",
     )
-    parser.add_argument("--time-step", type=float, default=None, help="s")
-    parser.add_argument("--max-cycles", type=int, default=None, help="steps")
+    parser.add_argument("--time-step", type=_number(0.0, strict=True), default=None, help="s, > 0")
+    parser.add_argument(
+        "--max-cycles",
+        type=_integer(1, MAX_CYCLES),
+        default=None,
+        help=f"steps (1 to {MAX_CYCLES:,})",
+    )
     parser.add_argument(
         "--finished-robots",
         choices=list(get_args(FinishedKind)),
@@ -187,36 +322,44 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _check_names(scenes: list[str], policies: list[str]) -> None:
-    """Exit with a one-line message on an unknown scene, or an unknown policy, a malformed
-    policy spec or an option (or value) the policy does not take."""
+def _check_names(scenes: list[str], policies: list[str], options: dict | None = None) -> None:
+    """CliError on a scene that does not load (an unknown name, a missing file or folder, a bad
+    field, or a bad option in ``options``), or an unknown policy, a malformed policy spec or an
+    option (or value) the policy does not take."""
     from baselines.registry import is_policy_name, is_residual, make_policy, policy_names
-    from orca_env.scenes import list_scenes
+    from orca_env.scenes import load_scene
+    from orca_env.scenes.loader import SCENE_OPTIONS, NeighborCountWarning
 
+    scene_options = {k: v for k, v in (options or {}).items() if k in SCENE_OPTIONS}
     for scene in scenes:
-        if scene not in list_scenes() and not Path(scene).is_file():
-            raise SystemExit(
-                f"orca-env: unknown scene {scene!r}; scenes: {list_scenes()} "
-                "(or the path of a scene file)"
-            )
+        with warnings.catch_warnings():  # the run warns, once
+            warnings.simplefilter("ignore", NeighborCountWarning)
+            try:
+                load_scene(scene, **scene_options)
+            except (ValueError, OSError) as err:
+                raise CliError(str(err)) from err
     for policy in policies:
         if not is_policy_name(policy):
-            raise SystemExit(
-                f"orca-env: unknown policy {policy!r}; policies: {policy_names()} "
+            raise CliError(
+                f"unknown policy {policy!r}; policies: {policy_names()} "
                 "(and residual[:PATH], a trained residual)"
             )
         if not is_residual(policy):  # a residual's model is loaded once, later
             try:
                 make_policy(policy)  # the spec's options and their values
             except (ValueError, TypeError) as err:
-                raise SystemExit(f"orca-env: {err}") from None
+                raise CliError(str(err)) from err
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from orca_env.bench import EpisodeJob, run_episode
+    from orca_env.bench import EpisodeJob, run_episode, to_json
+    from orca_env.env.recording import SUFFIXES
 
-    _check_names([args.scene], [args.policy])
     options = _scene_options(args)
+    _check_names([args.scene], [args.policy], options)
+    _output_file(args.gif, "--gif", SUFFIXES)
+    if args.plot is not None:
+        _output_file(args.plot, "--plot", _figure_suffixes())
     if args.gif:
         options["render_mode"] = "rgb_array"
     job = EpisodeJob(args.scene, args.policy, args.seed, options)
@@ -241,17 +384,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         title = f"{args.scene}, {args.policy}, seed {args.seed}"
         print(f"wrote {trajectory_figure(env, args.plot, title=title)}")
-    print(json.dumps({k: v for k, v in metrics.items() if k != "env"}, indent=2))
+    print(to_json({k: v for k, v in metrics.items() if k != "env"}), end="")
     return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from baselines.registry import policy_names
-    from orca_env.bench import bench, format_markdown
+    from orca_env.bench import bench, format_markdown, to_json
 
     scenes = args.scenes or ["scene1", "scene2", "scene3"]
     policies = args.policies or policy_names()
-    _check_names(scenes, policies)
+    _check_names(scenes, policies, _scene_options(args))
+    json_out = _output_file(args.json, "--json")
+    markdown_out = _output_file(args.markdown, "--markdown")
     rows = bench(
         scenes,
         policies,
@@ -263,28 +408,34 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     )
     table = format_markdown(rows)
     print(table)
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
-    if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+    if json_out is not None:
+        json_out.write_text(to_json(rows))
+    if markdown_out is not None:
         command = "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
         from orca_env import __version__
 
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
-        Path(args.markdown).write_text(header + table + "\n")
+        markdown_out.write_text(header + table + "\n")
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from baselines.registry import BUILTIN_POLICIES
-    from orca_env.bench import EpisodeJob, bench, episode_seed, format_markdown, run_episode
+    from orca_env.bench import (
+        EpisodeJob,
+        bench,
+        episode_seed,
+        format_markdown,
+        run_episode,
+        to_json,
+    )
     from orca_env.env.rendering import trajectory_figure
 
     scenes = ["scene1", "scene2", "scene3"]
     policies = list(BUILTIN_POLICIES)  # every built-in, in the registry's order
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _output_folder(args.out, "--out")
+    for name in ("reproduce.json", "reproduce.md"):
+        _output_file(str(out / name), "--out")
     print(
         f"The paper's scenes under every baseline: {args.episodes} episodes per pair, "
         f"seed {args.seed}, position noise 1 cm^2, {args.workers} worker(s)."
@@ -299,7 +450,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     )
     table = format_markdown(rows)
     print(table)
-    (out / "reproduce.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (out / "reproduce.json").write_text(to_json(rows))
     (out / "reproduce.md").write_text(table + "\n")
     for scene in scenes:
         for policy in ("orca", "orca_kf"):
@@ -318,7 +469,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from baselines.registry import policy_names, policy_options, with_policy_options
-    from orca_env.bench import plot_sweep, sweep
+    from orca_env.bench import plot_sweep, sweep, to_json
 
     policies = args.policies
     if not policies and args.parameter == "margin":  # those that take a margin
@@ -331,7 +482,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             try:
                 with_policy_options(policy, margin=0.0)
             except (ValueError, ImportError) as err:
-                raise SystemExit(f"orca-env: sweep --parameter margin: {err}") from None
+                raise CliError(f"sweep --parameter margin: {err}") from err
+    json_out = _output_file(args.json, "--json")
+    plot_out = None if args.plot is None else _output_file(args.plot, "--plot", _figure_suffixes())
     rows = sweep(
         args.scene,
         policies,
@@ -356,11 +509,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             f"[{deep_low:.3f}, {deep_high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
             f"{r['success_rate']:.3f} |"
         )
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
-    if args.plot:
-        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+    if json_out is not None:
+        json_out.write_text(to_json(rows))
+    if plot_out is not None:
         title = f"{args.scene}: {args.episodes} episodes per point, seed {args.seed}"
         print(f"wrote {plot_sweep(rows, args.plot, title, metric=args.metric)}")
     return 0
@@ -370,7 +521,17 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``orca-env``."""
     from orca_env.bench import SWEEP_METRICS, SWEEP_PARAMETERS
 
-    parser = argparse.ArgumentParser(prog="orca-env", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="orca-env",
+        description="The orca-env benchmark's commands. An error is one line, 'orca-env: "
+        "MESSAGE', with exit status 2; --debug (before the command) shows its traceback.",
+    )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="on an error, show the Python traceback instead of the one-line message (give it "
+        "before the command: orca-env --debug bench ...)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="one episode of a scene under a policy, its metrics printed")
@@ -379,11 +540,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy",
         required=True,
         help="a policy spec: NAME or NAME:key=value[,key=value...] (constructor options, e.g. "
-        "orca:margin=0.05); residual[:PATH] for a trained residual",
+        f"orca:margin=0.05); {RESIDUAL_HELP}",
     )
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--gif", default=None, help="record the episode to this .gif or .mp4")
-    run.add_argument("--plot", default=None, help="write the trajectory figure here")
+    _seed_argument(run, "the episode's seed")
+    run.add_argument(
+        "--gif",
+        default=None,
+        help="record the episode to this .gif or .mp4 (.mp4 needs ffmpeg); missing folders "
+        "are made before the episode runs",
+    )
+    run.add_argument(
+        "--plot", default=None, help="write the trajectory figure here (.png, .pdf, .svg, ...)"
+    )
     _add_scene_options(run)
     run.set_defaults(func=_cmd_run)
 
@@ -395,13 +563,24 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="policy specs, NAME or NAME:key=value[,key=value...] (constructor options, e.g. "
         "orca:margin=0.05 orca_kf:literal=true; one row each); default: every built-in and "
-        "registered one; residual[:PATH] for a trained residual",
+        f"registered one; {RESIDUAL_HELP}",
     )
-    bench_cmd.add_argument("--episodes", type=int, default=20)
-    bench_cmd.add_argument("--seed", type=int, default=0)
-    bench_cmd.add_argument("--workers", type=int, default=1)
-    bench_cmd.add_argument("--json", default=None, help="write the rows as JSON here")
-    bench_cmd.add_argument("--markdown", default=None, help="write the table as markdown here")
+    bench_cmd.add_argument(
+        "--episodes", type=_POSITIVE, default=20, help="episodes per pair (>= 1)"
+    )
+    _seed_argument(bench_cmd, "bench seed; episode seeds derive from it")
+    bench_cmd.add_argument("--workers", type=_POSITIVE, default=1, help="worker processes (>= 1)")
+    bench_cmd.add_argument(
+        "--json",
+        default=None,
+        help="write the rows here as strict JSON (null where a value does not exist, e.g. "
+        "min_separation with a single robot); missing folders are made before the run",
+    )
+    bench_cmd.add_argument(
+        "--markdown",
+        default=None,
+        help="write the table as markdown here; missing folders are made before the run",
+    )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
@@ -409,9 +588,11 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce = sub.add_parser(
         "reproduce", help="the paper's three scenes under every baseline: table and figures"
     )
-    reproduce.add_argument("--episodes", type=int, default=20)
-    reproduce.add_argument("--seed", type=int, default=0)
-    reproduce.add_argument("--workers", type=int, default=2)
+    reproduce.add_argument(
+        "--episodes", type=_POSITIVE, default=20, help="episodes per pair (>= 1)"
+    )
+    _seed_argument(reproduce, "bench seed")
+    reproduce.add_argument("--workers", type=_POSITIVE, default=2, help="worker processes (>= 1)")
     reproduce.add_argument("--out", default="out", help="folder for the table and figures")
     reproduce.add_argument("--no-progress", action="store_true")
     reproduce.set_defaults(func=_cmd_reproduce)
@@ -427,18 +608,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="; ".join(f"{k}: {v}" for k, v in SWEEP_PARAMETERS.items())
         + " (margin=VALUE is set in every policy spec)",
     )
-    sweep_cmd.add_argument("--values", type=float, nargs="+", required=True)
+    sweep_cmd.add_argument(
+        "--values", type=_number(), nargs="+", required=True, help="finite numbers"
+    )
     sweep_cmd.add_argument(
         "--policies",
         nargs="+",
         default=None,
         help="policy specs as for bench (NAME or NAME:key=value[,...]); default: all (with "
-        "--parameter margin: all that take a margin)",
+        f"--parameter margin: all that take a margin); {RESIDUAL_HELP}",
     )
-    sweep_cmd.add_argument("--episodes", type=int, default=50)
-    sweep_cmd.add_argument("--seed", type=int, default=0)
-    sweep_cmd.add_argument("--workers", type=int, default=1)
-    sweep_cmd.add_argument("--json", default=None)
+    sweep_cmd.add_argument(
+        "--episodes", type=_POSITIVE, default=50, help="episodes per point (>= 1)"
+    )
+    _seed_argument(sweep_cmd, "bench seed")
+    sweep_cmd.add_argument("--workers", type=_POSITIVE, default=1, help="worker processes (>= 1)")
+    sweep_cmd.add_argument("--json", default=None, help="write the rows here as strict JSON")
     sweep_cmd.add_argument("--plot", default=None, help="figure path (png, pdf, svg)")
     sweep_cmd.add_argument(
         "--metric",
@@ -450,12 +635,14 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_cmd.set_defaults(func=_cmd_sweep)
 
     perf = sub.add_parser("perf", help="solver milliseconds per step against pyrvo (RVO2)")
-    perf.add_argument("--sizes", type=int, nargs="+", default=[12, 100, 1000, 5000])
+    perf.add_argument(
+        "--sizes", type=_POSITIVE, nargs="+", default=[12, 100, 1000, 5000], help="agent counts"
+    )
     perf.add_argument(
         "--layouts", nargs="+", choices=["random", "circle"], default=["random", "circle"]
     )
     perf.add_argument("--obstacles", choices=["both", "yes", "no"], default="both")
-    perf.add_argument("--repeats", type=int, default=None, help="timed steps per case")
+    perf.add_argument("--repeats", type=_POSITIVE, default=None, help="timed steps per case")
     perf.add_argument("--no-pyrvo", action="store_true", help="time orca_env only")
     perf.add_argument("--cold", action="store_true", help="also time a compile from scratch")
     perf.add_argument("--json", type=str, default=None, help="write the figures to this file")
@@ -463,20 +650,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     perf_env = sub.add_parser("perf-env", help="environment robot-steps per second")
     perf_env.add_argument("--scene", default="scene3")
-    perf_env.add_argument("--steps", type=int, default=3000)
-    perf_env.add_argument("--seed", type=int, default=0)
+    perf_env.add_argument("--steps", type=_POSITIVE, default=3000, help="steps timed (>= 1)")
+    _seed_argument(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)
 
     scenes = sub.add_parser("scenes", help="list the built-in scenes and draw each one")
     scenes.add_argument("--out", default="", help="folder for one trajectory figure per scene")
-    scenes.add_argument("--seed", type=int, default=0)
+    _seed_argument(scenes)
     scenes.set_defaults(func=_cmd_scenes)
 
     example = sub.add_parser("example", help="run RVO2's Circle or Blocks example")
     example.add_argument("name", choices=["circle", "blocks"])
     example.add_argument("--solver", choices=["orca_env", "pyrvo"], default="orca_env")
-    example.add_argument("--seed", type=int, default=0)
-    example.add_argument("--seeds", type=int, default=1, help="number of consecutive seeds")
+    _seed_argument(example, "first seed")
+    example.add_argument(
+        "--seeds", type=_POSITIVE, default=1, help="number of consecutive seeds (>= 1)"
+    )
     example.add_argument("--plot", type=str, default=None, help="trajectory figure path")
     example.add_argument(
         "--compare", action="store_true", help="run both orca_env and pyrvo on the same seeds"
@@ -485,12 +674,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(err: BaseException) -> str:
+    """The message of ``err`` on one line; an unexpected kind is named, with the --debug hint."""
+    if isinstance(err, OSError) and err.strerror and err.filename is not None:
+        text = f"{err.filename}: {err.strerror}"  # e.g. open(): no "[Errno 13]"
+    else:
+        text = str(err) or type(err).__name__
+    if not isinstance(err, _USER_ERRORS):
+        text = f"unexpected {type(err).__name__}: {text} (orca-env --debug ... shows the traceback)"
+    return " ".join(text.split())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``orca-env`` script."""
+    """Entry point of the ``orca-env`` script.
+
+    Raises:
+        SystemExit: status 2 on a usage error (argparse's message) or on any error of the
+            command, printed as one line ``orca-env: MESSAGE`` on stderr (with ``--debug``
+            the exception propagates instead).
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     args.argv = argv
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except Exception as err:
+        if args.debug:
+            raise
+        print(f"orca-env: {_one_line(err)}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

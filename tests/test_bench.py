@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import json
+import math
 import textwrap
 from pathlib import Path
 
 import pytest
 from PIL import Image
 
-from orca_env.bench import bench, episode_seed, format_markdown, summarize, wilson_interval
+from orca_env.bench import (
+    bench,
+    episode_seed,
+    format_markdown,
+    summarize,
+    to_json,
+    wilson_interval,
+)
 from orca_env.cli import main
 
 SMALL = {"num_robots": 4, "max_cycles": 120}
@@ -147,6 +155,94 @@ def test_summarize_without_contacts_has_zero_depth() -> None:
     assert all(v == 0 for v in row["collision_kinds"].values())
 
 
+def strict_json(text: str) -> object:
+    """``text`` parsed as strict JSON: Infinity, -Infinity and NaN are errors."""
+
+    def reject(name: str) -> None:
+        raise ValueError(f"not strict JSON: {name}")
+
+    return json.loads(text, parse_constant=reject)
+
+
+def test_strict_json_helper_rejects_what_python_writes_by_default() -> None:
+    with pytest.raises(ValueError, match="Infinity"):
+        strict_json(json.dumps({"min_separation": float("inf")}))
+
+
+def test_a_lone_robot_has_no_separation_and_rows_are_strict_json() -> None:
+    lone = {**hand_episode(), "min_clearance": float("inf")}  # nothing else in the scene
+    row = summarize("scene1", "orca", [lone, lone])
+    assert row["min_separation"] is None and row["mean_min_separation"] is None
+    assert strict_json(to_json([row])) == [row]
+    assert "| - | 0.0 |" in format_markdown([row])  # min separation, max depth
+    mixed = summarize("scene1", "orca", [lone, hand_episode()])  # the finite one counts
+    assert mixed["min_separation"] == mixed["mean_min_separation"] == 0.1
+
+
+def test_to_json_writes_infinity_as_null_and_refuses_nan() -> None:
+    assert strict_json(to_json({"a": [float("inf"), -float("inf"), 1.5]})) == {
+        "a": [None, None, 1.5]
+    }
+    with pytest.raises(ValueError):
+        to_json({"a": float("nan")})
+
+
+def test_bench_json_with_one_robot_is_strict(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "lone.json"
+    one = ["--num-robots", "1", "--max-cycles", "3"]
+    args = ["bench", "--scenes", "scene1", "--policies", "orca", "--episodes", "1", *one]
+    assert main([*args, "--json", str(out), "--no-progress"]) == 0
+    (row,) = strict_json(out.read_text())  # type: ignore[misc]
+    assert row["min_separation"] is None and row["mean_min_separation"] is None
+    capsys.readouterr()
+    assert main(["run", "scene1", "--policy", "orca", *one]) == 0
+    printed = capsys.readouterr().out
+    metrics = strict_json(printed[printed.index("{") :])
+    assert metrics["min_clearance"] is None  # type: ignore[index]
+
+
+def test_summarize_needs_episodes() -> None:
+    with pytest.raises(ValueError, match="no episodes"):
+        summarize("scene1", "orca", [])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"episodes": 0}, "episodes must be an integer >= 1, got 0"),
+        ({"episodes": -3}, "episodes must be an integer >= 1, got -3"),
+        ({"workers": 0}, "workers must be an integer >= 1, got 0"),
+        ({"seed": -1}, "seed must be an integer >= 0, got -1"),
+    ],
+)
+def test_bench_and_sweep_reject_bad_counts_before_work(
+    kwargs: dict, message: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from orca_env.bench import sweep
+
+    _no_episodes(monkeypatch)
+    call = {"episodes": 1, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        bench(["scene1"], ["orca"], call.pop("episodes"), options=TINY, progress=False, **call)
+    call = {"episodes": 1, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        sweep("scene1", ["orca"], "noise_std", [0.0], progress=False, options=TINY, **call)
+
+
+def test_sweep_checks_every_value_before_the_first_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    from orca_env.bench import sweep
+
+    _no_episodes(monkeypatch)
+    with pytest.raises(ValueError, match=r"noise_std, value -1: scene1\.toml: option noise_std"):
+        sweep("scene1", ["orca"], "noise_std", [0.0, -1.0], 1, progress=False, options=TINY)
+    with pytest.raises(ValueError, match=r"value 0: scene1\.toml: option obstacle_speed"):
+        sweep("scene1", ["orca"], "obstacle_speed_ratio", [1.0, 0.0], 1, progress=False)
+    with pytest.raises(ValueError, match="values must be finite"):
+        sweep("scene1", ["orca"], "noise_std", [math.inf], 1, progress=False)
+
+
 def test_episode_seeds_derive_from_the_bench_seed() -> None:
     seeds = [episode_seed(0, k) for k in range(5)]
     assert len(set(seeds)) == 5 and seeds == [episode_seed(0, k) for k in range(5)]
@@ -176,9 +272,14 @@ def test_wilson_interval_known_value() -> None:
         (["run", "scene1", "--policy", "nope"], "orca_cvkf"),
     ],
 )
-def test_unknown_names_are_clear_errors(args: list[str], listed: str) -> None:
-    with pytest.raises(SystemExit, match=listed):
+def test_unknown_names_are_clear_errors(
+    args: list[str], listed: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as err:
         main(args)
+    assert err.value.code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("orca-env: ") and listed in line
 
 
 def test_bench_function_rejects_unknown_policy_before_work() -> None:
@@ -342,13 +443,14 @@ def test_cli_bench_takes_policy_specs(tmp_path: Path) -> None:
     ],
 )  # fmt: skip
 def test_cli_bad_specs_are_one_line_errors(
-    args: list[str], message: str, monkeypatch: pytest.MonkeyPatch
+    args: list[str], message: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
     _no_episodes(monkeypatch)
-    with pytest.raises(SystemExit, match=message) as err:
+    with pytest.raises(SystemExit) as err:
         main(args)
-    text = str(err.value.code)
-    assert text.startswith("orca-env: ") and "\n" not in text
+    assert err.value.code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("orca-env: ") and message in line
 
 
 def test_cli_bad_spec_exit_status() -> None:
@@ -359,9 +461,9 @@ def test_cli_bad_spec_exit_status() -> None:
         [sys.executable, "-m", "orca_env.cli", "bench", "--policies", "orca:margn=1"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
-    assert result.returncode == 1 and result.stdout == ""
-    last = result.stderr.strip().splitlines()[-1]
-    assert last.startswith("orca-env: policy spec 'orca:margn=1'") and "margin" in last
+    assert result.returncode == 2 and result.stdout == ""
+    (line,) = result.stderr.splitlines()  # one line, no traceback
+    assert line.startswith("orca-env: policy spec 'orca:margn=1'") and "margin" in line
 
 
 def test_cli_sweep_parameters_and_reproduce_policies(

@@ -7,13 +7,18 @@ residual:PATH`` (PATH with or without ``.zip``) evaluates one; ``residual`` alon
 this project ships (``training/models/``), from the package's own path.
 
 **Only load files you trust.** SB3's ``load`` unpickles parts of the zip (cloudpickle), which
-can run arbitrary code; a model file is a program, not data.
+can run arbitrary code; a model file is a program, not data. What can be checked without
+running it is checked first: the ``.json`` (an object with a known ``algo`` and a valid
+``residual``) and the zip (intact, with SB3's ``data`` member); every failure, then and in
+SB3's load, is a one-line ValueError naming the file.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
+import zipfile
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -47,7 +52,7 @@ def save_residual(model: Any, path: str | Path, metadata: dict[str, Any]) -> Pat
     Returns the zip's path.
     """
     zip_path, json_path = model_paths(path)
-    if metadata.get("algo") not in _algorithms():
+    if metadata.get("algo") not in _ALGOS:
         raise ValueError(f"metadata['algo'] must be one of {list(_algorithms())}")
     ResidualConfig(**metadata["residual"])
     zip_path.parent.mkdir(parents=True, exist_ok=True)
@@ -56,18 +61,102 @@ def save_residual(model: Any, path: str | Path, metadata: dict[str, Any]) -> Pat
     return zip_path
 
 
+_ALGOS = ("ppo", "sac")
+"""The algorithms a saved residual may name (field ``algo``)."""
+
+
+def read_metadata(json_path: str | Path) -> dict[str, Any]:
+    """The metadata of a saved residual (its ``.json``), checked: a JSON object whose
+    ``algo`` is known and whose ``residual`` makes a :class:`ResidualConfig`.
+
+    Raises:
+        ValueError: anything else, on one line that names the file and what is wrong.
+    """
+    json_path = Path(json_path)
+    try:
+        metadata = json.loads(json_path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{json_path}: not UTF-8 text (a residual's metadata is JSON)") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{json_path}: invalid JSON: {err}") from None
+    if not isinstance(metadata, dict):
+        raise ValueError(
+            f"{json_path}: must be a JSON object (the model's metadata), "
+            f"got {type(metadata).__name__}"
+        )
+    algos = list(_ALGOS)
+    if "algo" not in metadata:
+        raise ValueError(f"{json_path}: field 'algo' is missing (one of {algos})")
+    if metadata["algo"] not in algos:
+        raise ValueError(
+            f"{json_path}: field 'algo' must be one of {algos}, got {metadata['algo']!r}"
+        )
+    _residual_config(json_path, metadata)
+    return metadata
+
+
+def _residual_config(json_path: Path, metadata: dict[str, Any]) -> ResidualConfig:
+    keys = [f.name for f in dataclasses.fields(ResidualConfig)]
+    if "residual" not in metadata:
+        raise ValueError(f"{json_path}: field 'residual' is missing (an object with {keys})")
+    value = metadata["residual"]
+    if not isinstance(value, dict):
+        raise ValueError(
+            f"{json_path}: field 'residual' must be an object with {keys}, "
+            f"got {type(value).__name__}"
+        )
+    unknown = sorted(set(value) - set(keys))
+    if unknown:
+        raise ValueError(f"{json_path}: field 'residual' has unknown key {unknown[0]!r} ({keys})")
+    for key, kind in (("base", str), ("mode", str), ("max_correction", (int, float))):
+        if key in value and (isinstance(value[key], bool) or not isinstance(value[key], kind)):
+            what = "a string" if kind is str else "a number"
+            raise ValueError(
+                f"{json_path}: field 'residual.{key}' must be {what}, got {value[key]!r}"
+            )
+    try:
+        return ResidualConfig(**value)
+    except (TypeError, ValueError, AttributeError) as err:
+        raise ValueError(f"{json_path}: field 'residual': {err}") from None
+
+
+def _check_zip(zip_path: Path) -> None:
+    """ValueError unless ``zip_path`` is an intact zip holding SB3's ``data`` member."""
+    try:
+        with zipfile.ZipFile(zip_path) as archive:
+            broken = archive.testzip()
+            names = archive.namelist()
+    except (zipfile.BadZipFile, OSError, EOFError) as err:
+        raise ValueError(
+            f"{zip_path}: not a readable zip file ({err}); truncated, or not a saved model?"
+        ) from None
+    if broken is not None:
+        raise ValueError(f"{zip_path}: member {broken!r} is corrupt (a damaged copy?)")
+    if "data" not in names:
+        raise ValueError(
+            f"{zip_path}: no Stable-Baselines3 'data' member (a truncated file, or not a saved "
+            "model?)"
+        )
+
+
 @functools.lru_cache(maxsize=8)
 def _load(zip_path: Path, json_path: Path, mtime: float) -> tuple[Any, dict[str, Any]]:
+    metadata = read_metadata(json_path)
+    _check_zip(zip_path)
     import torch
 
     # A 12 x 68 batch through a small MLP: threads cost more than they give, and bench
     # workers would oversubscribe the cores.
     torch.set_num_threads(1)
-    metadata = json.loads(json_path.read_text())
-    algo = metadata.get("algo")
-    if algo not in _algorithms():
-        raise ValueError(f"{json_path}: field 'algo' must be one of {list(_algorithms())}")
-    model = _algorithms()[algo].load(zip_path, device="cpu")
+    algo = metadata["algo"]
+    try:
+        model = _algorithms()[algo].load(zip_path, device="cpu")
+    except Exception as err:  # SB3 asserts, KeyErrors, unpickling errors: a bad file
+        detail = " ".join(f"{type(err).__name__}: {err}".split())
+        raise ValueError(
+            f"{zip_path}: cannot be loaded as a {algo.upper()} model ({json_path.name} says "
+            f"algo {algo!r}; a model of another algorithm, or a damaged file?): {detail}"
+        ) from err
     return model, metadata
 
 
@@ -76,10 +165,14 @@ def load_residual(path: str | Path) -> tuple[Any, dict[str, Any]]:
 
     Raises:
         FileNotFoundError: NAME.zip or NAME.json is missing.
-        ValueError: the metadata is malformed.
+        ValueError: either is not a file, the metadata is malformed, or the zip is damaged,
+            not an SB3 model, or a model of another algorithm than the metadata's; the
+            message names the file.
     """
     zip_path, json_path = model_paths(path)
     for p in (zip_path, json_path):
+        if p.exists() and not p.is_file():
+            raise ValueError(f"residual model file {p} is a directory, not a file")
         if not p.is_file():
             raise FileNotFoundError(f"residual model file {p} does not exist")
     mtime = max(zip_path.stat().st_mtime, json_path.stat().st_mtime)
@@ -99,10 +192,7 @@ class ResidualPolicy:
     def __init__(self, path: str | Path | None = None) -> None:
         self.path = Path(path) if path is not None else SHIPPED_MODEL
         self.model, self.metadata = load_residual(self.path)
-        try:
-            self.config = ResidualConfig(**self.metadata["residual"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise ValueError(f"{model_paths(self.path)[1]}: field 'residual': {err}") from None
+        self.config = _residual_config(model_paths(self.path)[1], self.metadata)
         self.controller = ResidualController(self.config)
         self.size = int(self.model.observation_space.shape[0])
 

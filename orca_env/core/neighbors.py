@@ -213,10 +213,13 @@ def query_obstacle_neighbors(
                 top += 1
             continue
         left_of = sides[top]
-        if left_of * left_of / (ex * ex + ey * ey) < range_sq:
+        length_sq = ex * ex + ey * ey
+        # A split piece can round to zero length at map-size coordinates: no edge to add (its
+        # left_of is 0), but the far side is still searched.
+        if length_sq == 0.0 or left_of * left_of / length_sq < range_sq:
             if left_of < 0.0:
                 # The agent is on the outside face of this edge: RVO2's insertObstacleNeighbor.
-                r = ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)
+                r = ((px - ax) * ex + (py - ay) * ey) / length_sq
                 if r < 0.0:
                     dx, dy = px - ax, py - ay
                 elif r > 1.0:

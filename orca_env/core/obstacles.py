@@ -19,6 +19,16 @@ from numpy.typing import ArrayLike, NDArray
 RVO_EPSILON = 1e-5
 """RVO2's tolerance for parallel lines and for the obstacle tree's left/right classification."""
 
+MAX_COORDINATE = 1e7
+"""m: the largest |x| or |y| of an obstacle vertex (and of an agent position, see the solver).
+
+Large enough for projected map coordinates (UTM northings are below 1e7 m); float64 then still
+resolves about 2e-9 m. Beyond it squared distances and RVO2's tree splits lose their meaning."""
+
+MIN_EDGE_LENGTH = 1e-6
+"""m: the shortest obstacle edge accepted. The solver divides by squared edge lengths (times
+``1 / time_horizon_obst``), which must stay far from float64's underflow."""
+
 
 @dataclass(frozen=True, eq=False)
 class PreparedObstacles:
@@ -93,9 +103,12 @@ def _segments_intersect(p1: NDArray, p2: NDArray, q1: NDArray, q2: NDArray) -> N
 def validate_polygon(vertices: ArrayLike, name: str = "obstacles[0]") -> NDArray[np.float64]:
     """Check one obstacle polygon and return it as a read-only (K, 2) float64 array.
 
-    Accepted: K >= 2 finite vertices, counter-clockwise (RVO2's convention: agents stay outside),
-    no repeated consecutive vertex, no two non-adjacent edges touching. K = 2 is a segment that
-    blocks from both sides.
+    Accepted: K >= 2 finite vertices (real numbers, not bools or strings) with |x|, |y| <=
+    ``MAX_COORDINATE`` (1e7 m), counter-clockwise (RVO2's convention: agents stay outside),
+    no repeated consecutive vertex, every edge at least ``MIN_EDGE_LENGTH`` (1e-6 m) long, no two
+    non-adjacent edges touching. K = 2 is a segment that blocks from both sides. Orientation,
+    area and intersections are computed relative to the first vertex, so a 1 cm polygon at map
+    coordinates (4e6 m) is judged as exactly as one at the origin.
 
     Raises:
         ValueError: naming ``name`` and what is wrong. Clockwise polygons are rejected rather than
@@ -103,9 +116,12 @@ def validate_polygon(vertices: ArrayLike, name: str = "obstacles[0]") -> NDArray
             inside; give the vertices counter-clockwise, or build walls from 2-vertex segments.
     """
     try:
-        poly = np.array(vertices, dtype=np.float64)
+        raw = np.asarray(vertices)
+        if raw.dtype.kind not in "fiu":
+            raise TypeError(f"dtype {raw.dtype}")
+        poly = np.array(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: vertices must be numbers of shape (K, 2): {exc}") from None
+        raise ValueError(f"{name}: vertices must be real numbers of shape (K, 2): {exc}") from None
     if poly.ndim != 2 or poly.shape[1] != 2:
         raise ValueError(f"{name}: vertices must have shape (K, 2), got {poly.shape}")
     k = poly.shape[0]
@@ -113,6 +129,11 @@ def validate_polygon(vertices: ArrayLike, name: str = "obstacles[0]") -> NDArray
         raise ValueError(f"{name}: a polygon needs at least 2 vertices, got {k}")
     if not np.isfinite(poly).all():
         raise ValueError(f"{name}: vertices contain NaN or infinite values")
+    if np.abs(poly).max() > MAX_COORDINATE:
+        raise ValueError(
+            f"{name}: vertex coordinates must be within +-{MAX_COORDINATE:g} m, "
+            f"got {float(np.abs(poly).max()):g}"
+        )
     following = np.roll(poly, -1, axis=0) if k > 2 else poly[1:]
     current = poly if k > 2 else poly[:1]
     repeated = np.flatnonzero((following == current).all(axis=1))
@@ -121,13 +142,25 @@ def validate_polygon(vertices: ArrayLike, name: str = "obstacles[0]") -> NDArray
         raise ValueError(
             f"{name}: vertex {j} and the next one are the same point {poly[j].tolist()}"
         )
+    edge = following - current
+    lengths = np.hypot(edge[:, 0], edge[:, 1])
+    short = np.flatnonzero(lengths < MIN_EDGE_LENGTH)
+    if short.size:
+        j = int(short[0])
+        raise ValueError(
+            f"{name}: edge {j} is {float(lengths[j]):.3g} m long; edges must be at least "
+            f"{MIN_EDGE_LENGTH:g} m"
+        )
     if k > 2:
-        x, y = poly[:, 0], poly[:, 1]
+        # Relative to vertex 0: for a small polygon far from the origin the differences are
+        # exact (Sterbenz), while products of absolute coordinates would cancel catastrophically.
+        rel = poly - poly[0]
+        x, y = rel[:, 0], rel[:, 1]
         twice_area = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-        if (_left_of(poly[0], poly[1], poly[2:]) == 0.0).all():
+        if (_left_of(rel[0], rel[1], rel[2:]) == 0.0).all():
             raise ValueError(f"{name}: the polygon has zero area (all vertices collinear)")
         if k > 3:
-            start, end = poly, np.roll(poly, -1, axis=0)
+            start, end = rel, np.roll(rel, -1, axis=0)
             a, b = np.triu_indices(k, 2)
             non_adjacent = ~((a == 0) & (b == k - 1))
             a, b = a[non_adjacent], b[non_adjacent]
@@ -294,11 +327,13 @@ def prepare_obstacles(
         items = list(obstacles)
     except TypeError:
         raise ValueError(f"{name} must be a sequence of (K, 2) vertex arrays") from None
+    key: tuple | None = None  # None: validation below says what is wrong
     try:
-        raw = [np.asarray(p, dtype=np.float64) for p in items]
-        key: tuple | None = tuple((p.shape, p.tobytes()) for p in raw)
+        raw = [np.asarray(p) for p in items]
+        if all(p.dtype.kind in "fiu" for p in raw):  # no strings or bools served from the cache
+            key = tuple((p.shape, p.astype(np.float64).tobytes()) for p in raw)
     except (TypeError, ValueError):
-        key = None  # validation below says what is wrong
+        pass
     cached = _PREPARED_CACHE.get(key) if key is not None else None
     if cached is not None:
         return cached

@@ -147,7 +147,10 @@ def obstacle_lines(
         dist_sq1 = rel1x * rel1x + rel1y * rel1y
         dist_sq2 = rel2x * rel2x + rel2y * rel2y
         obx, oby = points[o2, 0] - points[o1, 0], points[o2, 1] - points[o1, 1]
-        s = (-rel1x * obx - rel1y * oby) / (obx * obx + oby * oby)
+        edge_sq = obx * obx + oby * oby
+        if edge_sq == 0.0:  # a split piece rounded to nothing (map-size coordinates)
+            continue
+        s = (-rel1x * obx - rel1y * oby) / edge_sq
         lx, ly = -rel1x - s * obx, -rel1y - s * oby
         dist_sq_line = lx * lx + ly * ly
         dir1x, dir1y = directions[o1, 0], directions[o1, 1]

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from orca_env.core.linear_programs import linear_program2, linear_program3
 from orca_env.core.neighbors import agent_neighbors, query_obstacle_neighbors
-from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
+from orca_env.core.obstacles import MAX_COORDINATE, PreparedObstacles, prepare_obstacles
 from orca_env.core.orca_lines import agent_line, obstacle_lines
 
 _NO_OBSTACLES = prepare_obstacles(())
@@ -25,6 +25,19 @@ _NO_OBSTACLES = prepare_obstacles(())
 
 OBSTACLE_SLACK = 1e-6
 """m/s: how far a velocity may break a hard obstacle line before the stop fallback applies."""
+
+MAX_SPEED = 1e6
+"""m/s: the largest accepted ``max_speed`` and |component| of ``velocities`` and
+``pref_velocities``."""
+MAX_RADIUS = 1e6
+"""m: the largest accepted ``radius``."""
+TIME_RANGE = (1e-9, 1e9)
+"""s: the accepted range of ``time_step``, ``time_horizon`` and ``time_horizon_obst``.
+
+With positions within ``MAX_COORDINATE`` (1e7 m) these bounds keep every product the kernel
+forms (``distance / time``, ``time * speed``, their squares) far inside float64's range: without
+them 1e155 m/s overflows a square, a 1e170 s horizon underflows one to zero, and both broke the
+solver with errors that named nothing."""
 
 
 @njit(cache=True, _nrt=False)
@@ -183,6 +196,13 @@ def _solve_all(
         if speed_sq > max_speed[i] * max_speed[i]:
             scale = max_speed[i] / math.sqrt(speed_sq)
             rx, ry = rx * scale, ry * scale
+        elif speed_sq < 1e-290:
+            # Below ~1e-154 m/s both squares underflow (a 1e-277 m/s preference passed a zero
+            # max_speed): compare the lengths themselves.
+            speed = math.hypot(rx, ry)
+            if speed > max_speed[i]:
+                scale = max_speed[i] / speed
+                rx, ry = rx * scale, ry * scale
         out[i, 0] = rx
         out[i, 1] = ry
     if only_agent < 0:
@@ -209,11 +229,28 @@ class SolverInputs(NamedTuple):
     hard_noncooperative: bool = False
 
 
-def _state_array(name: str, value: ArrayLike, n: int | None) -> NDArray[np.float64]:
+def _real_array(name: str, value: ArrayLike, expected: str) -> NDArray[np.float64]:
+    """``value`` as float64; ValueError naming ``name`` unless it holds real numbers.
+
+    Bools, strings, complex numbers and other objects are refused rather than converted
+    (``"0.3"`` or ``True`` would otherwise pass silently as 0.3 or 1.0).
+    """
     try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
+        arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a float array of shape (N, 2): {exc}") from None
+        raise ValueError(f"{name} must be real numbers of shape {expected}: {exc}") from None
+    if arr.dtype.kind not in "fiu":
+        raise ValueError(
+            f"{name} must be real numbers (int or float) of shape {expected}, "
+            f"got {type(value).__name__} of dtype {arr.dtype}: {value!r}"
+        )
+    return arr.astype(np.float64, copy=False)
+
+
+def _state_array(
+    name: str, value: ArrayLike, n: int | None, bound: float, unit: str
+) -> NDArray[np.float64]:
+    arr = np.ascontiguousarray(_real_array(name, value, "(N, 2)"))
     if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
         expected = "(N, 2)" if n is None else f"({n}, 2)"
         raise ValueError(f"{name} must have shape {expected}, got {arr.shape}")
@@ -221,14 +258,18 @@ def _state_array(name: str, value: ArrayLike, n: int | None) -> NDArray[np.float
     if not finite.all():
         agent = int(np.flatnonzero(~finite.all(axis=1))[0])
         raise ValueError(f"{name} contains NaN or infinite values (first at agent {agent})")
+    too_big = np.abs(arr) > bound
+    if too_big.any():
+        agent = int(np.flatnonzero(too_big.any(axis=1))[0])
+        raise ValueError(
+            f"{name} must be within +-{bound:g} {unit} per component, got "
+            f"{arr[agent].tolist()} at agent {agent}"
+        )
     return arr
 
 
-def _per_agent(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number or an array of shape (N,): {exc}") from None
+def _per_agent(name: str, value: ArrayLike, n: int, bound: float, unit: str) -> NDArray[np.float64]:
+    arr = _real_array(name, value, "() or (N,)")
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     elif arr.shape != (n,):
@@ -238,17 +279,28 @@ def _per_agent(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
     if (arr < 0).any():
         agent = int(np.flatnonzero(arr < 0)[0])
         raise ValueError(f"{name} must be >= 0, got {arr[agent]} at agent {agent}")
+    if (arr > bound).any():
+        agent = int(np.flatnonzero(arr > bound)[0])
+        raise ValueError(f"{name} must be <= {bound:g} {unit}, got {arr[agent]} at agent {agent}")
     return np.ascontiguousarray(arr)
 
 
 def _scalar(name: str, value: float, *, positive: bool) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    arr = _real_array(name, value, "()")
+    if arr.ndim != 0:
+        raise ValueError(f"{name} must be a single number, got shape {arr.shape}")
+    x = float(arr)
     if not math.isfinite(x) or x < 0 or (positive and x == 0):
         bound = "> 0" if positive else ">= 0"
         raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return x
+
+
+def _time(name: str, value: float) -> float:
+    x = _scalar(name, value, positive=True)
+    lo, hi = TIME_RANGE
+    if not lo <= x <= hi:
+        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}] s, got {value!r}")
     return x
 
 
@@ -271,10 +323,10 @@ def validate_inputs(
     """Check and convert :func:`orca_velocities` arguments (ValueError names the argument)."""
     if not isinstance(hard_noncooperative, (bool, np.bool_)):
         raise ValueError(f"hard_noncooperative must be a bool, got {hard_noncooperative!r}")
-    pos = _state_array("positions", positions, None)
+    pos = _state_array("positions", positions, None, MAX_COORDINATE, "m")
     n = pos.shape[0]
-    vel = _state_array("velocities", velocities, n)
-    pref = _state_array("pref_velocities", pref_velocities, n)
+    vel = _state_array("velocities", velocities, n, MAX_SPEED, "m/s")
+    pref = _state_array("pref_velocities", pref_velocities, n, MAX_SPEED, "m/s")
     if isinstance(max_neighbors, (bool, np.bool_)) or not isinstance(
         max_neighbors, (int, np.integer)
     ):
@@ -294,14 +346,15 @@ def validate_inputs(
         pos,
         vel,
         pref,
-        _per_agent("radius", radius, n),
-        _per_agent("max_speed", max_speed, n),
+        _per_agent("radius", radius, n, MAX_RADIUS, "m"),
+        _per_agent("max_speed", max_speed, n, MAX_SPEED, "m/s"),
         share,
-        _scalar("time_step", time_step, positive=True),
+        _time("time_step", time_step),
         _scalar("neighbor_dist", neighbor_dist, positive=False),
-        int(max_neighbors),
-        _scalar("time_horizon", time_horizon, positive=True),
-        _scalar("time_horizon_obst", time_horizon_obst, positive=True),
+        # More than N - 1 neighbours cannot exist; capping keeps the buffers at (N, N - 1).
+        min(int(max_neighbors), max(n - 1, 0)),
+        _time("time_horizon", time_horizon),
+        _time("time_horizon_obst", time_horizon_obst),
         prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
         bool(hard_noncooperative),
     )
@@ -310,8 +363,13 @@ def validate_inputs(
 def _kernel_args(inputs: SolverInputs) -> tuple:
     """The leading arguments of the compiled kernel, in its order."""
     obst = inputs.obstacles
+    n = inputs.positions.shape[0]
+    # Also for SolverInputs built directly (the world's): the kernel allocates (N, max_neighbors).
+    max_neighbors = min(int(inputs.max_neighbors), max(n - 1, 0))
     return (
-        *inputs[:11],
+        *inputs[:8],
+        max_neighbors,
+        *inputs[9:11],
         obst.points,
         obst.directions,
         obst.next_vertex,
@@ -366,6 +424,20 @@ def orca_velocities(
 ) -> NDArray[np.float64]:
     """The velocity RVO2's ``Agent::computeNewVelocity`` chooses for every agent, in float64.
 
+    Every number must be a real number (int or float, numpy or Python); bools, strings and
+    complex numbers are refused, not converted. Valid ranges (chosen so that every product the
+    solver forms stays finite and no square underflows; outside them ValueError names the
+    argument):
+
+    - ``positions`` and obstacle vertices: |x|, |y| <= 1e7 m (``MAX_COORDINATE``; projected map
+      coordinates fit); obstacle edges >= 1e-6 m (``MIN_EDGE_LENGTH``).
+    - ``velocities``, ``pref_velocities``: |component| <= 1e6 m/s; ``max_speed`` in [0, 1e6]
+      m/s (``MAX_SPEED``); ``radius`` in [0, 1e6] m (``MAX_RADIUS``).
+    - ``time_step``, ``time_horizon``, ``time_horizon_obst``: in [1e-9, 1e9] s (``TIME_RANGE``).
+    - ``neighbor_dist``: finite and >= 0; ``max_neighbors``: an int >= 0, used as
+      ``min(max_neighbors, N - 1)`` (there are no more neighbours than that, and the work
+      buffers are (N, max_neighbors)).
+
     Args:
         positions: (N, 2) agent positions, m.
         velocities: (N, 2) current velocities, m/s (the ORCA lines are built from these).
@@ -375,7 +447,7 @@ def orca_velocities(
         time_step: simulation step, s; used when two discs already overlap (RVO2 then asks
             them to separate within one step).
         neighbor_dist: agents closer than this are considered, m.
-        max_neighbors: at most this many nearest agents are considered.
+        max_neighbors: at most this many nearest agents are considered (capped at N - 1).
         time_horizon: agent-agent horizon tau, s.
         time_horizon_obst: agent-obstacle horizon, s; obstacle edges within
             ``time_horizon_obst * max_speed + radius`` are considered.
@@ -394,8 +466,10 @@ def orca_velocities(
         (N, 2) float64 new velocities, m/s, each within its agent's max-speed disc.
 
     Raises:
-        ValueError: a wrong shape, a NaN or infinite value, a negative radius or speed, a
-            non-positive time, or an invalid polygon; the message names the argument.
+        ValueError: a wrong shape, a value that is not a real number (bool, string, complex),
+            a NaN or infinite value, a value outside the valid ranges above (a negative radius
+            or speed, a non-positive time included), or an invalid polygon; the message names
+            the argument (``obstacles[k]`` for a polygon).
     """
     inputs = validate_inputs(
         positions,

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import functools
 import math
+from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -11,6 +11,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from orca_env.env.observations import (
     KIND_DYNAMIC,
@@ -54,24 +56,93 @@ class StepOutcome(NamedTuple):
     finished: NDArray[np.bool_]
 
 
-OPTIONS = (*SCENE_OPTIONS, "render_mode", "k_nearest", "k_static", "history")
+OPTIONS = (
+    *SCENE_OPTIONS,
+    "render_mode",
+    "k_nearest",
+    "k_static",
+    "history",
+    "record_trajectory",
+)
 """Keyword options every scene accepts (see :class:`OrcaParallelEnv`)."""
+
+RESET_OPTIONS: tuple[str, ...] = ()
+"""Keys ``reset(options=...)`` reads: none (the env's options are set at creation)."""
+_API_PROBE_KEYS = frozenset({"options"})
+"""Tolerated (and ignored) reset keys: PettingZoo's ``api_test`` and ``parallel_api_test`` call
+``reset(seed=0, options={"options": 1})`` to check the signature."""
+
+_NOT_REAL = (bool, np.bool_, str, bytes, complex, np.complexfloating)
 
 
 def check_action(agent: str, action: Any, what: str = "action") -> NDArray[np.float64]:
     """``action`` as a (2,) float64 array; ValueError naming ``agent`` unless 2 finite numbers.
 
-    ``what`` names the kind of action in the message (``"residual action"`` for the learner's).
+    The numbers must be real: ints or floats (Python or numpy). Bools, strings and complex
+    numbers are refused rather than converted. ``what`` names the kind of action in the message
+    (``"residual action"`` for the learner's).
     """
     try:
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype.kind not in "fiu" or (
+            isinstance(action, (list, tuple)) and any(isinstance(x, _NOT_REAL) for x in action)
+        ):
+            raise TypeError(a.dtype)
+        a = a.astype(np.float64, copy=False)
     except (TypeError, ValueError):
-        raise ValueError(f"{what} of {agent} must be 2 numbers, got {action!r}") from None
+        raise ValueError(
+            f"{what} of {agent} must be 2 numbers (ints or floats, not bools, strings or "
+            f"complex), got {action!r}"
+        ) from None
     if a.shape != (2,):
         raise ValueError(f"{what} of {agent} must have shape (2,), got {a.shape}")
     if not np.isfinite(a).all():
         raise ValueError(f"{what} of {agent} is not finite: {a.tolist()}")
     return a
+
+
+def check_seed(seed: Any) -> int | None:
+    """``seed`` as a Python int (numpy integers accepted) or None.
+
+    Raises:
+        TypeError: a bool, a float or anything else that is not an integer (naming ``seed``).
+        ValueError: a negative seed.
+    """
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be None or an int >= 0, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    return int(seed)
+
+
+def check_reset_options(options: Any) -> None:
+    """Refuse ``reset(options=...)`` that would be silently ignored.
+
+    The env reads no reset options (``RESET_OPTIONS`` is empty): its options are set at
+    creation. None and ``{}`` are fine; so is PettingZoo's signature probe ``{"options": 1}``.
+
+    Raises:
+        TypeError: ``options`` is not None or a dict.
+        ValueError: any other key, naming it (and saying where an env option belongs).
+    """
+    if options is None:
+        return
+    if not isinstance(options, Mapping):
+        raise TypeError(f"options must be None or a dict, got {type(options).__name__}")
+    unknown = sorted(map(str, set(options) - set(RESET_OPTIONS) - _API_PROBE_KEYS))
+    if unknown:
+        hint = ""
+        env_keys = [k for k in unknown if k in OPTIONS]
+        if env_keys:
+            hint += f"; {env_keys} are env options: give them at creation, parallel_env(scene, ...)"
+        if "seed" in unknown:
+            hint += "; give the seed as reset(seed=...)"
+        raise ValueError(
+            f"unknown reset option(s) {unknown}: reset() reads none "
+            f"(valid reset options: {list(RESET_OPTIONS)}){hint}"
+        )
 
 
 class OrcaParallelEnv(ParallelEnv):
@@ -87,8 +158,10 @@ class OrcaParallelEnv(ParallelEnv):
 
     ## Action Space
     ``Box(-max_speed, max_speed, (2,), float32)`` per robot: the commanded velocity, m/s.
-    Commands outside the max-speed disc are scaled onto it; NaN, infinite or wrongly shaped
-    commands raise ValueError naming the robot. The scene's dynamics turn it into motion.
+    Commands outside the max-speed disc are scaled onto it (any finite size: ``[1e300, 0]`` is
+    max speed along x); NaN, infinite, wrongly shaped or non-real (bool, string, complex)
+    commands raise ValueError naming the robot, and ``actions`` that is not a dict agent ->
+    action raises TypeError. The scene's dynamics turn it into motion.
 
     ## Observation Space
     ``Box(-inf, inf, (D,), float32)`` per robot, D from :func:`observation_size`; the layout is in
@@ -123,7 +196,15 @@ class OrcaParallelEnv(ParallelEnv):
     ``holonomic_accel``, ``unicycle``), ``obstacle_speed`` (m/s), ``time_step`` (s),
     ``max_cycles``, ``finished_robots``: override the scene. ``render_mode``: ``None``,
     ``"rgb_array"`` or ``"human"``. ``k_nearest``, ``k_static``, ``history``: observation
-    sizes. Unknown options raise TypeError.
+    sizes. ``record_trajectory``: ``True`` (default) keeps every step of the episode for
+    ``trajectory`` / ``dynamic_trajectory`` (at most ``max_cycles + 1`` frames, 16 bytes per
+    entity and step), an int k >= 1 only the last k frames, ``False`` only the current one (the
+    renderer then draws no trails). Unknown options raise TypeError.
+
+    ``reset(seed=None, options=None)``: ``seed`` an int >= 0 (numpy integers too; not a bool);
+    the env reads no reset ``options``, and any key raises ValueError (PettingZoo's signature
+    probe ``{"options": 1}`` aside). ``step`` before the first ``reset`` and
+    ``episode_metrics`` before it raise RuntimeError.
 
     ## Version History
     * v1: finished robots are parked and measured as such; ``max_neighbors`` covers every
@@ -155,6 +236,7 @@ class OrcaParallelEnv(ParallelEnv):
         k_nearest: int = 6,
         k_static: int = 4,
         history: int = 3,
+        record_trajectory: bool | int = True,
     ) -> None:
         if isinstance(scene, Scene):
             if any(
@@ -190,8 +272,20 @@ class OrcaParallelEnv(ParallelEnv):
                 f"got {render_mode!r}"
             )
         for name, value in (("k_nearest", k_nearest), ("k_static", k_static), ("history", history)):
-            if not isinstance(value, (int, np.integer)) or value < 0:
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"{name} must be an int >= 0, got {value!r}")
+        if not isinstance(record_trajectory, (bool, np.bool_)) and (
+            not isinstance(record_trajectory, (int, np.integer)) or record_trajectory < 1
+        ):
+            raise ValueError(
+                f"record_trajectory must be True, False or an int >= 1 (frames kept), "
+                f"got {record_trajectory!r}"
+            )
+        self.record_trajectory: bool | int = (
+            bool(record_trajectory)
+            if isinstance(record_trajectory, (bool, np.bool_))
+            else int(record_trajectory)
+        )
         self.render_mode = render_mode
         self.k_nearest, self.k_static, self.history = int(k_nearest), int(k_static), int(history)
         self.metadata = {
@@ -209,26 +303,46 @@ class OrcaParallelEnv(ParallelEnv):
         self._obs_size = observation_size(self.k_nearest, self.k_static, self.history)
         self.max_cycles = self.scene.max_cycles
         self.agents: list[str] = []
+        self.num_steps = 0
+        self._started = False
         self.np_random, self._seed = seeding.np_random(None)
         self._renderer: Any = None
-        self._trajectory: list[NDArray[np.float64]] = []
-        self._dynamic_trajectory: list[NDArray[np.float64]] = []
+        # Frames since reset and their ring buffers (T, N, 2) / (T, M, 2), see _record_frame.
+        self._frames = 0
+        self._frame_bound = 1
+        self._trajectory = np.empty((0, n, 2))
+        self._dynamic_trajectory = np.empty((0, m, 2))
+        # One space object per agent, the same on every call (as PettingZoo expects); built
+        # here rather than cached on the method, which kept every env ever made alive.
+        s = float(self.scene.max_speed)
+        self.observation_spaces = {
+            a: spaces.Box(-np.inf, np.inf, (self._obs_size,), np.float32)
+            for a in self.possible_agents
+        }
+        self.action_spaces = {a: spaces.Box(-s, s, (2,), np.float32) for a in self.possible_agents}
 
     # -- spaces -----------------------------------------------------------------------------
 
-    @functools.cache  # noqa: B019 - one space object per agent, as PettingZoo expects
     def observation_space(self, agent: str) -> spaces.Box:
-        self._check_agent(agent)
-        return spaces.Box(-np.inf, np.inf, (self._obs_size,), np.float32)
+        try:
+            return self.observation_spaces[agent]
+        except (KeyError, TypeError):
+            self._check_agent(agent)
+            raise
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
-        self._check_agent(agent)
-        s = float(self.scene.max_speed)
-        return spaces.Box(-s, s, (2,), np.float32)
+        try:
+            return self.action_spaces[agent]
+        except (KeyError, TypeError):
+            self._check_agent(agent)
+            raise
 
     def _check_agent(self, agent: str) -> None:
-        if agent not in self.agent_name_mapping:
+        try:
+            known = agent in self.agent_name_mapping
+        except TypeError:  # unhashable
+            known = False
+        if not known:
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
 
     # -- episode ----------------------------------------------------------------------------
@@ -236,8 +350,19 @@ class OrcaParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict]]:
+        """Start an episode; ``seed`` an int >= 0 or None, ``options`` None (none are read).
+
+        Raises:
+            TypeError: a ``seed`` that is not an integer (a bool included), ``options`` not a
+                dict.
+            ValueError: a negative ``seed``, or any ``options`` key (see
+                :func:`check_reset_options`).
+        """
+        seed = check_seed(seed)
+        check_reset_options(options)
         if seed is not None:
             self.np_random, self._seed = seeding.np_random(seed)
+        self._started = True
         self.world.reset(self.np_random)
         n = self.scene.num_robots
         self.agents = list(self.possible_agents)
@@ -255,12 +380,38 @@ class OrcaParallelEnv(ParallelEnv):
         self._path_length = np.zeros(n)
         self._min_clearance = np.full(n, np.inf)
         self._danger_time = np.zeros(n)
-        self._trajectory = [self.world.positions.copy()]
-        self._dynamic_trajectory = [self.world.dynamic.positions.copy()]
+        rt = self.record_trajectory
+        self._frame_bound = (self.max_cycles + 1) if rt is True else (1 if rt is False else rt)
+        self._frames = 0
+        self._record_frame()
         obs, infos = self._observe(self.agents)
         if self.render_mode == "human":
             self.render()
         return obs, infos
+
+    def _record_frame(self) -> None:
+        """Keep the true positions of this step: slot ``frames % bound`` of the buffers, which
+        grow by doubling up to ``bound`` frames (``record_trajectory``)."""
+        bound, slot = self._frame_bound, self._frames % self._frame_bound
+        buf, dyn = self._trajectory, self._dynamic_trajectory
+        if slot >= buf.shape[0]:
+            cap = min(bound, max(2 * buf.shape[0], 64))
+            grown = np.empty((cap, *buf.shape[1:]))
+            grown_dyn = np.empty((cap, *dyn.shape[1:]))
+            grown[: buf.shape[0]] = buf
+            grown_dyn[: dyn.shape[0]] = dyn
+            self._trajectory, self._dynamic_trajectory = buf, dyn = grown, grown_dyn
+        buf[slot] = self.world.positions
+        dyn[slot] = self.world.dynamic.positions
+        self._frames += 1
+
+    def _recorded(self, buf: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The recorded frames of ``buf`` in time order (a fresh array)."""
+        frames, bound = self._frames, self._frame_bound
+        if frames <= bound:
+            return buf[:frames].copy()
+        start = frames % bound
+        return np.concatenate([buf[start:bound], buf[:start]])
 
     def _measure(self) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         return measure(
@@ -333,11 +484,20 @@ class OrcaParallelEnv(ParallelEnv):
 
     def _commands(self, actions: dict[str, Any]) -> NDArray[np.float64]:
         """(N, 2) commands from the actions of the acting robots (zeros for the others)."""
+        if not isinstance(actions, Mapping):
+            raise TypeError(
+                f"actions must be a dict agent -> action (one for each of env.agents), "
+                f"got {type(actions).__name__}"
+            )
         commands = np.zeros((self.scene.num_robots, 2))
         acting = self.agents
         try:
-            stacked = np.array([actions[a] for a in acting], dtype=np.float64)
-            fast = stacked.shape == (len(acting), 2) and bool(np.isfinite(stacked).all())
+            values = [actions[a] for a in acting]
+            # Only float or int arrays take the fast path; anything else is checked one by one.
+            fast = all(type(v) is np.ndarray and v.dtype.kind in "fiu" for v in values)
+            if fast:
+                stacked = np.array(values, dtype=np.float64)
+                fast = stacked.shape == (len(acting), 2) and bool(np.isfinite(stacked).all())
         except (KeyError, TypeError, ValueError):
             fast = False
         if fast and len(actions) == len(acting):
@@ -355,8 +515,15 @@ class OrcaParallelEnv(ParallelEnv):
         return commands
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        if not self.agents:
-            raise RuntimeError("step() after the episode ended: call reset()")
+        """One step with ``actions``, a dict agent -> (2,) velocity command (m/s), for every
+        agent in ``env.agents``.
+
+        Raises:
+            RuntimeError: before the first ``reset()``, or after the episode ended.
+            TypeError: ``actions`` is not a dict.
+            ValueError: a bad action (naming the robot), a missing or unknown agent.
+        """
+        self.check_can_step()
         commands = self._commands(actions)
         world, scene = self.world, self.scene
         old_positions = world.positions
@@ -401,8 +568,7 @@ class OrcaParallelEnv(ParallelEnv):
         self._path_length += moved * active
         self._min_clearance = np.minimum(self._min_clearance, result.clearance)
         self._danger_time += scene.time_step * (result.clearance < DANGER_DISTANCE)
-        self._trajectory.append(world.positions.copy())
-        self._dynamic_trajectory.append(world.dynamic.positions.copy())
+        self._record_frame()
 
         truncate = self.num_steps >= self.max_cycles
         acting = self.agents
@@ -419,6 +585,13 @@ class OrcaParallelEnv(ParallelEnv):
             self.render()
         return obs, rewards, terminations, truncations, infos
 
+    def check_can_step(self) -> None:
+        """RuntimeError unless an episode is running (reset() was called and it has not ended)."""
+        if not self.agents:
+            if not self._started:
+                raise RuntimeError("step() before reset(): reset() was never called")
+            raise RuntimeError("step() after the episode ended: call reset()")
+
     def episode_metrics(self) -> dict[str, Any]:
         """Metrics of the episode so far (final once the episode ended).
 
@@ -432,7 +605,12 @@ class OrcaParallelEnv(ParallelEnv):
         the task's points; for approach/orbit/return: in, one ring turn, out),
         ``min_clearance`` (m, smallest gap to anything), ``danger_time`` (s per robot with
         clearance below ``DANGER_DISTANCE``).
+
+        Raises:
+            RuntimeError: before the first ``reset()``.
         """
+        if not self._started:
+            raise RuntimeError("episode_metrics() before reset(): there is no episode yet")
         state = self.world.task_state
         done_time = [None if not math.isfinite(t) else float(t) for t in state.done_time]
         return {
@@ -469,14 +647,15 @@ class OrcaParallelEnv(ParallelEnv):
 
     @property
     def trajectory(self) -> NDArray[np.float64]:
-        """(T + 1, N, 2) true robot positions since reset, m ((0, N, 2) before any reset)."""
-        return np.array(self._trajectory).reshape(len(self._trajectory), self.scene.num_robots, 2)
+        """(T + 1, N, 2) true robot positions since reset, m ((0, N, 2) before any reset); with
+        ``record_trajectory`` = k only the last k frames (False: the current one)."""
+        return self._recorded(self._trajectory)
 
     @property
     def dynamic_trajectory(self) -> NDArray[np.float64]:
-        """(T + 1, M, 2) true dynamic-obstacle positions since reset, m."""
-        steps = len(self._dynamic_trajectory)
-        return np.array(self._dynamic_trajectory).reshape(steps, len(self.world.dynamic), 2)
+        """(T + 1, M, 2) true dynamic-obstacle positions since reset, m; bounded like
+        :attr:`trajectory`."""
+        return self._recorded(self._dynamic_trajectory)
 
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None:
@@ -508,8 +687,23 @@ def parallel_env(scene: str | Scene = "scene3", **options: Any) -> OrcaParallelE
     return OrcaParallelEnv(scene, **options)
 
 
-def env(scene: str | Scene = "scene3", **options: Any) -> Any:
-    """The AEC form of :func:`parallel_env` (PettingZoo's ``parallel_to_aec``)."""
-    from pettingzoo.utils.conversions import parallel_to_aec
+class CheckedParallelToAEC(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec_wrapper`` that checks each action when its agent acts.
 
-    return parallel_to_aec(parallel_env(scene, **options))
+    PettingZoo's wrapper only collects the actions and hands them to the parallel env at the
+    last agent's turn, so a NaN action of ``robot_0`` was reported at the last robot's step.
+    Here every live agent's action goes through :func:`check_action` (ValueError naming the
+    agent) in its own ``step``; dead steps (None for a finished agent) are PettingZoo's.
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            action = check_action(agent, action)
+        super().step(action)
+
+
+def env(scene: str | Scene = "scene3", **options: Any) -> Any:
+    """The AEC form of :func:`parallel_env`: PettingZoo's ``parallel_to_aec`` (order enforcing
+    included), with each action checked at its agent's turn (:class:`CheckedParallelToAEC`)."""
+    return OrderEnforcingWrapper(CheckedParallelToAEC(parallel_env(scene, **options)))

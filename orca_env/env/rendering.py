@@ -156,7 +156,8 @@ class Renderer:
         traj = np.asarray(env.trajectory, dtype=np.float64)
         if traj.ndim != 3 or traj.shape[0] == 0:
             traj = np.asarray(world.positions, dtype=np.float64)[None]
-        step = traj.shape[0] - 1
+        # The env's step count: its trajectory may keep only the last frames (record_trajectory).
+        step = int(getattr(env, "num_steps", traj.shape[0] - 1))
         dyn_pos = np.asarray(world.dynamic.positions, dtype=np.float64).reshape(-1, 2)
         # A new episode: the step count went back, or new starts / goals (random layouts).
         key = (world.starts, world.goals)
@@ -167,11 +168,16 @@ class Renderer:
         )
         if new_episode:
             self.history.clear()
-        self.history.record(step, dyn_pos)
+        recorded = getattr(env, "dynamic_trajectory", None)
+        if recorded is None:  # an env that does not record its obstacles: what was rendered
+            self.history.record(step, dyn_pos)
+            dyn_trail: Any = self.history.positions
+        else:  # the env's own record, bounded like the robots' trails
+            dyn_trail = np.asarray(recorded, dtype=np.float64)
         if self._fig is None or new_episode or self._escaped(traj[-1], dyn_pos):
             self._build(traj, dyn_pos)
         self._episode, self._step = key, step
-        self._update(traj, dyn_pos)
+        self._update(traj, dyn_pos, dyn_trail)
         canvas, ax = self._fig.canvas, self._ax
         canvas.restore_region(self._background)
         for artist in self._animated:
@@ -363,8 +369,9 @@ class Renderer:
         self._background = fig.canvas.copy_from_bbox(fig.bbox)
         self._fig, self._ax = fig, ax
 
-    def _update(self, traj: NDArray[np.float64], dyn: NDArray[np.float64]) -> None:
-        """Move the animated artists to the current state."""
+    def _update(self, traj: NDArray[np.float64], dyn: NDArray[np.float64], dyn_trail: Any) -> None:
+        """Move the animated artists to the current state; ``dyn_trail`` (T, M, 2) m, the
+        dynamic obstacles' recent positions."""
         world = self.env.world
         self._trails.set_segments(np.transpose(traj, (1, 0, 2)))
         self._robots.set_offsets(traj[-1])
@@ -374,9 +381,8 @@ class Renderer:
         self._robots.set_facecolors(faces)
         if dyn.shape[0]:
             self._dynamic.set_offsets(dyn)
-            hist = self.history.positions
-            if len(hist) > 1:
-                self._dyn_trail.set_segments(np.transpose(np.array(hist), (1, 0, 2)))
+            if len(dyn_trail) > 1:
+                self._dyn_trail.set_segments(np.transpose(np.asarray(dyn_trail), (1, 0, 2)))
             else:
                 self._dyn_trail.set_segments([])
         self._text.set_text(f"t = {float(world.time):6.2f} s   done {int(done.sum())}/{done.size}")

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.solver import solve
-from orca_env.env.parallel import OPTIONS, OrcaParallelEnv
+from orca_env.env.parallel import OPTIONS, OrcaParallelEnv, check_reset_options, check_seed
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
 
@@ -59,11 +59,17 @@ class SingleAgentOrcaEnv(gymnasium.Env):
     def reset(
         self, *, seed: int | None = None, options: dict | None = None
     ) -> tuple[NDArray[np.float32], dict]:
+        """Start an episode; ``seed`` and ``options`` as for :meth:`OrcaParallelEnv.reset`."""
+        seed = check_seed(seed)
+        check_reset_options(options)
         super().reset(seed=seed)
         obs, infos = self.parallel.reset(seed=seed, options=options)
         return obs[self.learner], infos[self.learner]
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict]:
+        """One step with the learner's (2,) command, m/s; errors as :meth:`OrcaParallelEnv.step`
+        (RuntimeError before the first reset or after the episode ended)."""
+        self.parallel.check_can_step()
         commands = orca_on_true_state(self.parallel)
         actions = {a: commands[self.parallel.agent_name_mapping[a]] for a in self.parallel.agents}
         actions[self.learner] = action

@@ -48,6 +48,11 @@ Layouts `circle`, `groups` and `random` are generated: the `num_robots` option r
 `count` (for `random` the area is scaled about its centre to keep the density, robots/m²);
 `list` and `grid` have a fixed robot count.
 
+Limits: a scene has at most `MAX_ROBOTS` (10,000) robots (`count`, `rows` x `cols`, the
+`positions`, the `num_robots` option) and at most `MAX_CYCLES` (10,000,000) steps
+(`max_cycles`, the option, and the count a `time_step` option rescales it to); beyond them the
+error names the file and the field or option.
+
 `[task]` (req.): `kind` and its fields.
 
 | kind | field | type | unit | meaning (all req.) |
@@ -173,6 +178,12 @@ _OVERLAP_TOLERANCE = 1e-9
 """m; touching discs (distance equal to the sum of radii) are allowed."""
 
 
+MAX_ROBOTS = 10_000
+"""The most robots a scene may have (file fields and the ``num_robots`` option)."""
+MAX_CYCLES = 10_000_000
+"""The most steps an episode may last (``max_cycles``, given or rescaled by ``time_step``)."""
+
+
 def list_scenes() -> list[str]:
     """Names of the built-in scenes, sorted."""
     return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
@@ -225,6 +236,7 @@ def load_scene(
         ValueError: an unknown name, invalid TOML, or a field or option that fails validation;
             the message names the file and the field.
         FileNotFoundError: a path that does not exist.
+        IsADirectoryError: a path that is a folder.
     """
     path, label, builtin_id = _resolve(scene)
     options = _Options.check(
@@ -260,6 +272,8 @@ def _resolve(scene: str | os.PathLike[str]) -> tuple[Path, str, str | None]:
             )
         return path, path.name, scene
     path = Path(scene)
+    if path.is_dir():
+        raise IsADirectoryError(f"scene file {str(path)!r} is a directory, not a TOML file")
     if not path.is_file():
         builtin = path.parent == Path() and path.stem in list_scenes()
         hint = f" (for the built-in scene, pass {path.stem!r})" if builtin else ""
@@ -285,10 +299,12 @@ class _Options:
         def fail(name: str, what: str) -> ValueError:
             return ValueError(f"{label}: option {name} {what}, got {values[name]!r}")
 
-        for name in ("num_robots", "max_cycles"):
+        for name, most in (("num_robots", MAX_ROBOTS), ("max_cycles", MAX_CYCLES)):
             v = values[name]
             if v is not None and (_is_bool(v) or not isinstance(v, (int, np.integer)) or v <= 0):
                 raise fail(name, "must be a positive integer")
+            if v is not None and v > most:
+                raise fail(name, f"must be <= {most:,} (the maximum)")
         for name, lower, inclusive in (
             ("noise_std", 0.0, True),
             ("sensing_range", 0.0, False),
@@ -400,8 +416,10 @@ class _Table:
                 raise self.error(key, f"must be {sign} {bound:g}, got {value!r}")
         return v
 
-    def integer(self, key: str, default: Any = _MISSING, *, ge: int | None = None) -> int:
-        """An integer (not a boolean, not a float)."""
+    def integer(
+        self, key: str, default: Any = _MISSING, *, ge: int | None = None, le: int | None = None
+    ) -> int:
+        """An integer (not a boolean, not a float), ``ge <= value <= le`` when given."""
         value = self._get(key, default)
         if key not in self.data:
             return int(value)
@@ -409,6 +427,8 @@ class _Table:
             raise self.error(key, f"must be an integer, got {_describe(value)}")
         if ge is not None and value < ge:
             raise self.error(key, f"must be >= {ge}, got {value!r}")
+        if le is not None and value > le:
+            raise self.error(key, f"must be <= {le:,} (the maximum), got {value!r}")
         return value
 
     def string(
@@ -505,7 +525,7 @@ def _build(top: _Table, source: str, builtin_id: str | None, options: _Options) 
     version = top.integer("version", ge=0)
     description = top.string("description")
     file_dt = top.number("time_step", gt=0.0)
-    file_cycles = top.integer("max_cycles", ge=1)
+    file_cycles = top.integer("max_cycles", ge=1, le=MAX_CYCLES)
 
     obstacles = tuple(_obstacle(t) for t in top.tables("obstacles"))
     robots = _robots(top.table("robots"), options.num_robots, obstacles)
@@ -532,6 +552,12 @@ def _build(top: _Table, source: str, builtin_id: str | None, options: _Options) 
         max_cycles = options.max_cycles
     elif options.time_step is not None:
         max_cycles = max(1, math.ceil(file_cycles * file_dt / time_step - 1e-9))
+        if max_cycles > MAX_CYCLES:
+            raise ValueError(
+                f"{top.label}: option time_step = {time_step:g} s rescales max_cycles "
+                f"({file_cycles} steps of {file_dt:g} s) to {max_cycles:,} steps, more than the "
+                f"maximum {MAX_CYCLES:,}; give the max_cycles option too"
+            )
     else:
         max_cycles = file_cycles
 
@@ -596,7 +622,7 @@ def _robots(
     max_speed = t.number("max_speed", gt=0.0)
 
     def count() -> int:
-        file_count = t.integer("count", ge=1)
+        file_count = t.integer("count", ge=1, le=MAX_ROBOTS)
         return file_count if num_robots is None else num_robots
 
     goals: NDArray[np.float64] | None = None
@@ -611,8 +637,18 @@ def _robots(
         goals = layouts.antipodes(starts, center)
     elif layout == "list":
         starts = t.points("positions")
+        if starts.shape[0] > MAX_ROBOTS:
+            raise t.error(
+                "positions", f"has {starts.shape[0]:,} robots, more than the maximum {MAX_ROBOTS:,}"
+            )
     elif layout == "grid":
         rows, cols = t.integer("rows", ge=1), t.integer("cols", ge=1)
+        if rows * cols > MAX_ROBOTS:
+            raise t.error(
+                "rows",
+                f"x robots.cols = {rows} x {cols} = {rows * cols:,} robots, more than the "
+                f"maximum {MAX_ROBOTS:,}",
+            )
         spacing = t.point("spacing")
         if not (spacing > 0.0).all():
             raise t.error("spacing", f"must be > 0 in both axes, got {spacing.tolist()}")
@@ -640,7 +676,7 @@ def _robots(
             )
         starts, goals = layouts.groups(n, specs)
     else:  # random
-        file_count = t.integer("count", ge=1)
+        file_count = t.integer("count", ge=1, le=MAX_ROBOTS)
         n = file_count if num_robots is None else num_robots
         area = t.area("area")
         if n != file_count:

@@ -19,10 +19,27 @@ from numpy.typing import NDArray
 
 
 def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
-    """(N, 2) vectors scaled down where longer than ``max_norm`` (scalar or (N,))."""
+    """(N, 2) finite vectors scaled down where longer than ``max_norm`` (scalar or (N,)).
+
+    Any finite length works: when a component exceeds 1e150 (its square could overflow) every
+    row is first divided by its largest |component|, so ``[1e300, 0]`` becomes
+    ``[max_norm, 0]`` rather than zero. Ordinary vectors take the plain formula, bit for bit.
+    """
+    if np.abs(vectors).max(initial=0.0) > 1e150:
+        return _clip_huge(vectors, max_norm)
     norm = np.sqrt((vectors * vectors).sum(axis=1))
     scale = np.minimum(1.0, max_norm / np.maximum(norm, 1e-300))
     return vectors * scale[:, None]
+
+
+def _clip_huge(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
+    """:func:`clip_to_disc` without squaring anything large: rows scaled to |component| <= 1."""
+    big = np.abs(vectors).max(axis=1)
+    unit = vectors / np.where(big > 0.0, big, 1.0)[:, None]
+    unit_norm = np.sqrt((unit * unit).sum(axis=1))  # 0, or in [1, sqrt(2)]
+    # The row's length is big * unit_norm; the clipped one min(that, max_norm).
+    length = np.minimum(big, max_norm / np.maximum(unit_norm, 1e-300))
+    return unit * length[:, None]
 
 
 def holonomic(commands: NDArray[np.float64], max_speed: NDArray | float) -> NDArray[np.float64]:

@@ -210,3 +210,142 @@ def test_obstacles_not_a_sequence(value: Any) -> None:
 def test_valid_polygons_are_accepted(polygon: Any) -> None:
     """Segments, concave CCW polygons and float32 vertices are fine (the checks are not blanket)."""
     assert np.isfinite(call(obstacles=[polygon])).all()
+
+
+# -- valid ranges, real numbers, max_neighbors cap ----------------------------------------
+
+
+def with_value(value: float, row: int = 1) -> np.ndarray:
+    """The GOOD positions with one coordinate replaced."""
+    arr = GOOD["positions"].copy()
+    arr[row, 0] = value
+    return arr
+
+
+OUT_OF_RANGE = [
+    ("positions", with_value(1.0000001e7)),
+    ("positions", with_value(-1.7e308)),
+    ("velocities", np.full((N, 2), 1.1e6)),
+    ("pref_velocities", np.full((N, 2), -1e300)),
+    ("radius", 1.1e6),
+    ("radius", [0.1, 1e155, 0.1]),
+    ("max_speed", 1e200),
+    ("time_step", 1e-300),
+    ("time_step", 9.9e-10),
+    ("time_horizon", 1.1e9),
+    ("time_horizon_obst", 1e170),
+]
+
+
+@pytest.mark.parametrize(("name", "value"), OUT_OF_RANGE)
+def test_outside_the_valid_ranges(name: str, value: Any) -> None:
+    """Values beyond the documented ranges: ValueError naming the argument (they were a
+    ZeroDivisionError, a non-finite velocity or a numpy error naming nothing)."""
+    with pytest.raises(ValueError, match=rf"{name} must be"):
+        call(**{name: value})
+
+
+def test_the_edges_of_the_valid_ranges_solve() -> None:
+    """At the bounds the result is finite and inside the disc (with an obstacle in range)."""
+    positions = np.array([[1e7, -1e7], [1e7 - 0.5, -1e7], [1e7, -1e7 + 0.7]])
+    edges = {
+        "positions": positions,
+        "velocities": np.full((N, 2), -1e6),
+        "pref_velocities": np.full((N, 2), 1e6),
+        "max_speed": 1e6,
+        "radius": [0.0, 1e-300, 0.2],
+        "time_step": 1e-9,
+        "time_horizon": 1e9,
+        "time_horizon_obst": 1e9,
+        "obstacles": [np.array([[1e7 - 1.0, -1e7 + 0.2], [1e7 - 1.0 + 1e-6, -1e7 + 0.2]])],
+    }
+    for changes in [edges, {"time_step": 1e9, "time_horizon": 1e-9, "time_horizon_obst": 1e-9}]:
+        out = call(**changes)
+        assert np.isfinite(out).all()
+        speed = np.broadcast_to(changes.get("max_speed", GOOD["max_speed"]), (N,))
+        assert (np.hypot(*out.T) <= speed * (1 + 1e-12)).all()
+
+
+def test_tiny_velocities_stay_inside_a_zero_disc() -> None:
+    """Below 1e-154 m/s the squares underflow; a zero max_speed still gives exactly zero."""
+    out = call(pref_velocities=np.full((N, 2), 1e-277), max_speed=[0.0, 1e-200, 1.0])
+    assert out[0].tolist() == [0.0, 0.0]
+    assert np.hypot(*out[1]) <= 1e-200
+
+
+NOT_REAL = {
+    "bool": True,
+    "numpy bool": np.bool_(False),
+    "numeric string": "0.3",
+    "complex": 0.3 + 0j,
+    "numpy complex": np.complex128(1.0),
+    "bytes": b"1",
+}
+
+
+@pytest.mark.parametrize("value", NOT_REAL.values(), ids=NOT_REAL.keys())
+@pytest.mark.parametrize(
+    "name",
+    ["radius", "max_speed", "time_step", "neighbor_dist", "time_horizon", "time_horizon_obst"],
+)
+def test_scalars_must_be_real_numbers(name: str, value: Any) -> None:
+    """Bools, strings and complex numbers are refused, not converted to 1.0 or 0.3."""
+    with pytest.raises(ValueError, match=name):
+        call(**{name: value})
+
+
+@pytest.mark.parametrize("dtype", [bool, complex, object, "U4"])
+@pytest.mark.parametrize("name", [*STATE, "radius", "max_speed"])
+def test_arrays_must_hold_real_numbers(name: str, dtype: Any) -> None:
+    """Bool, complex, object and string arrays are refused (float32 and ints are fine)."""
+    good = np.asarray(GOOD[name]) if name in STATE else np.full(N, 0.5)
+    with pytest.raises(ValueError, match=name):
+        call(**{name: good.astype(dtype)})
+    assert call(**{name: good.astype(np.float32)}).shape == (N, 2)
+
+
+@pytest.mark.parametrize("dtype", [bool, complex, "U4"])
+def test_polygon_vertices_must_be_real_numbers(dtype: Any) -> None:
+    polygon = GOOD_POLYGON.astype(dtype)
+    with pytest.raises(ValueError, match=re.escape("obstacles[0]") + ".*real numbers"):
+        call(obstacles=[polygon])
+    # Not served from the cache of the same polygon as floats, either.
+    assert call(obstacles=[GOOD_POLYGON]).shape == (N, 2)
+    with pytest.raises(ValueError, match=re.escape("obstacles[0]")):
+        call(obstacles=[polygon])
+
+
+@pytest.mark.parametrize(
+    ("polygon", "reason"),
+    [
+        ([[0.0, 0.0], [1e-7, 0.0]], "edge 0 is 1e-07 m long"),
+        ([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [1.0 - 1e-7, 1.0]], "edge 2"),
+        ([[5.0, 5.0], [5.0 + 1e-163, 5.0]], "same point"),
+        ([[0.0, 0.0], [1e-163, 0.0]], "edge 0"),
+        ([[0.0, 0.0], [1.1e7, 0.0]], "within +-1e+07 m"),
+    ],
+)
+def test_polygon_edge_length_and_coordinates(polygon: Any, reason: str) -> None:
+    with pytest.raises(ValueError, match=re.escape("obstacles[0]") + ".*" + re.escape(reason)):
+        call(obstacles=[polygon])
+
+
+@pytest.mark.parametrize("max_neighbors", [10**6, 2**70, np.uint64(2**63)])
+def test_max_neighbors_is_capped_at_n_minus_one(max_neighbors: int) -> None:
+    """Huge max_neighbors work (they allocated (N, max_neighbors) or broke numba's typing) and
+    give the same result as N - 1."""
+    rng = np.random.default_rng(0)
+    n = 40
+    state = {
+        "positions": rng.uniform(-3, 3, (n, 2)),
+        "velocities": rng.uniform(-1, 1, (n, 2)),
+        "pref_velocities": rng.uniform(-1, 1, (n, 2)),
+        "cooperative": None,
+    }
+    capped = call(**state, max_neighbors=n - 1, neighbor_dist=10.0)
+    np.testing.assert_array_equal(
+        call(**state, max_neighbors=max_neighbors, neighbor_dist=10.0), capped
+    )
+    kwargs = GOOD | state | {"max_neighbors": max_neighbors}
+    args = [kwargs.pop(name) for name in STATE]
+    assert orca_env.core.validate_inputs(*args, **kwargs).max_neighbors == n - 1

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from orca_env.scenes import list_scenes, load_scene
-from orca_env.scenes.loader import DATA_DIR, NeighborCountWarning
+from orca_env.scenes.loader import DATA_DIR, MAX_CYCLES, MAX_ROBOTS, NeighborCountWarning
 
 MINIMAL = """
 id = "mine"
@@ -165,6 +165,9 @@ def test_noise_std(name: str, value: float) -> None:
         ("time_step", -0.05, "must be > 0"),
         ("max_cycles", 0, "must be a positive integer"),
         ("max_cycles", 1.5, "must be a positive integer"),
+        ("max_cycles", 10_000_001, "must be <= 10,000,000 (the maximum)"),
+        ("num_robots", 10_001, "must be <= 10,000 (the maximum)"),
+        ("num_robots", 2**63 - 1, "must be <= 10,000 (the maximum)"),
         ("dynamics", "tank", "must be one of holonomic, holonomic_accel, unicycle"),
         ("finished_robots", "nope", "must be one of parked, cooperative, rvo2"),
         ("finished_robots", 3, "must be one of parked, cooperative, rvo2"),
@@ -217,6 +220,60 @@ def test_unknown_scene_and_missing_file(tmp_path: Path) -> None:
     assert "unknown scene 'scene4'" in msg and "did you mean" in msg and "scene1" in msg
     with pytest.raises(FileNotFoundError, match=r"nope\.toml"):
         load_scene(tmp_path / "nope.toml")
+
+
+def test_a_folder_named_like_a_scene_file_is_not_missing(tmp_path: Path) -> None:
+    folder = tmp_path / "x.toml"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError, match=r"x\.toml' is a directory, not a TOML file"):
+        load_scene(folder)
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        load_scene(str(folder))
+
+
+BIG = 2**63 - 1
+"""The largest TOML integer: the fuzzing pass's ``count = 9223372036854775807``."""
+
+
+@pytest.mark.parametrize(
+    ("name", "pattern", "new", "field"),
+    [
+        ("scene1", r"^count = \d+", f"count = {BIG}", "robots.count"),
+        ("crossing", r"^count = \d+", f"count = {BIG}", "robots.count"),
+        ("random", r"^count = \d+", f"count = {BIG}", "robots.count"),
+        ("circle", r"^count = \d+", f"count = {MAX_ROBOTS + 1}", "robots.count"),
+        ("scene2", r"^rows = \d+", f"rows = {BIG}", "robots.rows x robots.cols"),
+        ("scene2", r"^cols = \d+", "cols = 100000", "robots.rows x robots.cols"),
+        ("scene1", r"^max_cycles = \d+", f"max_cycles = {BIG}", "max_cycles"),
+        ("scene1", r"^max_cycles = \d+", f"max_cycles = {MAX_CYCLES + 1}", "max_cycles"),
+    ],
+)
+def test_counts_beyond_the_maximum_name_file_and_field(
+    tmp_path: Path, name: str, pattern: str, new: str, field: str
+) -> None:
+    path = variant(tmp_path, name, pattern, new)
+    msg = error(path)
+    assert msg.startswith(f"{path}: {field} ") and "the maximum" in msg
+    assert "\n" not in msg
+
+
+def test_count_at_the_maximum_is_still_a_scene(tmp_path: Path) -> None:
+    path = variant(tmp_path, "scene1", r"^max_cycles = \d+", f"max_cycles = {MAX_CYCLES}")
+    assert load_scene(path).max_cycles == MAX_CYCLES
+
+
+def test_too_many_listed_positions(tmp_path: Path) -> None:
+    points = ", ".join(f"[{i}.0, 0.0]" for i in range(MAX_ROBOTS + 1))
+    text = MINIMAL.replace("positions = [[0.0, 0.0], [1.0, 0.0]]", f"positions = [{points}]")
+    msg = error(write(tmp_path, text))
+    assert "user.toml: robots.positions has 10,001 robots, more than the maximum" in msg
+
+
+def test_time_step_option_cannot_rescale_beyond_the_step_maximum() -> None:
+    msg = error("scene1", time_step=1e-6)
+    assert msg.startswith("scene1.toml: option time_step = 1e-06 s rescales max_cycles")
+    assert "more than the maximum 10,000,000" in msg
+    assert load_scene("scene1", time_step=1e-6, max_cycles=10).max_cycles == 10
 
 
 def test_minimal_user_file_defaults(tmp_path: Path) -> None:

@@ -101,6 +101,70 @@ def test_missing_or_malformed_model_files_are_clear_errors(trained: Path, tmp_pa
         ResidualPolicy(tmp_path / "bad")
 
 
+def _broken_zip(data: bytes) -> bytes:
+    """The shipped zip with 64 bytes of its middle zeroed (a member fails its CRC check)."""
+    middle = len(data) // 3
+    return data[:middle] + bytes(64) + data[middle + 64 :]
+
+
+_META = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
+_ZIP = model_paths(SHIPPED_MODEL)[0].read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("zip_bytes", "meta_text", "file", "message"),
+    [
+        (_ZIP[: len(_ZIP) // 2], None, "zip", "no Stable-Baselines3 'data' member (a truncated"),
+        (_ZIP[:1000], None, "zip", "not a readable zip file"),
+        (b"", None, "zip", "not a readable zip file"),
+        (_broken_zip(_ZIP), None, "zip", "is corrupt"),
+        (None, json.dumps(_META)[:60], "json", "invalid JSON: Unterminated string"),
+        (None, "[1, 2]", "json", "must be a JSON object (the model's metadata), got list"),
+        (None, json.dumps({**_META, "algo": "sac"}), "zip", "cannot be loaded as a SAC model"),
+        (None, json.dumps({**_META, "algo": "dqn"}), "json", "field 'algo' must be one of"),
+        (None, json.dumps({"residual": _META["residual"]}), "json", "field 'algo' is missing"),
+        (None, json.dumps({"algo": "ppo"}), "json", "field 'residual' is missing"),
+        (None, json.dumps({**_META, "residual": [1]}), "json", "'residual' must be an object"),
+        (None, json.dumps({**_META, "residual": {"bse": "orca"}}), "json", "unknown key 'bse'"),
+        (None, json.dumps({**_META, "residual": {"base": 3}}), "json", "'residual.base' must be"),
+        (None, json.dumps({**_META, "residual": {"mode": "x"}}), "json", "mode must be one of"),
+    ],
+)  # fmt: skip
+def test_broken_model_files_are_one_line_errors_naming_the_file(
+    tmp_path: Path, zip_bytes: bytes | None, meta_text: str | None, file: str, message: str
+) -> None:
+    zip_path, json_path = model_paths(tmp_path / "m")
+    zip_path.write_bytes(_ZIP if zip_bytes is None else zip_bytes)
+    json_path.write_text(json.dumps(_META) if meta_text is None else meta_text)
+    with pytest.raises(ValueError) as err:
+        ResidualPolicy(tmp_path / "m")
+    text = str(err.value)
+    named = zip_path if file == "zip" else json_path
+    assert text.startswith(f"{named}: ") and message in text and "\n" not in text
+
+
+def test_model_path_that_is_a_folder(tmp_path: Path) -> None:
+    zip_path, json_path = model_paths(tmp_path / "m")
+    zip_path.mkdir()
+    json_path.write_text(json.dumps(_META))
+    with pytest.raises(ValueError, match=r"m\.zip is a directory, not a file"):
+        load_residual(zip_path)
+
+
+def test_broken_model_through_the_cli_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    zip_path, json_path = model_paths(tmp_path / "m")
+    zip_path.write_bytes(_ZIP[: len(_ZIP) // 2])
+    json_path.write_text(json.dumps(_META))
+    args = ["bench", "--scenes", "scene3", "--policies", f"residual:{zip_path}", "--episodes", "1"]
+    with pytest.raises(SystemExit) as err:
+        cli_main(args)
+    assert err.value.code == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"orca-env: {zip_path}: no Stable-Baselines3 'data' member")
+
+
 def test_a_model_for_other_observations_is_a_clear_error(trained: Path) -> None:
     policy = ResidualPolicy(trained / "model")
     from baselines.rollout import run_episode

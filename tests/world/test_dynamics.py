@@ -68,6 +68,20 @@ def test_clip_to_disc_per_robot_limits_and_zero() -> None:
     np.testing.assert_allclose(out, [[0.6, 0.8], [3.0, 4.0], [0.0, 0.0]], rtol=1e-15)
 
 
+@pytest.mark.parametrize("huge", [1e154, 1e200, 1e300, 1.7e308])
+def test_huge_commands_keep_their_direction(huge: float) -> None:
+    """Any finite command is scaled onto the disc without overflow (1e300 used to give 0)."""
+    commands = np.array([[huge, 0.0], [-huge, huge], [0.0, -huge], [huge, 1.0]])
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        out = clip_to_disc(commands, np.array([0.94, 2.0, 1.0, 1.0]))
+    expected = [[0.94, 0.0], [-math.sqrt(2), math.sqrt(2)], [0.0, -1.0], [1.0, 0.0]]
+    np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-150)
+    velocities, _ = unicycle(commands, np.zeros(4), 1.0, 4.0, 0.05)
+    assert np.isfinite(velocities).all() and (norms(velocities) <= 1.0 + EPS).all()
+    accel = holonomic_accel(commands, np.zeros((4, 2)), 1.0, 2.0, 0.05)
+    np.testing.assert_allclose(norms(accel), 0.1, rtol=1e-12)
+
+
 # -- holonomic_accel ----------------------------------------------------------------------
 
 
