@@ -35,6 +35,7 @@ at about 0.67 m/s where the task asks 0.5); README, "Residual reinforcement lear
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
@@ -262,7 +263,13 @@ class ResidualParallelEnv(ParallelEnv):
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
+            if not self.env._started:
+                raise RuntimeError("step() before reset(): reset() was never called")
             raise RuntimeError("step() after the episode ended: call reset()")
+        if not isinstance(actions, Mapping):
+            raise TypeError(
+                f"actions must be a dict agent -> residual action, got {type(actions).__name__}"
+            )
         unknown = sorted(set(actions) - set(self.possible_agents))
         if unknown:
             raise ValueError(f"residual actions for unknown agents: {unknown}")

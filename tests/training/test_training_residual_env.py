@@ -183,3 +183,12 @@ def test_config_and_weights_are_validated() -> None:
 def test_pettingzoo_parallel_api(mode: str) -> None:
     env = ResidualParallelEnv("scene1", ResidualConfig(mode=mode), max_cycles=60)
     parallel_api_test(env, num_cycles=200)
+
+
+def test_misuse_gives_clear_errors() -> None:
+    env = ResidualParallelEnv("scene3", max_cycles=5)
+    with pytest.raises(RuntimeError, match="never called"):
+        env.step({})
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="must be a dict"):
+        env.step(None)  # type: ignore[arg-type]
