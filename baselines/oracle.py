@@ -39,7 +39,6 @@ from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.solver import solve
 from orca_env.scenes import tasks
 
-
 ORACLE_MARGIN = 0.005
 """m: the oracle's default margin on its own radius (see the module docstring)."""
 
