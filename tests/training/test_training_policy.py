@@ -221,7 +221,10 @@ def test_same_seed_trains_the_same_model(tmp_path: Path) -> None:
         np.testing.assert_array_equal(first[key], second[key])
 
 
-def test_scripts_train_repeats_the_shipped_models_command() -> None:
+def test_scripts_train_repeats_the_shipped_models_recipe() -> None:
+    """The default of scripts/train is the shipped model's command, on the scene and base that
+    it was trained on under today's names (scene 3 version 0 is scene3_erratic; orca_kf's
+    default reading then was the random walk)."""
     import shlex
 
     root = Path(__file__).resolve().parents[2]
@@ -233,6 +236,7 @@ def test_scripts_train_repeats_the_shipped_models_command() -> None:
     parser = residual.build_parser()
     ours, shipped = vars(parser.parse_args(default_args)), vars(parser.parse_args(shipped_args))
     ours.pop("no_progress"), shipped.pop("no_progress")  # the progress bar only
+    shipped.update(scene=meta["scene"], base=meta["residual"]["base"], out=ours["out"])
     assert ours == shipped
 
 
