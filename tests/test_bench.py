@@ -1,4 +1,4 @@
-"""The bench machinery and the ``orca-env run`` / ``bench`` commands (issue 4 contracts)."""
+"""The bench machinery and the ``orca-env run`` / ``bench`` commands (docs/benchmark.md)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ ROW_KEYS = {
     "collisions_per_robot_episode", "collision_kinds", "success_rate", "mean_completion_time",
     "min_separation", "stuck_rate",
 }  # fmt: skip
-"""The keys the issue names for every bench row (more are allowed)."""
+"""The keys every bench row must have (more are allowed; docs/benchmark.md)."""
 DEPTH_KEYS = {
     "collision_rate_1mm", "collision_rate_1mm_ci95", "max_penetration",
     "dynamic_collision_rate_1mm", "dynamic_collision_rate_1mm_ci95",

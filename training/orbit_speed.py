@@ -1,4 +1,4 @@
-"""How fast and how far out policies orbit (the README's completion-time finding).
+"""How fast and how far out policies orbit (the completion-time finding of docs/training.md).
 
     python -m training.orbit_speed --scene scene3_erratic --policies orca_kf residual --episodes 3
 

@@ -30,7 +30,7 @@ Progress is capped at what the task asks for (its preferred speed, from the robo
 before the step): without the cap, the first model rushed through the task (9.9 s instead of
 ORCA's 15.5 s in scene 3) and collided with the other robots twelve times as often. With it,
 finishing sooner still pays through the discount and the time penalty (the shipped model orbits
-at about 0.67 m/s where the task asks 0.5); README, "Residual reinforcement learning".
+at about 0.67 m/s where the task asks 0.5); docs/training.md, "The shipped model and its result".
 """
 
 from __future__ import annotations

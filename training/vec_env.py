@@ -4,7 +4,7 @@ Parameter sharing: one policy acts for every robot. Slot ``k * N + j`` is robot
 ``possible_agents[j]`` of environment ``k`` (N robots per environment, all with the same
 spaces). Written here rather than taken from SuperSuit because robots leave an episode one by
 one (a robot that completes its task terminates while the others go on) and the learner must see
-each robot's own episode end (DESIGN.md on SuperSuit; SuperSuit's route still works for users,
+each robot's own episode end (docs/design.md, SuperSuit; SuperSuit's route still works for users,
 with ``black_death_v3``, and is tested).
 
 Episode boundaries, per slot, in SB3's conventions:

@@ -5,7 +5,8 @@ RVO2's preferred velocity (the vector to the goal, normalised when longer than 1
 examples' perturbation of up to 1e-4 m/s in a random direction, drawn from one seeded generator
 in the same order for both, so a seed names the same perturbation sequence.
 
-Parameters are those of RVO2's ``examples/Circle.cc`` and ``examples/Blocks.cc`` (DESIGN.md).
+Parameters are those of RVO2's ``examples/Circle.cc`` and ``examples/Blocks.cc``
+(docs/design.md, RVO2 semantics).
 """
 
 from __future__ import annotations

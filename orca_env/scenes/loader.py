@@ -70,8 +70,8 @@ error names the file and the field or option.
 
 `[orca]` (req., all fields req.): `neighbor_dist` (float > 0, m), `max_neighbors` (int > 0),
 `time_horizon` (float > 0, s), `time_horizon_obst` (float > 0, s). Keep `neighbor_dist` at least
-`2 * max_speed * time_horizon` (DESIGN.md: shorter lets agents overlap); the built-in scenes do,
-except `blocks`, which keeps RVO2's numbers.
+`2 * max_speed * time_horizon` (docs/design.md, pitfalls: shorter lets agents overlap); the
+built-in scenes do, except `blocks`, which keeps RVO2's numbers.
 
 `[sensing]`: `noise_std` (float >= 0, m, per axis, default 0.01), `range` (float > 0 or `inf`, m,
 default `inf`).

@@ -165,8 +165,8 @@ def test_apf_pushes_away_from_static_edges() -> None:
 
 
 def test_perturbation_prevents_the_symmetric_circle_deadlock() -> None:
-    """DESIGN.md's pitfall: noise-free antipodal swap on a circle. Without the turn of the
-    preferred velocity the ring never opens; with the default 0.05 rad it does."""
+    """docs/design.md, symmetric deadlock: noise-free antipodal swap on a circle. Without the
+    turn of the preferred velocity the ring never opens; with the default 0.05 rad it does."""
     env = orca_env.parallel_env("circle", noise_std=0.0)
     stuck = run_episode(env, make_policy("orca", perturbation=0.0), seed=0)
     assert not stuck["success"] and stuck["stuck"] == env.scene.num_robots

@@ -2,7 +2,7 @@
 
 These crowds are chaotic (float32 against float64 alone moves a run's finishing time by a few
 percent up to 2x, and Blocks runs can jam behind a block), so the runs are compared as
-distributions, with the criteria of the solver issue.
+distributions, with the criteria given in docs/solver.md (correctness, measured).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Every built-in scene loads, validates and says what the brief and the paper say."""
+"""Every built-in scene loads, validates and has the numbers its file and the paper give."""
 
 from __future__ import annotations
 
@@ -108,7 +108,7 @@ def test_scene_loads_and_validates(name: str) -> None:
 
 @pytest.mark.parametrize("name", [n for n in SCENES if n != "blocks"])
 def test_neighbor_dist_covers_closing_distance(name: str) -> None:
-    """DESIGN.md pitfall: neighbor_dist < 2 max_speed tau lets agents overlap (blocks keeps
+    """docs/design.md, pitfalls: neighbor_dist < 2 max_speed tau lets agents overlap (blocks keeps
     RVO2's own numbers instead)."""
     s = load_scene(name)
     assert s.orca.neighbor_dist >= 2 * s.max_speed * s.orca.time_horizon
@@ -157,7 +157,7 @@ def test_paper_numbers() -> None:
 
 
 def test_scene3_reverses_only_far_from_robots() -> None:
-    """The issue's rule: the obstacles move on long straight lines at constant velocity and
+    """Scene 3's rule: the obstacles move on long straight lines at constant velocity and
     reverse only where no robot can be within two time horizons of travel."""
     s = load_scene("scene3")
     tau = s.orca.time_horizon

@@ -191,7 +191,7 @@ def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None
 
 
 def test_supersuit_tutorial_path_trains() -> None:
-    """The route users take from the PettingZoo + SB3 tutorial (DESIGN.md on SuperSuit)."""
+    """The route users take from the PettingZoo + SB3 tutorial (docs/design.md, SuperSuit)."""
     import supersuit as ss
     from stable_baselines3 import PPO
 
