@@ -17,6 +17,7 @@ break symmetric deadlocks.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import ClassVar, NamedTuple
 
 import numpy as np
@@ -223,7 +224,9 @@ class MeasuredOrcaPolicy:
         ``track``.
         """
         assert self.context is not None
-        pairs = zip(estimates.pairs, estimates.pref_velocities, strict=True)
+        pairs: Iterable[tuple[tuple[str, Measurement], NDArray[np.float64]]] = zip(
+            estimates.pairs, estimates.pref_velocities, strict=True
+        )
         if pref_shift is not None:
             pairs = [((a, m), p + pref_shift[a]) for (a, m), p in pairs if a in pref_shift]
         params = self.context.scene.orca

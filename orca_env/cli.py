@@ -164,18 +164,18 @@ def _cmd_perf(args: argparse.Namespace) -> int:
 def _cmd_example(args: argparse.Namespace) -> int:
     import statistics
 
-    from orca_env.reference.rvo2_examples import EXAMPLES, run_example
+    from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, run_example
 
     if args.plot is not None:
         _output_file(args.plot, "--plot", _figure_suffixes())
     example = EXAMPLES[args.name]()
-    solvers = ["orca_env", "pyrvo"] if args.compare else [args.solver]
+    solvers: list[SolverName] = ["orca_env", "pyrvo"] if args.compare else [args.solver]
     print(
         "| example | solver | seed | agents | finished | finish time (s) | mean arrival (s) "
         "| min separation (m) | deepest in obstacle (m) | wall (s) | ms/step |\n"
         "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"
     )
-    results: dict[str, list] = {s: [] for s in solvers}
+    results: dict[SolverName, list[RunResult]] = {s: [] for s in solvers}
     for solver in solvers:
         for seed in range(args.seed, args.seed + args.seeds):
             record = args.plot is not None and seed == args.seed and solver == solvers[0]
@@ -189,7 +189,7 @@ def _cmd_example(args: argparse.Namespace) -> int:
                 f"{result.min_separation:.3f} | {'-' if depth == -math.inf else f'{depth:.3f}'} "
                 f"| {result.wall_time:.2f} | {1e3 * result.wall_time / max(result.steps, 1):.3f} |"
             )
-            if record:
+            if record and result.trajectory is not None:  # recorded: never None
                 from orca_env.plotting import plot_trajectories
 
                 out = plot_trajectories(
@@ -227,7 +227,7 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
     )
     print(f"| {args.scene} parallel env alone (zero commands) | {figures['env_only']:,.0f} |")
     try:
-        loop = pyrvo_loop_steps_per_second(figures["robots"], steps=args.steps)
+        loop = pyrvo_loop_steps_per_second(int(figures["robots"]), steps=args.steps)
         print(f"| bare Python loop around pyrvo, {figures['robots']} agents | {loop:,.0f} |")
     except ImportError:
         print("| bare Python loop around pyrvo | pyrvo not installed |")

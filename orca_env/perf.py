@@ -18,13 +18,14 @@ import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core.solver import orca_velocities
+from orca_env.core.solver import AgentParams, orca_velocities
 
-PARAMS: dict[str, float | int] = {
+PARAMS: AgentParams = {
     "radius": 0.5,
     "max_speed": 2.0,
     "time_step": 0.25,
@@ -105,7 +106,7 @@ def _time_case(n: int, layout: str, with_obstacles: bool, repeats: int, use_pyrv
         return time.perf_counter() - start
 
     ours()  # compile or load from the cache
-    sim = None
+    sim: Any = None  # a pyrvo.RVOSimulator when use_pyrvo
     if use_pyrvo:
         from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
 
@@ -214,7 +215,11 @@ def growth(rows: list[PerfRow], small: int = 1000, large: int = 5000) -> list[st
             out.append(
                 f"{layout}{' + obstacles' if obst else ''}: N {small} -> {large}: "
                 f"ours x{big.ours_ms / row.ours_ms:.1f}"
-                + (f", pyrvo x{big.pyrvo_ms / row.pyrvo_ms:.1f}" if row.pyrvo_ms else "")
+                + (
+                    f", pyrvo x{big.pyrvo_ms / row.pyrvo_ms:.1f}"
+                    if row.pyrvo_ms and big.pyrvo_ms is not None
+                    else ""
+                )
             )
     return out
 
@@ -255,10 +260,11 @@ def env_steps_per_second(
         for _ in range(steps):
             if not env.agents:
                 env.reset()
-            commands = orca_on_true_state(env) if use_solver else None
-            actions = {
-                a: (commands[env.agent_name_mapping[a]] if use_solver else zero) for a in env.agents
-            }
+            if use_solver:
+                commands = orca_on_true_state(env)
+                actions = {a: commands[env.agent_name_mapping[a]] for a in env.agents}
+            else:
+                actions = {a: zero for a in env.agents}
             robot_steps += len(actions)
             env.step(actions)
         return robot_steps / (time.perf_counter() - start)

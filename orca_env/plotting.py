@@ -116,7 +116,8 @@ def plot_scene_trajectories(
         if dyn.ndim == 3 and dyn.shape[1] > 0 and dyn.shape[0] > 0:
             ax.add_collection(
                 LineCollection(
-                    np.transpose(dyn, (1, 0, 2)),
+                    # matplotlib's stubs say Sequence; it documents (lines, points, 2) arrays too
+                    np.transpose(dyn, (1, 0, 2)),  # type: ignore[arg-type]
                     colors=DYNAMIC_COLOUR,
                     linewidths=0.8,
                     linestyles="--",
@@ -140,7 +141,12 @@ def plot_scene_trajectories(
                     )
     ax.add_collection(
         LineCollection(
-            np.transpose(traj, (1, 0, 2)), colors=colours, linewidths=0.8, alpha=0.85, zorder=4
+            # matplotlib's stubs say Sequence; it documents (lines, points, 2) arrays too
+            np.transpose(traj, (1, 0, 2)),  # type: ignore[arg-type]
+            colors=colours,
+            linewidths=0.8,
+            alpha=0.85,
+            zorder=4,
         )
     )
     ax.scatter(

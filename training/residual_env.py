@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from baselines.base import PolicyContext, context_of
-from baselines.orca_common import MeasuredOrcaPolicy
+from baselines.orca_common import MeasuredOrcaPolicy, OrcaEstimates
 from baselines.registry import make_policy, parse_policy_spec
 from orca_env.env.parallel import OrcaParallelEnv, check_action, parallel_env
 from orca_env.scenes.spec import Scene
@@ -135,7 +135,7 @@ class ResidualController:
         base = make_policy(config.base)
         assert isinstance(base, MeasuredOrcaPolicy)
         self.base = base
-        self._estimates = None
+        self._estimates: OrcaEstimates | None = None
         self._base_velocities: dict[str, NDArray[np.float64]] = {}
         self.last_actions: dict[str, NDArray[np.float64]] = {}
         """The last :meth:`commands` call's actions, checked and clipped to [-1, 1]."""
@@ -150,10 +150,11 @@ class ResidualController:
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
     ) -> dict[str, NDArray[np.float32]]:
         """Learning observations (D + 2,) float32 per agent: its observation, v_base / max_speed."""
-        self._estimates = self.base.track(observations, infos)
-        self._base_velocities = self.base.solve(self._estimates)
+        estimates = self.base.track(observations, infos)
+        self._estimates = estimates
+        self._base_velocities = self.base.solve(estimates)
         out = {}
-        for agent, m in self._estimates.pairs:
+        for agent, m in estimates.pairs:
             scaled = self._base_velocities[agent] / m.max_speed
             out[agent] = np.concatenate((observations[agent], scaled.astype(np.float32)))
         return out

@@ -80,6 +80,9 @@ class RobotSlotVecEnv(VecEnv):
         super().__init__(len(self.envs) * self.robots, observation_space, action_space)
         self.episode_seeds = episode_seeds
         self.episodes_started = 0
+        # Shapes as declared by the environment (self.observation_space's is Optional to mypy).
+        self._obs_shape: tuple[int, ...] = observation_space.shape
+        self._action_shape: tuple[int, ...] = action_space.shape
         self._zero = np.zeros(observation_space.shape, dtype=observation_space.dtype)
         self._active = np.zeros(self.num_envs, dtype=bool)
         self._returns = np.zeros(self.num_envs)
@@ -110,7 +113,7 @@ class RobotSlotVecEnv(VecEnv):
             self._lengths[slot] = 0
 
     def reset(self) -> NDArray[Any]:
-        obs = np.zeros((self.num_envs, *self.observation_space.shape), self.observation_space.dtype)
+        obs = np.zeros((self.num_envs, *self._obs_shape), self.observation_space.dtype)
         for k in range(len(self.envs)):
             self._reset_env(k, obs)
         self._reset_seeds()
@@ -119,7 +122,7 @@ class RobotSlotVecEnv(VecEnv):
 
     def step_async(self, actions: NDArray[Any]) -> None:
         actions = np.asarray(actions)
-        expected = (self.num_envs, *self.action_space.shape)
+        expected = (self.num_envs, *self._action_shape)
         if actions.shape != expected:
             raise ValueError(f"actions must have shape {expected}, got {actions.shape}")
         self._actions = actions
@@ -129,7 +132,7 @@ class RobotSlotVecEnv(VecEnv):
             raise RuntimeError("step_wait() without step_async()")
         actions, self._actions = self._actions, None
         n = self.robots
-        obs = np.zeros((self.num_envs, *self.observation_space.shape), self.observation_space.dtype)
+        obs = np.zeros((self.num_envs, *self._obs_shape), self.observation_space.dtype)
         rewards = np.zeros(self.num_envs, dtype=np.float32)
         dones = np.zeros(self.num_envs, dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]

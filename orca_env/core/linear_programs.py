@@ -21,7 +21,7 @@ def _det(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * by - ay * bx
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def linear_program1(
     lines: np.ndarray,
     line_no: int,
@@ -69,7 +69,7 @@ def linear_program1(
     return True, px + t * dx, py + t * dy
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def linear_program2(
     lines: np.ndarray,
     num_lines: int,
@@ -99,7 +99,7 @@ def linear_program2(
     return num_lines, rx, ry
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def linear_program3(
     lines: np.ndarray,
     num_lines: int,

@@ -166,7 +166,7 @@ def agent_neighbors(
     return idx, count
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def query_obstacle_neighbors(
     px: float,
     py: float,

@@ -339,9 +339,10 @@ def prepare_obstacles(
         return cached
     polygons = tuple(validate_polygon(p, f"{name}[{k}]") for k, p in enumerate(items))
     prepared = _prepare(polygons)
-    if len(_PREPARED_CACHE) >= _CACHE_SIZE:
-        _PREPARED_CACHE.pop(next(iter(_PREPARED_CACHE)))
-    _PREPARED_CACHE[key] = prepared
+    if key is not None:  # content that cannot be keyed (it validated anyway) is not cached
+        if len(_PREPARED_CACHE) >= _CACHE_SIZE:
+            _PREPARED_CACHE.pop(next(iter(_PREPARED_CACHE)))
+        _PREPARED_CACHE[key] = prepared
     return prepared
 
 
@@ -354,18 +355,37 @@ step costs a conversion and a dictionary look-up, not a validation and a tree bu
 def _prepare(polygons: tuple[NDArray[np.float64], ...]) -> PreparedObstacles:
     points, directions, nxt, prv, convex = _rvo2_edge_lists(polygons)
     tree = _build_rvo2_obstacle_tree(points, directions, nxt, prv, convex)
-    arrays = (
-        np.asarray(points, dtype=np.float64).reshape(-1, 2),
-        np.asarray(directions, dtype=np.float64).reshape(-1, 2),
-        np.asarray(nxt, dtype=np.int64),
-        np.asarray(prv, dtype=np.int64),
-        np.asarray(convex, dtype=np.bool_),
-        *(np.asarray(t, dtype=np.int64) for t in tree),
-    )
-    bounds = _subtree_bounds(arrays[0], arrays[2], *arrays[5:8])
-    for arr in (*arrays, bounds):
+    point_array = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    direction_array = np.asarray(directions, dtype=np.float64).reshape(-1, 2)
+    next_vertex = np.asarray(nxt, dtype=np.int64)
+    prev_vertex = np.asarray(prv, dtype=np.int64)
+    convex_array = np.asarray(convex, dtype=np.bool_)
+    tree_vertex, tree_left, tree_right = (np.asarray(t, dtype=np.int64) for t in tree)
+    bounds = _subtree_bounds(point_array, next_vertex, tree_vertex, tree_left, tree_right)
+    for arr in (
+        point_array,
+        direction_array,
+        next_vertex,
+        prev_vertex,
+        convex_array,
+        tree_vertex,
+        tree_left,
+        tree_right,
+        bounds,
+    ):
         arr.setflags(write=False)
-    return PreparedObstacles(polygons, *arrays, bounds)
+    return PreparedObstacles(
+        polygons,
+        point_array,
+        direction_array,
+        next_vertex,
+        prev_vertex,
+        convex_array,
+        tree_vertex,
+        tree_left,
+        tree_right,
+        bounds,
+    )
 
 
 def _subtree_bounds(

@@ -30,7 +30,7 @@ def _unit(x: float, y: float, fallback_x: float, fallback_y: float) -> tuple[flo
     return fallback_x, fallback_y
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def agent_line(
     rel_px: float,
     rel_py: float,
@@ -99,7 +99,7 @@ def agent_line(
     return vel_x + share * ux, vel_y + share * uy, dx, dy
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def obstacle_lines(
     pos_x: float,
     pos_y: float,

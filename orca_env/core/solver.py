@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from typing import NamedTuple
+from typing import NamedTuple, TypedDict
 
 import numpy as np
 from numba import njit
@@ -40,7 +40,7 @@ them 1e155 m/s overflows a square, a 1e170 s horizon underflows one to zero, and
 solver with errors that named nothing."""
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
 def _stop_if_obstacles_broken(
     lines: np.ndarray, num_obst: int, rx: float, ry: float
 ) -> tuple[float, float]:
@@ -229,6 +229,19 @@ class SolverInputs(NamedTuple):
     hard_noncooperative: bool = False
 
 
+class AgentParams(TypedDict):
+    """Keyword arguments of :func:`orca_velocities` (and of the RVO2 reference's
+    ``make_simulator``) that describe the agents, one value shared by all of them."""
+
+    radius: float
+    max_speed: float
+    time_step: float
+    neighbor_dist: float
+    max_neighbors: int
+    time_horizon: float
+    time_horizon_obst: float
+
+
 def _real_array(name: str, value: ArrayLike, expected: str) -> NDArray[np.float64]:
     """``value`` as float64; ValueError naming ``name`` unless it holds real numbers.
 
@@ -360,7 +373,32 @@ def validate_inputs(
     )
 
 
-def _kernel_args(inputs: SolverInputs) -> tuple:
+_KernelArgs = tuple[
+    NDArray[np.float64],  # positions
+    NDArray[np.float64],  # velocities
+    NDArray[np.float64],  # pref_velocities
+    NDArray[np.float64],  # radius
+    NDArray[np.float64],  # max_speed
+    NDArray[np.float64],  # share
+    float,  # time_step
+    float,  # neighbor_dist
+    int,  # max_neighbors
+    float,  # time_horizon
+    float,  # time_horizon_obst
+    NDArray[np.float64],  # points
+    NDArray[np.float64],  # directions
+    NDArray[np.int64],  # next_vertex
+    NDArray[np.int64],  # prev_vertex
+    NDArray[np.bool_],  # convex
+    NDArray[np.int64],  # tree_vertex
+    NDArray[np.int64],  # tree_left
+    NDArray[np.int64],  # tree_right
+    NDArray[np.float64],  # tree_bounds
+    bool,  # hard_noncooperative
+]
+
+
+def _kernel_args(inputs: SolverInputs) -> _KernelArgs:
     """The leading arguments of the compiled kernel, in its order."""
     obst = inputs.obstacles
     n = inputs.positions.shape[0]

@@ -288,7 +288,8 @@ class OrcaParallelEnv(ParallelEnv):
         )
         self.render_mode = render_mode
         self.k_nearest, self.k_static, self.history = int(k_nearest), int(k_static), int(history)
-        self.metadata = {
+        # Per-instance metadata (name, render_fps) shadows the class defaults on purpose.
+        self.metadata = {  # type: ignore[misc]
             **self.metadata,
             "name": f"orca_env/{self.scene.id}-v{self.scene.version}",
             "render_fps": max(1, round(1.0 / self.scene.time_step)),

@@ -55,7 +55,7 @@ class _AnimationFile:
             _ffmpeg()
         self._writer: Any = None
         self._image: Any = None
-        self._shape: tuple[int, ...] | None = None
+        self._shape: tuple[int, ...] = ()  # the first frame's, set with the writer
         self.frames = 0
 
     def add(self, frame: NDArray[np.uint8]) -> None:
@@ -88,10 +88,14 @@ class _AnimationFile:
         # A figure image is pasted pixel for pixel (no resampling), unlike imshow.
         self._image = fig.figimage(first, xo=0, yo=0, origin="upper", resize=False)
         if self.suffix == ".gif":
-            writer: Any = animation.PillowWriter(fps=self.fps)
+            # fps is a float on purpose (1 / time_step); matplotlib's stubs say int, its writers
+            # take any positive number (and matplotlib itself passes 1000.0 / interval).
+            writer: Any = animation.PillowWriter(fps=self.fps)  # type: ignore[arg-type]
         else:
             writer = animation.FFMpegWriter(
-                fps=self.fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"]
+                fps=self.fps,  # type: ignore[arg-type]  # as above
+                codec="h264",
+                extra_args=["-pix_fmt", "yuv420p"],
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
         writer.setup(fig, str(self.path), dpi=dpi)

@@ -234,7 +234,7 @@ class Renderer:
             dpi=dpi,
             facecolor="white",
         )
-        FigureCanvasAgg(fig)
+        canvas = FigureCanvasAgg(fig)
         ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
         ax.set_axis_off()
         radius = np.broadcast_to(np.asarray(world.radius, dtype=np.float64), (n,))
@@ -365,24 +365,26 @@ class Renderer:
         for artist in (self._dyn_trail, self._trails, self._dynamic, self._robots):
             ax.add_collection(artist)
         self._animated = (self._dyn_trail, self._trails, self._dynamic, self._robots, self._text)
-        fig.canvas.draw()  # animated artists are skipped: this is the background
-        self._background = fig.canvas.copy_from_bbox(fig.bbox)
+        canvas.draw()  # animated artists are skipped: this is the background
+        self._background = canvas.copy_from_bbox(fig.bbox)
         self._fig, self._ax = fig, ax
 
     def _update(self, traj: NDArray[np.float64], dyn: NDArray[np.float64], dyn_trail: Any) -> None:
         """Move the animated artists to the current state; ``dyn_trail`` (T, M, 2) m, the
         dynamic obstacles' recent positions."""
         world = self.env.world
-        self._trails.set_segments(np.transpose(traj, (1, 0, 2)))
+        # matplotlib's stubs say Sequence; (lines, points, 2) arrays work (and are documented)
+        self._trails.set_segments(np.transpose(traj, (1, 0, 2)))  # type: ignore[arg-type]
         self._robots.set_offsets(traj[-1])
         faces = self._colours.copy()
         done = np.asarray(world.task_state.done, dtype=bool)
         faces[done, 3] = DONE_ALPHA
-        self._robots.set_facecolors(faces)
+        self._robots.set_facecolor(faces)
         if dyn.shape[0]:
             self._dynamic.set_offsets(dyn)
             if len(dyn_trail) > 1:
-                self._dyn_trail.set_segments(np.transpose(np.asarray(dyn_trail), (1, 0, 2)))
+                segments = np.transpose(np.asarray(dyn_trail), (1, 0, 2))
+                self._dyn_trail.set_segments(segments)  # type: ignore[arg-type]  # as above
             else:
                 self._dyn_trail.set_segments([])
         self._text.set_text(f"t = {float(world.time):6.2f} s   done {int(done.sum())}/{done.size}")

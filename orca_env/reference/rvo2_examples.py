@@ -21,7 +21,10 @@ from numpy.typing import NDArray
 from orca_env.core.geometry import polygon_signed_distance
 from orca_env.core.neighbors import agent_neighbors
 from orca_env.core.obstacles import prepare_obstacles
-from orca_env.core.solver import solve, validate_inputs
+from orca_env.core.solver import AgentParams, solve, validate_inputs
+
+SolverName = Literal["orca_env", "pyrvo"]
+"""The solvers an example runs with: ours or RVO2 through pyrvo."""
 
 PERTURBATION = 1e-4
 """Largest random change of a preferred velocity per step, m/s (RVO2's examples)."""
@@ -56,7 +59,7 @@ class Example:
     goal_tolerance: float
     max_steps: int
 
-    def solver_params(self) -> dict[str, float | int]:
+    def solver_params(self) -> AgentParams:
         """The keyword arguments :func:`orca_env.orca_velocities` takes besides the state."""
         return {
             "radius": self.radius,
@@ -196,7 +199,7 @@ def _penetration(example: Example, positions: NDArray[np.float64]) -> float:
 def run_example(
     example: Example,
     seed: int,
-    solver: Literal["orca_env", "pyrvo"] = "orca_env",
+    solver: SolverName = "orca_env",
     *,
     max_steps: int | None = None,
     record: bool = False,

@@ -264,8 +264,8 @@ def _resolve(scene: str | os.PathLike[str]) -> tuple[Path, str, str | None]:
         path = DATA_DIR / f"{scene}.toml"
         if not path.is_file():
             names = list_scenes()
-            hint = difflib.get_close_matches(scene, names, n=1)
-            maybe = f" (did you mean {hint[0]!r}?)" if hint else ""
+            close = difflib.get_close_matches(scene, names, n=1)
+            maybe = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(
                 f"unknown scene {scene!r}{maybe}; built-in scenes: {', '.join(names)}; "
                 "or give the path of a .toml file"
@@ -327,18 +327,22 @@ class _Options:
         finished = get_args(FinishedKind)
         if values["finished_robots"] is not None and values["finished_robots"] not in finished:
             raise fail("finished_robots", f"must be one of {', '.join(finished)}")
-        as_float = {
-            k: None if values[k] is None else float(values[k])
-            for k in ("noise_std", "sensing_range", "obstacle_speed", "time_step")
-        }
-        as_int = {
-            k: None if values[k] is None else int(values[k]) for k in ("num_robots", "max_cycles")
-        }
+
+        def as_float(k: str) -> float | None:
+            return None if values[k] is None else float(values[k])
+
+        def as_int(k: str) -> int | None:
+            return None if values[k] is None else int(values[k])
+
         return cls(
             dynamics=values["dynamics"],
             finished_robots=values["finished_robots"],
-            **as_float,
-            **as_int,
+            noise_std=as_float("noise_std"),
+            sensing_range=as_float("sensing_range"),
+            obstacle_speed=as_float("obstacle_speed"),
+            time_step=as_float("time_step"),
+            num_robots=as_int("num_robots"),
+            max_cycles=as_int("max_cycles"),
         )
 
 
@@ -853,11 +857,11 @@ def _check_clearances(
                 f"({d[bad[0]]:.4g} m apart < {r + mover.radius:g} m)"
             )
         for k, poly in enumerate(obstacles):
-            clearance = float(polygon_signed_distance(mover.start[None, :], poly)[0])
-            if clearance < mover.radius - _OVERLAP_TOLERANCE:
+            gap = float(polygon_signed_distance(mover.start[None, :], poly)[0])
+            if gap < mover.radius - _OVERLAP_TOLERANCE:
                 raise ValueError(
                     f"{label}: {name} {mover.start.tolist()} overlaps obstacles[{k}] "
-                    f"(clearance {clearance:.4g} m < radius {mover.radius:g} m)"
+                    f"(clearance {gap:.4g} m < radius {mover.radius:g} m)"
                 )
         for o in range(m):
             other = movers[o]

@@ -15,6 +15,11 @@ from orca_env.world import World
 from orca_env.world.dynamics import clip_to_disc, holonomic, holonomic_accel, unicycle
 
 EPS = 1e-9
+MAX_STEPS = 64
+"""Most steps one example of a convergence test runs: the start is drawn at most this many
+steps' worth of change (``max_accel * dt`` or ``max_angular_speed * dt``) from the target, so an
+example's work is bounded whatever the drawn limits (with w = 0.1 rad/s and dt = 0.01 s a half
+turn alone took 3,142 steps and broke hypothesis' deadline on a loaded machine)."""
 
 coord = st.floats(-50.0, 50.0, allow_nan=False, allow_infinity=False)
 vector = st.tuples(coord, coord).map(np.array)
@@ -109,11 +114,19 @@ def test_holonomic_accel_limits_the_change(
 
 @given(in_disc(1.0), vector, accel, step)
 def test_holonomic_accel_converges(
-    v0: NDArray, command: NDArray, max_accel: float, dt: float
+    start: NDArray, command: NDArray, max_accel: float, dt: float
 ) -> None:
-    """Repeated steps reach the clipped command after ceil(distance / (a dt)) steps."""
+    """Repeated steps reach the clipped command after ceil(distance / (a dt)) steps.
+
+    The initial velocity lies on the segment from the target to ``start`` (inside the disc, as
+    both ends are), at most ``MAX_STEPS`` steps of ``a dt`` away from the target.
+    """
     target = clip_to_disc(command[None], 1.0)[0]
+    gap = float(np.linalg.norm(start - target))
+    shrink = min(1.0, MAX_STEPS * max_accel * dt / gap) if gap > 0.0 else 1.0
+    v0 = target + shrink * (start - target)
     steps = math.ceil(np.linalg.norm(target - v0) / (max_accel * dt) + 1e-9)
+    assert steps <= MAX_STEPS + 1
     v = v0[None].copy()
     for _ in range(steps):
         v = holonomic_accel(command[None], v, 1.0, max_accel, dt)
@@ -156,16 +169,24 @@ def test_unicycle_aligned_follows_exactly(
     assert abs(wrap(new_h[0] - heading[0])) < 1e-12
 
 
-@given(vector, angle, turn_rate, step)
+@given(vector, st.floats(-1.0, 1.0), turn_rate, step)
 def test_unicycle_aligns_then_follows(
-    command: NDArray, heading: float, max_angular_speed: float, dt: float
+    command: NDArray, offset: float, max_angular_speed: float, dt: float
 ) -> None:
-    """A constant command is followed exactly once the turn (at most pi / (w dt) steps) is done."""
+    """A constant command is followed exactly once the turn (ceil(error / (w dt)) steps) is done.
+
+    The initial heading error is ``offset`` times the largest error to test: pi (any heading)
+    or, for a small turn rate ``w dt``, ``MAX_STEPS`` steps' worth of turning.
+    """
     if np.linalg.norm(command) < 1e-6:
         return
+    max_turn = max_angular_speed * dt
+    error = offset * min(math.pi, MAX_STEPS * max_turn)
     c = command[None]
-    h = np.array([heading])
-    for _ in range(math.ceil(math.pi / (max_angular_speed * dt)) + 1):
+    h = wrap(math.atan2(command[1], command[0]) - error)[None]
+    steps = math.ceil(abs(error) / max_turn) + 1
+    assert steps <= MAX_STEPS + 1
+    for _ in range(steps):
         v, h = unicycle(c, h, 1.0, max_angular_speed, dt)
     np.testing.assert_allclose(v[0], clip_to_disc(c, 1.0)[0], atol=1e-9)
 
