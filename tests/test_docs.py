@@ -102,7 +102,7 @@ def test_readme_is_short() -> None:
 def test_readme_keeps_the_two_commands() -> None:
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     assert "./scripts/main    # the main job" in text
-    assert "./scripts/test    # the whole test suite (ruff, then pytest)" in text
+    assert "./scripts/test    # the whole test suite (ruff, mypy, then pytest)" in text
     assert "-c requirements/constraints.txt" in text
 
 
