@@ -11,17 +11,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-RVO_EPSILON = 1e-5
+from orca_env.core._jit import compiled_inline, compiled_leaf
+from orca_env.core.constants import RVO_EPSILON
 
 
-@njit(cache=True, inline="always")
-def _det(ax: float, ay: float, bx: float, by: float) -> float:
+@compiled_inline
+def det(ax: float, ay: float, bx: float, by: float) -> float:
+    """The 2-D cross product ``a x b`` (RVO2's ``det``): positive when b points left of a."""
     return ax * by - ay * bx
 
 
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def linear_program1(
     lines: np.ndarray,
     line_no: int,
@@ -44,8 +45,8 @@ def linear_program1(
     t_right = -dot + sqrt_disc
     for i in range(line_no):
         qx, qy, ex, ey = lines[i, 0], lines[i, 1], lines[i, 2], lines[i, 3]
-        denominator = _det(dx, dy, ex, ey)
-        numerator = _det(ex, ey, px - qx, py - qy)
+        denominator = det(dx, dy, ex, ey)
+        numerator = det(ex, ey, px - qx, py - qy)
         if abs(denominator) <= RVO_EPSILON:
             if numerator < 0.0:
                 return False, 0.0, 0.0
@@ -69,7 +70,7 @@ def linear_program1(
     return True, px + t * dx, py + t * dy
 
 
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def linear_program2(
     lines: np.ndarray,
     num_lines: int,
@@ -91,7 +92,7 @@ def linear_program2(
     else:
         rx, ry = opt_x, opt_y
     for i in range(num_lines):
-        if _det(lines[i, 2], lines[i, 3], lines[i, 0] - rx, lines[i, 1] - ry) > 0.0:
+        if det(lines[i, 2], lines[i, 3], lines[i, 0] - rx, lines[i, 1] - ry) > 0.0:
             ok, nx, ny = linear_program1(lines, i, radius, opt_x, opt_y, direction_opt)
             if not ok:
                 return i, rx, ry
@@ -99,7 +100,7 @@ def linear_program2(
     return num_lines, rx, ry
 
 
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def linear_program3(
     lines: np.ndarray,
     num_lines: int,
@@ -117,21 +118,21 @@ def linear_program3(
     distance = 0.0
     for i in range(begin_line, num_lines):
         px, py, dx, dy = lines[i, 0], lines[i, 1], lines[i, 2], lines[i, 3]
-        if _det(dx, dy, px - rx, py - ry) > distance:
+        if det(dx, dy, px - rx, py - ry) > distance:
             for k in range(num_obstacle_lines):
                 for c in range(4):
                     scratch[k, c] = lines[k, c]
             n_proj = num_obstacle_lines
             for j in range(num_obstacle_lines, i):
                 qx, qy, ex, ey = lines[j, 0], lines[j, 1], lines[j, 2], lines[j, 3]
-                determinant = _det(dx, dy, ex, ey)
+                determinant = det(dx, dy, ex, ey)
                 if abs(determinant) <= RVO_EPSILON:
                     if dx * ex + dy * ey > 0.0:
                         continue
                     point_x = 0.5 * (px + qx)
                     point_y = 0.5 * (py + qy)
                 else:
-                    s = _det(ex, ey, px - qx, py - qy) / determinant
+                    s = det(ex, ey, px - qx, py - qy) / determinant
                     point_x = px + s * dx
                     point_y = py + s * dy
                 wx, wy = ex - dx, ey - dy
@@ -144,5 +145,5 @@ def linear_program3(
             fail, nx, ny = linear_program2(scratch, n_proj, radius, -dy, dx, True)
             if fail >= n_proj:
                 rx, ry = nx, ny
-            distance = _det(dx, dy, px - rx, py - ry)
+            distance = det(dx, dy, px - rx, py - ry)
     return rx, ry

@@ -18,10 +18,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from orca_env.core._jit import compiled, compiled_inline, compiled_leaf
 
 
-@njit(cache=True)
+@compiled
 def build_agent_grid(
     positions: np.ndarray, neighbor_dist: float
 ) -> tuple[float, float, float, int, int, np.ndarray, np.ndarray, np.ndarray]:
@@ -75,7 +76,7 @@ def build_agent_grid(
     return x_min, y_min, cell, nx, ny, cell_start, order, sorted_positions
 
 
-@njit(cache=True, inline="always")
+@compiled_inline
 def _insert_sorted(
     idx: np.ndarray, dist: np.ndarray, count: int, capacity: int, j: int, d: float
 ) -> int:
@@ -92,7 +93,7 @@ def _insert_sorted(
     return count
 
 
-@njit(cache=True)
+@compiled
 def agent_neighbors(
     positions: np.ndarray, neighbor_dist: float, max_neighbors: int, only_agent: int = -1
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +167,7 @@ def agent_neighbors(
     return idx, count
 
 
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def query_obstacle_neighbors(
     px: float,
     py: float,
@@ -236,7 +237,7 @@ def query_obstacle_neighbors(
     return count
 
 
-@njit(cache=True, inline="always")
+@compiled_inline
 def _in_range(bounds: np.ndarray, node: int, px: float, py: float, range_sq: float) -> bool:
     """Whether the subtree's bounding box comes closer to (px, py) than sqrt(range_sq)."""
     bx = max(bounds[node, 0] - px, px - bounds[node, 2], 0.0)

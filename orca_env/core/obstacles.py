@@ -16,18 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-RVO_EPSILON = 1e-5
-"""RVO2's tolerance for parallel lines and for the obstacle tree's left/right classification."""
-
-MAX_COORDINATE = 1e7
-"""m: the largest |x| or |y| of an obstacle vertex (and of an agent position, see the solver).
-
-Large enough for projected map coordinates (UTM northings are below 1e7 m); float64 then still
-resolves about 2e-9 m. Beyond it squared distances and RVO2's tree splits lose their meaning."""
-
-MIN_EDGE_LENGTH = 1e-6
-"""m: the shortest obstacle edge accepted. The solver divides by squared edge lengths (times
-``1 / time_horizon_obst``), which must stay far from float64's underflow."""
+from orca_env.core.constants import MAX_COORDINATE, MIN_EDGE_LENGTH, RVO_EPSILON
 
 
 @dataclass(frozen=True, eq=False)

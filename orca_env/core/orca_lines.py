@@ -11,17 +11,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-RVO_EPSILON = 1e-5
-
-
-@njit(cache=True, inline="always")
-def _det(ax: float, ay: float, bx: float, by: float) -> float:
-    return ax * by - ay * bx
+from orca_env.core._jit import compiled_inline, compiled_leaf
+from orca_env.core.constants import RVO_EPSILON
+from orca_env.core.linear_programs import det
 
 
-@njit(cache=True, inline="always")
+@compiled_inline
 def _unit(x: float, y: float, fallback_x: float, fallback_y: float) -> tuple[float, float]:
     """(x, y) normalised, or the (unit) fallback when its length is zero."""
     norm = math.sqrt(x * x + y * y)
@@ -30,7 +26,7 @@ def _unit(x: float, y: float, fallback_x: float, fallback_y: float) -> tuple[flo
     return fallback_x, fallback_y
 
 
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def agent_line(
     rel_px: float,
     rel_py: float,
@@ -64,42 +60,60 @@ def agent_line(
     dist_sq = rel_px * rel_px + rel_py * rel_py
     combined_sq = combined_radius * combined_radius
     if dist_sq > combined_sq:
+        # RVO2's "no collision" case: the discs do not touch yet. The velocity obstacle is a
+        # cone truncated by the cut-off circle (centre rel_p / tau, radius combined / tau); w
+        # runs from that centre to the relative velocity.
         wx = rel_vx - inv_time_horizon * rel_px
         wy = rel_vy - inv_time_horizon * rel_py
         w_length_sq = wx * wx + wy * wy
         dot = wx * rel_px + wy * rel_py
         if dot < 0.0 and dot * dot > combined_sq * w_length_sq:
+            # RVO2's "project on cut-off circle": the relative velocity is nearest the circle's
+            # arc (w points back from the centre, inside the cone's angle): u pushes it out
+            # radially, and the line is the circle's tangent there.
             w_length = math.sqrt(w_length_sq)
             ux_unit, uy_unit = wx / w_length, wy / w_length
             dx, dy = uy_unit, -ux_unit
             scale = combined_radius * inv_time_horizon - w_length
             ux, uy = scale * ux_unit, scale * uy_unit
         else:
+            # RVO2's "project on legs": the relative velocity is nearest one of the cone's two
+            # sides (the tangents from the own position to the neighbour's enlarged disc), leg
+            # being the tangent's length. The line runs along that side.
             leg = math.sqrt(dist_sq - combined_sq)
-            if _det(rel_px, rel_py, wx, wy) > 0.0:
+            if det(rel_px, rel_py, wx, wy) > 0.0:
+                # RVO2's "project on left leg": w is left of the neighbour's direction.
                 dx = (rel_px * leg - rel_py * combined_radius) / dist_sq
                 dy = (rel_px * combined_radius + rel_py * leg) / dist_sq
             else:
+                # RVO2's "project on right leg"; its direction is negated so that the
+                # permitted side stays on the left.
                 dx = -(rel_px * leg + rel_py * combined_radius) / dist_sq
                 dy = -(-rel_px * combined_radius + rel_py * leg) / dist_sq
+            # u: from the relative velocity to its orthogonal projection on the leg.
             along = rel_vx * dx + rel_vy * dy
             ux, uy = along * dx - rel_vx, along * dy - rel_vy
     else:
+        # RVO2's "collision" case: the discs already overlap. It projects on the cut-off circle
+        # of time_step instead of time_horizon (centre rel_p / time_step), asking the pair to
+        # be apart after one step; u pushes the relative velocity out radially.
         wx = rel_vx - inv_time_step * rel_px
         wy = rel_vy - inv_time_step * rel_py
         w_length = math.sqrt(wx * wx + wy * wy)
         if w_length > 0.0:
             ux_unit, uy_unit = wx / w_length, wy / w_length
         else:
-            # Fallback: push straight away from the neighbour, or along x by agent order.
+            # Not in RVO2 (it divides by zero here): push straight away from the neighbour,
+            # or along x by agent order when the two positions coincide.
             ux_unit, uy_unit = _unit(-rel_px, -rel_py, tie_sign, 0.0)
         dx, dy = uy_unit, -ux_unit
         scale = combined_radius * inv_time_step - w_length
         ux, uy = scale * ux_unit, scale * uy_unit
+    # RVO2 puts the line through velocity + u / 2: this agent takes its share of u.
     return vel_x + share * ux, vel_y + share * uy, dx, dy
 
 
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def obstacle_lines(
     pos_x: float,
     pos_y: float,
@@ -134,9 +148,9 @@ def obstacle_lines(
         for j in range(n_lines):
             lpx, lpy, ldx, ldy = lines[j, 0], lines[j, 1], lines[j, 2], lines[j, 3]
             if (
-                _det(inv_tau * rel1x - lpx, inv_tau * rel1y - lpy, ldx, ldy) - inv_tau * radius
+                det(inv_tau * rel1x - lpx, inv_tau * rel1y - lpy, ldx, ldy) - inv_tau * radius
                 >= -RVO_EPSILON
-                and _det(inv_tau * rel2x - lpx, inv_tau * rel2y - lpy, ldx, ldy) - inv_tau * radius
+                and det(inv_tau * rel2x - lpx, inv_tau * rel2y - lpy, ldx, ldy) - inv_tau * radius
                 >= -RVO_EPSILON
             ):
                 already_covered = True
@@ -166,7 +180,7 @@ def obstacle_lines(
         if s > 1.0 and dist_sq2 <= radius_sq:
             # Collision with the right vertex; the neighbouring edge handles it unless convex
             # and not facing away.
-            if convex[o2] and _det(rel2x, rel2y, directions[o2, 0], directions[o2, 1]) >= 0.0:
+            if convex[o2] and det(rel2x, rel2y, directions[o2, 0], directions[o2, 1]) >= 0.0:
                 dx, dy = _unit(-rel2y, rel2x, -dir1x, -dir1y)
                 lines[n_lines, 0], lines[n_lines, 1] = 0.0, 0.0
                 lines[n_lines, 2], lines[n_lines, 3] = dx, dy
@@ -219,12 +233,12 @@ def obstacle_lines(
         right_foreign = False
         if (
             convex[o1]
-            and _det(left_x, left_y, -directions[left_neighbor, 0], -directions[left_neighbor, 1])
+            and det(left_x, left_y, -directions[left_neighbor, 0], -directions[left_neighbor, 1])
             >= 0.0
         ):
             left_x, left_y = -directions[left_neighbor, 0], -directions[left_neighbor, 1]
             left_foreign = True
-        if convex[o2] and _det(right_x, right_y, directions[o2, 0], directions[o2, 1]) <= 0.0:
+        if convex[o2] and det(right_x, right_y, directions[o2, 0], directions[o2, 1]) <= 0.0:
             right_x, right_y = directions[o2, 0], directions[o2, 1]
             right_foreign = True
 

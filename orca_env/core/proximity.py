@@ -12,12 +12,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from orca_env.core._jit import compiled, compiled_inline
 from orca_env.core.neighbors import _insert_sorted
 
 
-@njit(cache=True, inline="always")
+@compiled_inline
 def _closest_on_segment(
     px: float, py: float, ax: float, ay: float, bx: float, by: float
 ) -> tuple[float, float, float]:
@@ -30,7 +30,7 @@ def _closest_on_segment(
     return math.sqrt((px - cx) ** 2 + (py - cy) ** 2), cx, cy
 
 
-@njit(cache=True)
+@compiled
 def polygon_signed_distances(
     points: np.ndarray,
     edge_start: np.ndarray,
@@ -59,13 +59,13 @@ def polygon_signed_distances(
     return out
 
 
-@njit(cache=True, inline="always")
+@compiled_inline
 def _contact(gap: float, was: bool, tolerance: float) -> bool:
     """Whether a pair is in contact now: deeper than ``tolerance``, or was and has not separated."""
     return gap < -tolerance or (was and gap <= 0.0)
 
 
-@njit(cache=True)
+@compiled
 def update_contacts(
     robot_pos: np.ndarray,
     robot_radius: np.ndarray,
@@ -145,7 +145,7 @@ def update_contacts(
     return events, deep_events, gaps, clearance
 
 
-@njit(cache=True, inline="always")
+@compiled_inline
 def _insert(idx: np.ndarray, dist: np.ndarray, count: int, cap: int, j: int, d: float) -> int:
     """Keep the ``cap`` nearest: insert j at distance d unless the list is full of nearer ones."""
     if count == cap and d >= dist[count - 1]:
@@ -153,7 +153,7 @@ def _insert(idx: np.ndarray, dist: np.ndarray, count: int, cap: int, j: int, d: 
     return _insert_sorted(idx, dist, count, cap, j, d)
 
 
-@njit(cache=True)
+@compiled
 def fill_neighbor_observations(
     measured: np.ndarray,
     previous: np.ndarray,

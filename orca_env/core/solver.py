@@ -12,35 +12,28 @@ from collections.abc import Iterable
 from typing import NamedTuple, TypedDict
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from orca_env.core._jit import compiled, compiled_leaf
+from orca_env.core.constants import (
+    COOPERATIVE_SHARE,
+    MAX_COORDINATE,
+    MAX_RADIUS,
+    MAX_SPEED,
+    NONCOOPERATIVE_SHARE,
+    OBSTACLE_SLACK,
+    TIME_RANGE,
+    TINY_SPEED_SQ,
+)
 from orca_env.core.linear_programs import linear_program2, linear_program3
 from orca_env.core.neighbors import agent_neighbors, query_obstacle_neighbors
-from orca_env.core.obstacles import MAX_COORDINATE, PreparedObstacles, prepare_obstacles
+from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.orca_lines import agent_line, obstacle_lines
 
 _NO_OBSTACLES = prepare_obstacles(())
 
 
-OBSTACLE_SLACK = 1e-6
-"""m/s: how far a velocity may break a hard obstacle line before the stop fallback applies."""
-
-MAX_SPEED = 1e6
-"""m/s: the largest accepted ``max_speed`` and |component| of ``velocities`` and
-``pref_velocities``."""
-MAX_RADIUS = 1e6
-"""m: the largest accepted ``radius``."""
-TIME_RANGE = (1e-9, 1e9)
-"""s: the accepted range of ``time_step``, ``time_horizon`` and ``time_horizon_obst``.
-
-With positions within ``MAX_COORDINATE`` (1e7 m) these bounds keep every product the kernel
-forms (``distance / time``, ``time * speed``, their squares) far inside float64's range: without
-them 1e155 m/s overflows a square, a 1e170 s horizon underflows one to zero, and both broke the
-solver with errors that named nothing."""
-
-
-@njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt is private: not in stubs
+@compiled_leaf
 def _stop_if_obstacles_broken(
     lines: np.ndarray, num_obst: int, rx: float, ry: float
 ) -> tuple[float, float]:
@@ -61,7 +54,7 @@ def _stop_if_obstacles_broken(
     return rx, ry
 
 
-@njit(cache=True)
+@compiled
 def _solve_all(
     positions: np.ndarray,
     velocities: np.ndarray,
@@ -89,6 +82,10 @@ def _solve_all(
 ) -> tuple[np.ndarray, int, np.ndarray]:
     """Write every agent's new velocity into ``out`` (N, 2).
 
+    The arguments are the fields of :class:`SolverInputs` (units at :func:`orca_velocities`),
+    its obstacles given as the arrays of :class:`PreparedObstacles`; :func:`_run_kernel` passes
+    them all by name.
+
     With ``hard_noncooperative`` the lines against non-cooperative neighbours (share 1) come
     right after the obstacle lines and linearProgram3 keeps them hard too (RVO2 relaxes them).
     With ``only_agent >= 0`` just that agent is solved, and its lines, number of hard lines
@@ -97,7 +94,12 @@ def _solve_all(
     """
     n = positions.shape[0]
     n_edges = points.shape[0]
-    nbr_idx, nbr_count = agent_neighbors(positions, neighbor_dist, max_neighbors, only_agent)
+    nbr_idx, nbr_count = agent_neighbors(
+        positions=positions,
+        neighbor_dist=neighbor_dist,
+        max_neighbors=max_neighbors,
+        only_agent=only_agent,
+    )
     k_cap = max(max_neighbors, 1)
     m_cap = max(n_edges, 1)
     tree_stack = np.empty(m_cap + 1, dtype=np.int64)
@@ -122,35 +124,35 @@ def _solve_all(
         if n_edges > 0:
             reach = time_horizon_obst * max_speed[i] + radius[i]
             num_edges = query_obstacle_neighbors(
-                px,
-                py,
-                reach * reach,
-                points,
-                next_vertex,
-                tree_vertex,
-                tree_left,
-                tree_right,
-                tree_bounds,
-                tree_stack,
-                tree_sides,
-                edge_idx,
-                edge_dist,
+                px=px,
+                py=py,
+                range_sq=reach * reach,
+                points=points,
+                next_vertex=next_vertex,
+                tree_vertex=tree_vertex,
+                tree_left=tree_left,
+                tree_right=tree_right,
+                tree_bounds=tree_bounds,
+                stack=tree_stack,
+                sides=tree_sides,
+                nbr_idx=edge_idx,
+                nbr_dist=edge_dist,
             )
             num_obst = obstacle_lines(
-                px,
-                py,
-                vx,
-                vy,
-                radius[i],
-                inv_tau_obst,
-                edge_idx,
-                num_edges,
-                points,
-                directions,
-                next_vertex,
-                prev_vertex,
-                convex,
-                lines,
+                pos_x=px,
+                pos_y=py,
+                vel_x=vx,
+                vel_y=vy,
+                radius=radius[i],
+                inv_time_horizon_obst=inv_tau_obst,
+                neighbors=edge_idx,
+                num_neighbors=num_edges,
+                points=points,
+                directions=directions,
+                next_vertex=next_vertex,
+                prev_vertex=prev_vertex,
+                convex=convex,
+                lines=lines,
             )
         num_lines = num_obst
         num_hard = num_obst
@@ -158,20 +160,20 @@ def _solve_all(
         for hard_pass in range(2 if hard_noncooperative else 1):
             for k in range(nbr_count[i]):
                 j = nbr_idx[i, k]
-                if hard_noncooperative and (share[j] >= 1.0) != (hard_pass == 0):
+                if hard_noncooperative and (share[j] >= NONCOOPERATIVE_SHARE) != (hard_pass == 0):
                     continue
                 lpx, lpy, ldx, ldy = agent_line(
-                    positions[j, 0] - px,
-                    positions[j, 1] - py,
-                    vx - velocities[j, 0],
-                    vy - velocities[j, 1],
-                    vx,
-                    vy,
-                    radius[i] + radius[j],
-                    inv_tau,
-                    inv_dt,
-                    share[j],
-                    1.0 if i < j else -1.0,
+                    rel_px=positions[j, 0] - px,
+                    rel_py=positions[j, 1] - py,
+                    rel_vx=vx - velocities[j, 0],
+                    rel_vy=vy - velocities[j, 1],
+                    vel_x=vx,
+                    vel_y=vy,
+                    combined_radius=radius[i] + radius[j],
+                    inv_time_horizon=inv_tau,
+                    inv_time_step=inv_dt,
+                    share=share[j],
+                    tie_sign=1.0 if i < j else -1.0,
                 )
                 lines[num_lines, 0] = lpx
                 lines[num_lines, 1] = lpy
@@ -183,11 +185,23 @@ def _solve_all(
             if hard_pass == 0 and hard_noncooperative:
                 num_hard = num_lines
         fail, rx, ry = linear_program2(
-            lines, num_lines, max_speed[i], pref_velocities[i, 0], pref_velocities[i, 1], False
+            lines=lines,
+            num_lines=num_lines,
+            radius=max_speed[i],
+            opt_x=pref_velocities[i, 0],
+            opt_y=pref_velocities[i, 1],
+            direction_opt=False,
         )
         if fail < num_lines:
             rx, ry = linear_program3(
-                lines, num_lines, num_hard, fail, max_speed[i], rx, ry, scratch
+                lines=lines,
+                num_lines=num_lines,
+                num_obstacle_lines=num_hard,
+                begin_line=fail,
+                radius=max_speed[i],
+                rx=rx,
+                ry=ry,
+                scratch=scratch,
             )
             if fail < num_obst:
                 rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
@@ -196,9 +210,8 @@ def _solve_all(
         if speed_sq > max_speed[i] * max_speed[i]:
             scale = max_speed[i] / math.sqrt(speed_sq)
             rx, ry = rx * scale, ry * scale
-        elif speed_sq < 1e-290:
-            # Below ~1e-154 m/s both squares underflow (a 1e-277 m/s preference passed a zero
-            # max_speed): compare the lengths themselves.
+        elif speed_sq < TINY_SPEED_SQ:
+            # Squares may have underflowed (see TINY_SPEED_SQ): compare the lengths themselves.
             speed = math.hypot(rx, ry)
             if speed > max_speed[i]:
                 scale = max_speed[i] / speed
@@ -347,84 +360,74 @@ def validate_inputs(
     if max_neighbors < 0:
         raise ValueError(f"max_neighbors must be >= 0, got {max_neighbors}")
     if cooperative is None:
-        share = np.full(n, 0.5)
+        share = np.full(n, COOPERATIVE_SHARE)
     else:
         coop = np.asarray(cooperative)
         if coop.shape != (n,) or coop.dtype != np.bool_:
             raise ValueError(
                 f"cooperative must be a bool array of shape ({n},), got {coop.dtype} {coop.shape}"
             )
-        share = np.where(coop, 0.5, 1.0)
+        share = np.where(coop, COOPERATIVE_SHARE, NONCOOPERATIVE_SHARE)
     return SolverInputs(
-        pos,
-        vel,
-        pref,
-        _per_agent("radius", radius, n, MAX_RADIUS, "m"),
-        _per_agent("max_speed", max_speed, n, MAX_SPEED, "m/s"),
-        share,
-        _time("time_step", time_step),
-        _scalar("neighbor_dist", neighbor_dist, positive=False),
-        # More than N - 1 neighbours cannot exist; capping keeps the buffers at (N, N - 1).
-        min(int(max_neighbors), max(n - 1, 0)),
-        _time("time_horizon", time_horizon),
-        _time("time_horizon_obst", time_horizon_obst),
-        prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
-        bool(hard_noncooperative),
+        positions=pos,
+        velocities=vel,
+        pref_velocities=pref,
+        radius=_per_agent("radius", radius, n, MAX_RADIUS, "m"),
+        max_speed=_per_agent("max_speed", max_speed, n, MAX_SPEED, "m/s"),
+        share=share,
+        time_step=_time("time_step", time_step),
+        neighbor_dist=_scalar("neighbor_dist", neighbor_dist, positive=False),
+        max_neighbors=_neighbor_cap(max_neighbors, n),
+        time_horizon=_time("time_horizon", time_horizon),
+        time_horizon_obst=_time("time_horizon_obst", time_horizon_obst),
+        obstacles=prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        hard_noncooperative=bool(hard_noncooperative),
     )
 
 
-_KernelArgs = tuple[
-    NDArray[np.float64],  # positions
-    NDArray[np.float64],  # velocities
-    NDArray[np.float64],  # pref_velocities
-    NDArray[np.float64],  # radius
-    NDArray[np.float64],  # max_speed
-    NDArray[np.float64],  # share
-    float,  # time_step
-    float,  # neighbor_dist
-    int,  # max_neighbors
-    float,  # time_horizon
-    float,  # time_horizon_obst
-    NDArray[np.float64],  # points
-    NDArray[np.float64],  # directions
-    NDArray[np.int64],  # next_vertex
-    NDArray[np.int64],  # prev_vertex
-    NDArray[np.bool_],  # convex
-    NDArray[np.int64],  # tree_vertex
-    NDArray[np.int64],  # tree_left
-    NDArray[np.int64],  # tree_right
-    NDArray[np.float64],  # tree_bounds
-    bool,  # hard_noncooperative
-]
+def _neighbor_cap(max_neighbors: int, n: int) -> int:
+    """``max_neighbors`` capped at N - 1: no more neighbours exist, and the kernel's buffers are
+    (N, max_neighbors)."""
+    return min(int(max_neighbors), max(n - 1, 0))
 
 
-def _kernel_args(inputs: SolverInputs) -> _KernelArgs:
-    """The leading arguments of the compiled kernel, in its order."""
-    obst = inputs.obstacles
-    n = inputs.positions.shape[0]
-    # Also for SolverInputs built directly (the world's): the kernel allocates (N, max_neighbors).
-    max_neighbors = min(int(inputs.max_neighbors), max(n - 1, 0))
-    return (
-        *inputs[:8],
-        max_neighbors,
-        *inputs[9:11],
-        obst.points,
-        obst.directions,
-        obst.next_vertex,
-        obst.prev_vertex,
-        obst.convex,
-        obst.tree_vertex,
-        obst.tree_left,
-        obst.tree_right,
-        obst.tree_bounds,
-        bool(inputs.hard_noncooperative),
+def _run_kernel(
+    inputs: SolverInputs, only_agent: int, out: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], int, NDArray[np.int64]]:
+    """Call the compiled kernel on ``inputs``, every argument by name (see :func:`_solve_all`)."""
+    obstacles = inputs.obstacles
+    return _solve_all(
+        positions=inputs.positions,
+        velocities=inputs.velocities,
+        pref_velocities=inputs.pref_velocities,
+        radius=inputs.radius,
+        max_speed=inputs.max_speed,
+        share=inputs.share,
+        time_step=inputs.time_step,
+        neighbor_dist=inputs.neighbor_dist,
+        # Also for SolverInputs built directly (the world's), not by validate_inputs.
+        max_neighbors=_neighbor_cap(inputs.max_neighbors, inputs.positions.shape[0]),
+        time_horizon=inputs.time_horizon,
+        time_horizon_obst=inputs.time_horizon_obst,
+        points=obstacles.points,
+        directions=obstacles.directions,
+        next_vertex=obstacles.next_vertex,
+        prev_vertex=obstacles.prev_vertex,
+        convex=obstacles.convex,
+        tree_vertex=obstacles.tree_vertex,
+        tree_left=obstacles.tree_left,
+        tree_right=obstacles.tree_right,
+        tree_bounds=obstacles.tree_bounds,
+        hard_noncooperative=bool(inputs.hard_noncooperative),
+        only_agent=only_agent,
+        out=out,
     )
 
 
 def solve(inputs: SolverInputs) -> NDArray[np.float64]:
     """New velocities (N, 2) for already validated inputs; the hot path for callers that loop."""
     out = np.empty_like(inputs.positions)
-    _solve_all(*_kernel_args(inputs), -1, out)
+    _run_kernel(inputs, only_agent=-1, out=out)
     if not np.isfinite(out).all():  # pragma: no cover - guarded by the fallbacks above
         agent = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
         raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
@@ -438,7 +441,7 @@ def solve_agent(inputs: SolverInputs, agent: int) -> NDArray[np.float64]:
     if not 0 <= agent < n:
         raise ValueError(f"agent must be in [0, {n}), got {agent}")
     out = np.zeros_like(inputs.positions)
-    _solve_all(*_kernel_args(inputs), agent, out)
+    _run_kernel(inputs, only_agent=agent, out=out)
     if not np.isfinite(out[agent]).all():  # pragma: no cover - guarded by the fallbacks
         raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
     return out[agent].copy()
@@ -465,7 +468,7 @@ def orca_velocities(
     Every number must be a real number (int or float, numpy or Python); bools, strings and
     complex numbers are refused, not converted. Valid ranges (chosen so that every product the
     solver forms stays finite and no square underflows; outside them ValueError names the
-    argument):
+    argument; the bounds are defined in :mod:`orca_env.core.constants`):
 
     - ``positions`` and obstacle vertices: |x|, |y| <= 1e7 m (``MAX_COORDINATE``; projected map
       coordinates fit); obstacle edges >= 1e-6 m (``MIN_EDGE_LENGTH``).
@@ -542,4 +545,4 @@ def orca_lines(
     n = inputs.positions.shape[0]
     if not 0 <= agent < n:
         raise ValueError(f"agent must be in [0, {n}), got {agent}")
-    return _solve_all(*_kernel_args(inputs), agent, np.empty_like(inputs.positions))
+    return _run_kernel(inputs, only_agent=agent, out=np.empty_like(inputs.positions))

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from core_helpers import TEMPLATES
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -86,14 +87,6 @@ def _odd_state(draw: st.DrawFn, n: int, bound: float) -> Any:
     if kind == 2:
         return draw(st.sampled_from([np.zeros((n, 3)), np.zeros(n), np.zeros((n + 1, 2)), 1.0]))
     return draw(WRONG_TYPES)
-
-
-TEMPLATES = (
-    np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
-    np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.8]]),
-    np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [1.0, 0.5], [0.0, 2.0]]),  # concave
-    np.array([[0.0, 0.0], [1.0, 0.3]]),
-)
 
 
 @st.composite

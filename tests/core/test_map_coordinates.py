@@ -12,35 +12,10 @@ import re
 
 import numpy as np
 import pytest
+from core_helpers import DENT, random_state, solve
 
 import orca_env
 from orca_env.core.obstacles import validate_polygon
-
-TEMPLATES = (
-    np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]),
-    np.array([[0.0, 0.0], [1.0, 0.0], [0.4, 0.9]]),
-    np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [1.0, 0.5], [0.0, 2.0]]),
-    np.array([[0.0, 0.0], [1.5, 0.5]]),
-)
-
-
-def random_state(seed: int, n: int) -> dict:
-    """Agents and four obstacles in a 10 m square (the solver's keyword arguments)."""
-    rng = np.random.default_rng(seed)
-    return {
-        "positions": rng.uniform(-5, 5, (n, 2)),
-        "velocities": rng.uniform(-1.5, 1.5, (n, 2)),
-        "pref_velocities": rng.uniform(-2, 2, (n, 2)),
-        "radius": rng.uniform(0.1, 0.6, n),
-        "max_speed": rng.uniform(0.5, 2.0, n),
-        "time_step": 0.1,
-        "neighbor_dist": float(rng.uniform(1, 10)),
-        "max_neighbors": int(rng.integers(0, 12)),
-        "time_horizon": float(rng.uniform(0.5, 5)),
-        "time_horizon_obst": float(rng.uniform(0.5, 5)),
-        "obstacles": [t * rng.uniform(0.5, 2.0) + rng.uniform(-5, 5, 2) for t in TEMPLATES],
-        "cooperative": rng.random(n) < 0.7,
-    }
 
 
 def star_polygon(rng: np.random.Generator, centre: np.ndarray, size: float) -> np.ndarray:
@@ -68,7 +43,7 @@ def test_orientation_far_from_the_origin(where: float, size: float) -> None:
     # RVO2's vertex convexity comes out right there too.
     square = np.array([[0.0, 0.0], [size, 0.0], [size, size], [0.0, size]]) + where
     assert orca_env.prepare_obstacles([square]).convex.all()
-    dent = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [1.0, 0.5], [0.0, 2.0]]) * size + where
+    dent = DENT * size + where
     convex = orca_env.prepare_obstacles([dent]).convex[:5]  # the input vertices (then splits)
     assert convex.tolist() == [True, True, True, False, True]
 
@@ -98,9 +73,4 @@ def test_solver_is_translation_invariant(offset: tuple[float, float]) -> None:
             "positions": state["positions"] + shift,
             "obstacles": [p + shift for p in state["obstacles"]],
         }
-        results = []
-        for s in (state, moved):
-            kwargs = dict(s)
-            args = [kwargs.pop(k) for k in ("positions", "velocities", "pref_velocities")]
-            results.append(orca_env.orca_velocities(*args, **kwargs))
-        np.testing.assert_allclose(results[1], results[0], atol=1e-6)
+        np.testing.assert_allclose(solve(moved), solve(state), atol=1e-6)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from core_helpers import SQUARE, TEMPLATES, random_state, solve
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -230,11 +231,7 @@ PARAMS: dict[str, Any] = {
     "time_horizon_obst": 3.0,
 }
 
-SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-TRIANGLE = np.array([[0.0, 0.0], [1.2, 0.2], [0.4, 1.0]])
 L_SHAPE = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 0.7], [0.7, 0.7], [0.7, 2.0], [0.0, 2.0]])
-SEGMENT = np.array([[0.0, 0.0], [1.5, 0.5]])
-TEMPLATES = (SQUARE, TRIANGLE, L_SHAPE, SEGMENT)
 
 vec = st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
 
@@ -247,7 +244,10 @@ def states(draw: st.DrawFn, max_agents: int = 8) -> dict[str, Any]:
     obstacles = [
         TEMPLATES[k] * scale + np.array(offset)
         for k, scale, offset in draw(
-            st.lists(st.tuples(st.integers(0, 3), st.floats(0.3, 3.0), vec), max_size=3)
+            st.lists(
+                st.tuples(st.integers(0, len(TEMPLATES) - 1), st.floats(0.3, 3.0), vec),
+                max_size=3,
+            )
         )
     ]
     per_agent = st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n)
@@ -270,14 +270,6 @@ def states(draw: st.DrawFn, max_agents: int = 8) -> dict[str, Any]:
     }
 
 
-def solve(state: dict[str, Any]) -> Array:
-    """orca_velocities on a state dict."""
-    s = dict(state)
-    return orca_env.orca_velocities(
-        s.pop("positions"), s.pop("velocities"), s.pop("pref_velocities"), **s
-    )
-
-
 def speed_limit(state: dict[str, Any]) -> Array:
     """Each agent's max speed as an (N,) array."""
     return np.broadcast_to(state["max_speed"], (len(state["positions"]),))
@@ -291,28 +283,6 @@ def test_speed_never_exceeds_max_speed(state: dict[str, Any]) -> None:
     assert out.shape == state["positions"].shape
     assert np.isfinite(out).all()
     assert (np.hypot(*out.T) <= speed_limit(state) * (1 + 1e-12) + 1e-12).all()
-
-
-def random_state(seed: int, n: int, with_obstacles: bool) -> dict[str, Any]:
-    """A state of random floats (no exact distance ties), agents spread over a 10 m square."""
-    rng = np.random.default_rng(seed)
-    obstacles = []
-    if with_obstacles:
-        obstacles = [t * rng.uniform(0.5, 2.0) + rng.uniform(-5, 5, 2) for t in TEMPLATES]
-    return {
-        "positions": rng.uniform(-5, 5, (n, 2)),
-        "velocities": rng.uniform(-1.5, 1.5, (n, 2)),
-        "pref_velocities": rng.uniform(-2, 2, (n, 2)),
-        "radius": rng.uniform(0.1, 0.6, n),
-        "max_speed": rng.uniform(0.5, 2.0, n),
-        "time_step": 0.1,
-        "neighbor_dist": float(rng.uniform(1, 10)),
-        "max_neighbors": int(rng.integers(0, 12)),
-        "time_horizon": float(rng.uniform(0.5, 5)),
-        "time_horizon_obst": float(rng.uniform(0.5, 5)),
-        "obstacles": obstacles,
-        "cooperative": rng.random(n) < 0.7,
-    }
 
 
 @settings(max_examples=150, deadline=None)

@@ -1,0 +1,59 @@
+"""Every number the core's results depend on, each defined once: RVO2's tolerance, the solver's
+valid input ranges, its fallbacks' thresholds and the escape shares.
+
+The modules that use a constant import it from here, and keep it importable under its old
+place (``orca_env.core.obstacles.MAX_COORDINATE``, ``orca_env.core.solver.MAX_SPEED``, ...).
+numba reads them as compile-time constants: changing one here recompiles the kernels (the
+on-disk cache is dropped when any core source changes, see :mod:`orca_env.core._cache`).
+"""
+
+from __future__ import annotations
+
+RVO_EPSILON = 1e-5
+"""RVO2's one tolerance (its ``RVO_EPSILON``), used as RVO2 uses it, whatever the unit of the
+compared value: determinants of two unit directions in the linear programs (no unit: lines
+this close to parallel are treated as parallel), the "already covered" test of an obstacle
+edge (m/s), and the left/right classification of edges in the obstacle tree (m^2). The same
+value as RVO2, so that borderline cases branch the same way."""
+
+MAX_COORDINATE = 1e7
+"""m: the largest accepted |x| or |y| of an agent position or an obstacle vertex.
+
+Large enough for projected map coordinates (UTM northings are below 1e7 m); float64 then still
+resolves about 2e-9 m. Beyond it squared distances and RVO2's tree splits lose their meaning."""
+
+MIN_EDGE_LENGTH = 1e-6
+"""m: the shortest accepted obstacle edge. The solver divides by squared edge lengths (times
+``1 / time_horizon_obst``), which must stay far from float64's underflow."""
+
+MAX_SPEED = 1e6
+"""m/s: the largest accepted ``max_speed`` and |component| of ``velocities`` and
+``pref_velocities`` (see ``TIME_RANGE`` for why these bounds)."""
+
+MAX_RADIUS = 1e6
+"""m: the largest accepted ``radius`` (see ``TIME_RANGE`` for why these bounds)."""
+
+TIME_RANGE = (1e-9, 1e9)
+"""s: the accepted range of ``time_step``, ``time_horizon`` and ``time_horizon_obst``.
+
+With positions within ``MAX_COORDINATE`` these bounds keep every product the kernel forms
+(``distance / time``, ``time * speed``, their squares) far inside float64's range: without them
+1e155 m/s overflows a square, a 1e170 s horizon underflows one to zero, and both broke the
+solver with errors that named nothing."""
+
+OBSTACLE_SLACK = 1e-6
+"""m/s: how far a velocity may break a hard obstacle line before the stop fallback applies
+(smaller violations are taken for rounding, see ``solver._stop_if_obstacles_broken``)."""
+
+TINY_SPEED_SQ = 1e-290
+"""(m/s)^2: below this squared speed the final speed-limit check compares lengths
+(``math.hypot``) instead of squares. Squares of speeds under about 1e-154 m/s underflow, so a
+1e-277 m/s preference would otherwise pass a zero ``max_speed``."""
+
+COOPERATIVE_SHARE = 0.5
+"""The part of the escape vector u an agent takes against a neighbour that also runs ORCA
+(ORCA's reciprocity: each of the two takes half)."""
+
+NONCOOPERATIVE_SHARE = 1.0
+"""The part of u an agent takes against a neighbour that does not react (the paper's Eq. 5).
+The kernel counts a neighbour as non-cooperative when its share is at least this value."""
