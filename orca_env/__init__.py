@@ -3,17 +3,22 @@
 ``orca_velocities`` is the RVO2-exact solver; ``parallel_env(scene, **options)`` and
 ``env(...)`` build the PettingZoo environments. Importing the package registers every built-in
 scene as ``orca_env/{scene}-v{version}`` in PettingZoo's registry (parallel and AEC) and, as a
-single-agent view, in Gymnasium's.
+single-agent view, in Gymnasium's, and provides the PettingZoo-style modules
+``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v1``), generated from the scene
+files (:mod:`orca_env.env.registration`).
 """
+
+from types import ModuleType
 
 from orca_env.core import PreparedObstacles, orca_velocities, prepare_obstacles
 from orca_env.env import OrcaParallelEnv, SingleAgentOrcaEnv, env, parallel_env
-from orca_env.env.registration import register_all
+from orca_env.env import registration as _registration
 from orca_env.scenes import list_scenes, load_scene
 
 __version__ = "0.1.0"
 
-register_all()
+_registration.register_all()
+_registration.install_versioned_modules()
 
 __all__ = [
     "OrcaParallelEnv",
@@ -27,3 +32,12 @@ __all__ = [
     "parallel_env",
     "prepare_obstacles",
 ]
+
+
+def __getattr__(name: str) -> ModuleType:
+    """``orca_env.{scene}_v{version}``: the versioned scene modules (PEP 562)."""
+    return _registration.versioned_module(name)
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_registration.versioned_module_names()})

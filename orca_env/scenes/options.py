@@ -2,7 +2,9 @@
 
 :func:`orca_env.scenes.load_scene`, ``parallel_env(scene, **options)``, the bench and the
 ``orca-env`` command-line flags all take their scene options from :data:`SCENE_OPTION_TABLE`.
-Adding an option is one row here plus the line of the loader that applies it to the scene.
+Adding an option is one row here; an option named like a field of
+:class:`~orca_env.scenes.spec.Scene` replaces that field, any other needs the loader's lines
+that apply it (as ``num_robots``, ``obstacle_speed`` and ``time_step`` have).
 """
 
 from __future__ import annotations

@@ -1,19 +1,22 @@
 """A scene as plain data: what :func:`orca_env.scenes.load_scene` returns and the world consumes.
 
-Every field has a unit in its docstring. Scenes are immutable; options such as the number of
-robots or the noise are applied with :func:`dataclasses.replace` (see ``load_scene``).
+Every field has a unit in its docstring. Scenes are immutable: ``load_scene`` builds each one
+from its file with the options already applied. A field's default here is also the scene
+file's default where the file has that field (the loader reads it from the dataclass).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 TaskKind = Literal["approach_orbit_return", "goto", "waypoints"]
-MotionKind = Literal["bounce", "back_and_forth", "waypoints", "random_waypoints", "pursue"]
+MotionKind = str
+"""A dynamic obstacle's motion: a name in :data:`orca_env.scenes.motions.MOTIONS`."""
 DynamicsKind = Literal["holonomic", "holonomic_accel", "unicycle"]
 FinishedKind = Literal["parked", "cooperative", "rvo2"]
 
@@ -52,16 +55,19 @@ class DynamicObstacleSpec:
     """A disc that does not run ORCA and ignores the robots (except ``pursue``).
 
     Attributes:
-        motion: ``bounce`` (constant ``velocity``, reflected by the walls of ``area``),
+        motion: the name of its motion class in :data:`orca_env.scenes.motions.MOTIONS`:
+            ``bounce`` (constant ``velocity``, reflected by the walls of ``area``),
             ``back_and_forth`` (between ``points[0]`` and ``points[1]``), ``waypoints`` (loop
             through ``points``), ``random_waypoints`` (random targets inside ``area``),
-            ``pursue`` (heads for the nearest robot).
+            ``pursue`` (heads for the nearest robot), or a motion registered since.
         radius: m.
         max_speed: m/s (may exceed the robots').
         start: (2,) m.
         velocity: (2,) m/s, initial velocity of ``bounce``.
         points: (P, 2) m.
         area: (4,) ``(x_min, y_min, x_max, y_max)`` in m, for ``bounce`` and ``random_waypoints``.
+        params: the values of a registered motion's other fields, by field name (what its
+            ``Motion.read`` returns; empty for the built-in motions).
     """
 
     motion: MotionKind
@@ -71,6 +77,7 @@ class DynamicObstacleSpec:
     velocity: NDArray[np.float64] | None = None
     points: NDArray[np.float64] | None = None
     area: NDArray[np.float64] | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,6 @@ class World:
     def reset(self, rng: np.random.Generator) -> None:
         """Back to the start (a new random layout for random scenes), drawing from ``rng``."""
         scene = self.scene
-        self._rng = rng
         if scene.random_layout:
             self.starts, self.goals = random_scene_layout(scene, rng)
         self.positions = self.starts.copy()
@@ -120,9 +119,9 @@ class World:
 
     def next_dynamic_velocities(self) -> NDArray[np.float64]:
         """(M, 2) m/s: what the dynamic obstacles' velocities will be after the next step (their
-        scripted motions are part of the true state; random targets are the ones the episode's
-        generator will draw). For the oracle."""
-        return self.dynamic.next_velocities(self.scene.time_step, self.positions, self._rng)
+        scripted motions are part of the true state; the preview draws no random number). For
+        the oracle."""
+        return self.dynamic.next_velocities(self.scene.time_step, self.positions)
 
     def orca_inputs(
         self,

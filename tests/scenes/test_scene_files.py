@@ -16,7 +16,8 @@ from orca_env.reference.rvo2_examples import blocks_example
 from orca_env.scenes import Scene, list_scenes, load_scene
 from orca_env.scenes.loader import DATA_DIR
 
-SCENES = ["blocks", "circle", "crossing", "random", "scene1", "scene2", "scene3", "scene3_erratic"]
+SCENES = list_scenes()
+PAPER_SCENES = ["scene1", "scene2", "scene3"]
 PAPER_SPEED = 0.94  # m/s, the paper's robots
 
 
@@ -51,7 +52,9 @@ def _assert_equal(x: object, y: object, name: str) -> None:
 
 
 def test_list_scenes() -> None:
-    assert list_scenes() == SCENES
+    """Sorted names, the paper's three scenes among them (the tests below cover every one)."""
+    assert sorted(SCENES) == SCENES
+    assert set(PAPER_SCENES) <= set(SCENES)
 
 
 @pytest.mark.parametrize("name", SCENES)
@@ -136,7 +139,7 @@ def test_every_number_has_a_comment(name: str) -> None:
 
 
 def test_paper_numbers() -> None:
-    s1, s2, s3 = (load_scene(f"scene{k}") for k in (1, 2, 3))
+    s1, s2, s3 = (load_scene(name) for name in PAPER_SCENES)
     for s in (s1, s2, s3):
         assert s.max_speed == PAPER_SPEED
         assert s.noise_std == 0.01  # variance 1 cm^2

@@ -304,7 +304,33 @@ def test_no_motion_exceeds_max_speed(
     np.testing.assert_allclose(velocities, np.diff(positions, axis=0) / dt, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", ["scene3", "scene3_erratic"])
+@settings(max_examples=40, deadline=None)
+@given(st.lists(motion_specs, min_size=1, max_size=5), st.floats(0.01, 0.3), st.integers(0, 99))
+def test_next_velocities_are_the_next_step(
+    specs: list[DynamicObstacleSpec], dt: float, seed: int
+) -> None:
+    """The oracle's preview is bit-identical to the velocities of the step that follows, and it
+    draws nothing from the episode's generator (the random targets stay the same)."""
+    robots = np.random.default_rng(seed).uniform(-2.0, 2.0, (3, 2))
+    obstacles, twin = DynamicObstacles(specs), DynamicObstacles(specs)
+    rng, twin_rng = np.random.default_rng(seed), np.random.default_rng(seed)
+    obstacles.reset(rng)
+    twin.reset(twin_rng)
+    for _ in range(80):
+        preview = obstacles.next_velocities(dt, robots)
+        obstacles.step(dt, robots, rng)
+        twin.step(dt, robots, twin_rng)
+        np.testing.assert_array_equal(preview, obstacles.velocities)
+        np.testing.assert_array_equal(obstacles.positions, twin.positions)
+        robots = robots + 0.05
+
+
+WITH_DYNAMIC = [
+    name for name in orca_env.list_scenes() if orca_env.load_scene(name).dynamic_obstacles
+]
+
+
+@pytest.mark.parametrize("name", WITH_DYNAMIC)
 def test_obstacle_speed_option_in_the_env(name: str) -> None:
     """obstacle_speed 1.5: the obstacles move at up to, and reach, 1.5 m/s, and keep to their
     lines (back_and_forth) and areas (bounce)."""
@@ -325,6 +351,10 @@ def test_obstacle_speed_option_in_the_env(name: str) -> None:
         if ob.motion == "back_and_forth":
             a, b = ob.points[:1], ob.points[1:]
             assert point_segment_distance(path, a, b).max() < 1e-3  # points rounded to mm
-    assert any(ob.motion == "bounce" for ob in env.scene.dynamic_obstacles) == (
-        name == "scene3_erratic"
-    )
+
+
+def test_the_built_in_scenes_have_both_wall_and_line_motions() -> None:
+    """The env test above sees a bounce (scene3_erratic) and a back_and_forth (scene3)."""
+    motions = {ob.motion for n in WITH_DYNAMIC for ob in orca_env.load_scene(n).dynamic_obstacles}
+    assert {"scene3", "scene3_erratic"} <= set(WITH_DYNAMIC)
+    assert {"bounce", "back_and_forth"} <= motions
