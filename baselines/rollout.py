@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from baselines.base import Policy, context_of
+from orca_env.env.policy import Policy, context_of
 
 
 def run_episode(

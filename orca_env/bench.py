@@ -75,83 +75,25 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> list[fl
 def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
     """One benchmark row from a scene x policy pair's episode metrics.
 
-    Keys: ``scene``, ``policy``, ``fair`` (False for policies that read the true state),
-    ``episodes``, ``collision_rate`` (fraction of episodes with at least one robot collision of
-    any kind), ``collision_rate_ci95`` (Wilson), ``collision_rate_1mm`` (fraction of episodes
-    with an overlap deeper than 1 mm) and its ``_ci95``, ``max_penetration`` (m, the deepest
-    overlap over the episodes and kinds, >= 0), ``collisions_per_robot_episode`` (events per
-    robot and episode), ``collision_kinds`` (``robot`` / ``static`` / ``dynamic`` event counts,
-    summed; ``robot_1mm`` / ``static_1mm`` / ``dynamic_1mm``, the events deeper than 1 mm;
-    ``robot_max_penetration`` / ``static_max_penetration`` / ``dynamic_max_penetration``, m,
-    the deepest overlap of that kind), ``dynamic_collision_rate`` (fraction of episodes with a
-    collision with a dynamic obstacle) and its ``_ci95``, ``dynamic_collision_rate_1mm``
-    (deeper than 1 mm) and its ``_ci95``, ``success_rate`` (fraction of episodes where every
-    robot completed), ``mean_completion_time`` (s, mean over robots that completed),
-    ``extra_time`` (s, mean over completed robots of the time beyond their straight-line
-    optimum at max speed),
-    ``path_length_ratio`` (mean over completed robots of path length / straight-line optimum),
-    ``min_separation`` (m, the smallest clearance between a robot and anything over all
-    episodes; negative means overlap; None when there was nothing to be near, a lone robot in
-    an empty scene, whose clearance is infinite), ``mean_min_separation`` (m, mean over the
-    episodes with a finite clearance; None when none has one), ``danger_time`` (s per
-    robot-episode closer than 0.1 m to anything), ``stuck_rate`` (fraction of robot-episodes
-    not done at truncation). Every value is finite or None, so rows are strict JSON.
+    Keys: ``scene``, ``policy``, ``fair`` (False for policies that read the true state), then
+    the row values of :func:`orca_env.env.metrics.row_values`: every key of the row, in order,
+    is in ``orca_env.env.metrics.ROW_VALUES``, and its unit, meaning and aggregation over the
+    episodes in ``METRIC_TABLE`` (docs/benchmark.md, the JSON rows). Every value is finite or
+    None, so rows are strict JSON.
 
     Raises:
         ValueError: no episodes.
     """
     from baselines.registry import reads_true_state
+    from orca_env.env.metrics import row_values
 
-    n_episodes = len(episodes)
-    if not n_episodes:
+    if not episodes:
         raise ValueError(f"summarize {scene!r} x {policy!r}: no episodes to summarize")
-    clearances = [float(e["min_clearance"]) for e in episodes]
-    finite = [c for c in clearances if math.isfinite(c)]
-    robots = sum(e["robots"] for e in episodes)
-    collided = sum(e["collided"] for e in episodes)
-    collided_1mm = sum(e["collided_1mm"] for e in episodes)
-    dynamic_hit = sum(e["collisions"]["dynamic"] > 0 for e in episodes)
-    dynamic_hit_1mm = sum(e["collisions_1mm"]["dynamic"] > 0 for e in episodes)
-    names = ("robot", "static", "dynamic")
-    kinds: dict[str, Any] = {k: int(sum(e["collisions"][k] for e in episodes)) for k in names}
-    events = sum(kinds.values())
-    depth = {k: max((float(e["max_penetration"][k]) for e in episodes), default=0.0) for k in names}
-    kinds.update({f"{k}_1mm": int(sum(e["collisions_1mm"][k] for e in episodes)) for k in names})
-    kinds.update({f"{k}_max_penetration": depth[k] for k in names})
-    times, extra, ratio = [], [], []
-    for e in episodes:
-        speed = e.get("max_speed", 1.0)
-        for t, length, optimal in zip(
-            e["completion_time"], e["path_length"], e["optimal_path_length"], strict=True
-        ):
-            if t is not None:
-                times.append(t)
-                extra.append(t - optimal / speed)
-                ratio.append(length / optimal if optimal > 0 else 1.0)
     return {
         "scene": scene,
         "policy": policy,
         "fair": not reads_true_state(policy),  # the class flag; nothing is built
-        "episodes": n_episodes,
-        "collision_rate": collided / n_episodes if n_episodes else 0.0,
-        "collision_rate_ci95": wilson_interval(collided, n_episodes),
-        "collision_rate_1mm": collided_1mm / n_episodes if n_episodes else 0.0,
-        "collision_rate_1mm_ci95": wilson_interval(collided_1mm, n_episodes),
-        "max_penetration": max(0.0, *depth.values()),
-        "collisions_per_robot_episode": events / robots if robots else 0.0,
-        "collision_kinds": kinds,
-        "dynamic_collision_rate": dynamic_hit / n_episodes if n_episodes else 0.0,
-        "dynamic_collision_rate_ci95": wilson_interval(dynamic_hit, n_episodes),
-        "dynamic_collision_rate_1mm": dynamic_hit_1mm / n_episodes if n_episodes else 0.0,
-        "dynamic_collision_rate_1mm_ci95": wilson_interval(dynamic_hit_1mm, n_episodes),
-        "success_rate": sum(e["success"] for e in episodes) / n_episodes if n_episodes else 0.0,
-        "mean_completion_time": float(np.mean(times)) if times else None,
-        "extra_time": float(np.mean(extra)) if extra else None,
-        "path_length_ratio": float(np.mean(ratio)) if ratio else None,
-        "min_separation": min(finite) if finite else None,
-        "mean_min_separation": float(np.mean(finite)) if finite else None,
-        "danger_time": float(sum(sum(e["danger_time"]) for e in episodes) / robots),
-        "stuck_rate": sum(e["stuck"] for e in episodes) / robots if robots else 0.0,
+        **row_values(episodes),
     }
 
 

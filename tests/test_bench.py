@@ -19,6 +19,7 @@ from orca_env.bench import (
     wilson_interval,
 )
 from orca_env.cli import main
+from orca_env.env.metrics import ROW_VALUES
 
 SMALL = {"num_robots": 4, "max_cycles": 120}
 """Small, short episodes: scene1 with 4 robots, 6 s."""
@@ -146,6 +147,13 @@ def test_summarize_counts_contact_depth() -> None:
     assert "| -0.004 | 4.0 |" in table
     header, rule, line = table.splitlines()[:3]
     assert header.count("|") == rule.count("|") == line.count("|")
+
+
+def test_summarize_row_has_the_table_keys_in_order() -> None:
+    """A row is ``scene``, ``policy``, ``fair``, then the row values of ``METRIC_TABLE``."""
+    row = summarize("scene1", "orca_oracle", [hand_episode()])
+    assert tuple(row) == ROW_VALUES
+    assert (row["scene"], row["policy"], row["fair"]) == ("scene1", "orca_oracle", False)
 
 
 def test_summarize_without_contacts_has_zero_depth() -> None:

@@ -46,6 +46,8 @@ class Measurement(NamedTuple):
     """What robot ``robot`` measured this step: the input of the scripted baselines.
 
     A NamedTuple, so PettingZoo's and Gymnasium's equality checks compare it field by field.
+    Build it with named fields (``Measurement(time=..., robot=..., ...)``): thirteen
+    positional values are easy to misorder.
 
     Entity ``e`` is robot ``e`` for ``e < num_robots``, else dynamic obstacle
     ``e - num_robots``; entity ``robot`` is the robot itself.
@@ -87,6 +89,7 @@ class Measurement(NamedTuple):
 
 
 def build_observations(
+    *,
     measured: NDArray[np.float64],
     previous: NDArray[np.float64],
     visible: NDArray[np.bool_],
@@ -101,7 +104,8 @@ def build_observations(
     k_nearest: int,
     k_static: int,
 ) -> NDArray[np.float32]:
-    """(N, D) observations of every robot (layout in the module docstring).
+    """(N, D) observations of every robot (layout in the module docstring); every argument
+    is given by name.
 
     Args:
         measured: (N, E, 2) this step's measurements; previous: the last step's.

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import math
+import inspect
 from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple
 
@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from orca_env.env.metrics import DANGER_DISTANCE, EpisodeAccumulator, optimal_path_lengths
 from orca_env.env.observations import (
     KIND_DYNAMIC,
     KIND_PARKED,
@@ -22,49 +23,40 @@ from orca_env.env.observations import (
     build_observations,
     observation_size,
 )
+from orca_env.env.rewards import (
+    PENALTY_COLLISION,
+    PENALTY_TIME,
+    REWARD_DONE,
+    REWARD_PROGRESS,
+    StepOutcome,
+    step_rewards,
+)
 from orca_env.scenes import load_scene, tasks
-from orca_env.scenes.loader import SCENE_OPTIONS
+from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
 from orca_env.world import World
+from orca_env.world.collisions import CONTACT_KINDS
 from orca_env.world.sensing import measure
+from orca_env.world.world import StepResult
 
-REWARD_PROGRESS = 1.0
-"""Reward per metre of progress toward the current target (or of arc swept while orbiting)."""
-REWARD_DONE = 10.0
-"""Reward once, when the robot completes its task."""
-PENALTY_COLLISION = {"robot": 5.0, "static": 5.0, "dynamic": 5.0}
-"""Penalty per contact event (the start of a contact), by kind."""
-PENALTY_TIME = 0.01
-"""Penalty per step while the task is not done."""
-DANGER_DISTANCE = 0.1
-"""m: clearance below which time counts as 'in danger' in the episode metrics."""
+__all__ = [
+    "DANGER_DISTANCE",
+    "OPTIONS",
+    "PENALTY_COLLISION",
+    "PENALTY_TIME",
+    "RESET_OPTIONS",
+    "REWARD_DONE",
+    "REWARD_PROGRESS",
+    "CheckedParallelToAEC",
+    "OrcaParallelEnv",
+    "StepOutcome",
+    "check_action",
+    "check_reset_options",
+    "check_seed",
+    "env",
+    "parallel_env",
+]
 
-
-class StepOutcome(NamedTuple):
-    """What the last step did to every robot, from the true state (for reward shaping).
-
-    Attributes:
-        progress: (N,) m toward the current target (arc length while orbiting).
-        contacts: kind (``robot``, ``static``, ``dynamic``) -> (N,) contact events started.
-        clearance: (N,) m, distance to the nearest thing after the step (negative: overlap).
-        finished: (N,) bool, completed the task in this step.
-    """
-
-    progress: NDArray[np.float64]
-    contacts: dict[str, NDArray[np.int64]]
-    clearance: NDArray[np.float64]
-    finished: NDArray[np.bool_]
-
-
-OPTIONS = (
-    *SCENE_OPTIONS,
-    "render_mode",
-    "k_nearest",
-    "k_static",
-    "history",
-    "record_trajectory",
-)
-"""Keyword options every scene accepts (see :class:`OrcaParallelEnv`)."""
 
 RESET_OPTIONS: tuple[str, ...] = ()
 """Keys ``reset(options=...)`` reads: none (the env's options are set at creation)."""
@@ -145,6 +137,16 @@ def check_reset_options(options: Any) -> None:
         )
 
 
+class _TaskSnapshot(NamedTuple):
+    """The true state a step's outcome is measured against: (N, 2) positions and targets, m,
+    and (N,) task phases and swept angles, before the step."""
+
+    positions: NDArray[np.float64]
+    target: NDArray[np.float64]
+    phase: NDArray[np.int64]
+    swept: NDArray[np.float64]
+
+
 class OrcaParallelEnv(ParallelEnv):
     """Robots on a scene of "An Active Obstacle Avoidance Method", or a classic ORCA benchmark.
 
@@ -186,15 +188,13 @@ class OrcaParallelEnv(ParallelEnv):
     avoid with full responsibility (``finished_robots``: ``parked``, ``cooperative`` or
     ``rvo2``, see :class:`~orca_env.scenes.spec.Scene`). All robots are truncated after
     ``max_cycles`` steps. When the episode ends every robot's ``infos`` carries ``"episode"``:
-    the metrics of the whole episode (collisions by kind, collisions deeper than 1 mm and the
-    deepest overlap by kind, completion times, path lengths, minimum clearance, stuck robots,
-    time in danger).
+    the metrics of the whole episode (:meth:`episode_metrics`).
 
     ## Arguments
     ``scene``: a built-in scene name (``orca_env.scenes.list_scenes()``) or a TOML file path.
-    ``num_robots``, ``noise_std`` (m), ``sensing_range`` (m), ``dynamics`` (``holonomic``,
-    ``holonomic_accel``, ``unicycle``), ``obstacle_speed`` (m/s), ``time_step`` (s),
-    ``max_cycles``, ``finished_robots``: override the scene. ``render_mode``: ``None``,
+    ``**scene_options``: override the scene; every scene option, with its unit and valid values,
+    is a row of ``orca_env.scenes.options.SCENE_OPTION_TABLE`` (docs/scenes.md, options); a
+    :class:`~orca_env.scenes.spec.Scene` object takes none (ValueError). ``render_mode``: ``None``,
     ``"rgb_array"`` or ``"human"``. ``k_nearest``, ``k_static``, ``history``: observation
     sizes. ``record_trajectory``: ``True`` (default) keeps every step of the episode for
     ``trajectory`` / ``dynamic_trajectory`` (at most ``max_cycles + 1`` frames, 16 bytes per
@@ -224,48 +224,22 @@ class OrcaParallelEnv(ParallelEnv):
         self,
         scene: str | Scene = "scene3",
         *,
-        num_robots: int | None = None,
-        noise_std: float | None = None,
-        sensing_range: float | None = None,
-        dynamics: str | None = None,
-        obstacle_speed: float | None = None,
-        time_step: float | None = None,
-        max_cycles: int | None = None,
-        finished_robots: str | None = None,
         render_mode: str | None = None,
         k_nearest: int = 6,
         k_static: int = 4,
         history: int = 3,
         record_trajectory: bool | int = True,
+        **scene_options: Any,
     ) -> None:
+        unknown = sorted(set(scene_options) - set(SCENE_OPTIONS))
+        if unknown:
+            raise TypeError(f"unknown option(s) {unknown}; valid options: {list(OPTIONS)}")
         if isinstance(scene, Scene):
-            if any(
-                v is not None
-                for v in (
-                    num_robots,
-                    noise_std,
-                    sensing_range,
-                    dynamics,
-                    obstacle_speed,
-                    time_step,
-                    max_cycles,
-                    finished_robots,
-                )
-            ):
+            if any(v is not None for v in scene_options.values()):
                 raise ValueError("scene overrides need a scene name or path, not a Scene")
             self.scene = scene
         else:
-            self.scene = load_scene(
-                scene,
-                num_robots=num_robots,
-                noise_std=noise_std,
-                sensing_range=sensing_range,
-                dynamics=dynamics,
-                obstacle_speed=obstacle_speed,
-                time_step=time_step,
-                max_cycles=max_cycles,
-                finished_robots=finished_robots,
-            )
+            self.scene = load_scene(scene, **scene_options)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
@@ -306,7 +280,7 @@ class OrcaParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.num_steps = 0
         self._started = False
-        self.np_random, self._seed = seeding.np_random(None)
+        self.np_random, _ = seeding.np_random(None)
         self._renderer: Any = None
         # Frames since reset and their ring buffers (T, N, 2) / (T, M, 2), see _record_frame.
         self._frames = 0
@@ -362,7 +336,7 @@ class OrcaParallelEnv(ParallelEnv):
         seed = check_seed(seed)
         check_reset_options(options)
         if seed is not None:
-            self.np_random, self._seed = seeding.np_random(seed)
+            self.np_random, _ = seeding.np_random(seed)
         self._started = True
         self.world.reset(self.np_random)
         n = self.scene.num_robots
@@ -375,12 +349,7 @@ class OrcaParallelEnv(ParallelEnv):
         self._radius_list = self.world.radius.tolist()
         self._measured, self._visible = self._measure()
         self._previous, self._previous_visible = self._measured, self._visible
-        self._collisions = {k: np.zeros(n, dtype=np.int64) for k in PENALTY_COLLISION}
-        self._collisions_1mm = {k: np.zeros(n, dtype=np.int64) for k in PENALTY_COLLISION}
-        self._max_penetration = {k: np.zeros(n) for k in PENALTY_COLLISION}
-        self._path_length = np.zeros(n)
-        self._min_clearance = np.full(n, np.inf)
-        self._danger_time = np.zeros(n)
+        self._metrics = EpisodeAccumulator(n, self.scene.time_step)
         rt = self.record_trajectory
         self._frame_bound = (self.max_cycles + 1) if rt is True else (1 if rt is False else rt)
         self._frames = 0
@@ -440,19 +409,19 @@ class OrcaParallelEnv(ParallelEnv):
         )
         radii = self._radii
         obs_all = build_observations(
-            self._measured,
-            self._previous,
-            self._visible,
-            self._previous_visible,
-            kinds,
-            radii,
-            target,
-            pref,
-            self._history,
-            world.max_speed,
-            world.static_map,
-            self.k_nearest,
-            self.k_static,
+            measured=self._measured,
+            previous=self._previous,
+            visible=self._visible,
+            previous_visible=self._previous_visible,
+            kinds=kinds,
+            radii=radii,
+            targets=target,
+            prefs=pref,
+            history=self._history,
+            max_speed=world.max_speed,
+            static_map=world.static_map,
+            k_nearest=self.k_nearest,
+            k_static=self.k_static,
         )
         obs, infos = {}, {}
         measured, visible, commands = self._measured, self._visible, world.commands
@@ -463,22 +432,21 @@ class OrcaParallelEnv(ParallelEnv):
         for agent in agents:
             i = self.agent_name_mapping[agent]
             obs[agent] = obs_all[i]
-            # Positional, in Measurement's field order (this runs for every robot every step).
             infos[agent] = {
                 "measurement": Measurement(
-                    t,
-                    i,
-                    n,
-                    measured[i],
-                    visible[i],
-                    kinds,
-                    radii,
-                    commands[i],
-                    pref[i],
-                    target[i],
-                    speeds[i],
-                    sizes[i],
-                    dt,
+                    time=t,
+                    robot=i,
+                    num_robots=n,
+                    positions=measured[i],
+                    visible=visible[i],
+                    kinds=kinds,
+                    radii=radii,
+                    command=commands[i],
+                    pref_velocity=pref[i],
+                    target=target[i],
+                    max_speed=speeds[i],
+                    radius=sizes[i],
+                    time_step=dt,
                 )
             }
         return obs, infos
@@ -526,56 +494,21 @@ class OrcaParallelEnv(ParallelEnv):
         """
         self.check_can_step()
         commands = self._commands(actions)
-        world, scene = self.world, self.scene
-        old_positions = world.positions
-        old_target = tasks.targets(
-            scene.task, world.task_state, old_positions, world.starts, world.goals
-        )
-        old_phase = world.task_state.phase.copy()
-        old_swept = world.task_state.swept.copy()
-        result = world.step(commands, self.np_random)
+        before = self._task_snapshot()
+        result = self.world.step(commands, self.np_random)
         self.num_steps += 1
-        # Odometry: the command as executed (clipped to the disc), newest first.
-        if self.history:
-            self._history[:, 1:] = self._history[:, :-1].copy()
-            self._history[:, 0] = world.commands
-        self._previous, self._previous_visible = self._measured, self._visible
-        self._measured, self._visible = self._measure()
-        # Rewards from the true state (rewards are not observations).
-        moved = np.sqrt(
-            np.einsum("ij,ij->i", world.positions - old_positions, world.positions - old_positions)
-        )
-        dist_before = np.linalg.norm(old_target - old_positions, axis=1)
-        dist_after = np.linalg.norm(old_target - world.positions, axis=1)
-        progress = dist_before - dist_after
-        orbiting = (old_phase == tasks.ORBIT) & (world.task_state.phase == tasks.ORBIT)
-        arc = (world.task_state.swept - old_swept) * scene.task.orbit_ring
-        progress = np.where(orbiting, arc, progress)
-        reward = REWARD_PROGRESS * progress - PENALTY_TIME
-        contacts = {}
-        for kind, penalty in PENALTY_COLLISION.items():
-            contacts[kind] = events = getattr(result.contacts, kind)
-            self._collisions[kind] += events
-            self._collisions_1mm[kind] += getattr(result.contacts, f"{kind}_1mm")
-            np.maximum(
-                self._max_penetration[kind],
-                result.contacts.penetration(kind),
-                out=self._max_penetration[kind],
-            )
-            reward -= penalty * events
-        self.last_step = StepOutcome(progress, contacts, result.clearance, result.finished)
-        reward += REWARD_DONE * result.finished
-        active = ~world.task_state.done | result.finished
-        self._path_length += moved * active
-        self._min_clearance = np.minimum(self._min_clearance, result.clearance)
-        self._danger_time += scene.time_step * (result.clearance < DANGER_DISTANCE)
+        self._sense()
+        outcome = self._outcome(before, result)
+        reward = step_rewards(outcome)
+        self.last_step = outcome
+        self._metrics.update(result.contacts, result.clearance, *self._travel(before, result))
         self._record_frame()
-
-        truncate = self.num_steps >= self.max_cycles
         acting = self.agents
         obs, infos = self._observe(acting)
+
+        done, truncate = self.world.task_state.done, self.num_steps >= self.max_cycles
         rewards = {a: float(reward[self.agent_name_mapping[a]]) for a in acting}
-        terminations = {a: bool(world.task_state.done[self.agent_name_mapping[a]]) for a in acting}
+        terminations = {a: bool(done[self.agent_name_mapping[a]]) for a in acting}
         truncations = {a: truncate and not terminations[a] for a in acting}
         self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
         if not self.agents:
@@ -586,6 +519,44 @@ class OrcaParallelEnv(ParallelEnv):
             self.render()
         return obs, rewards, terminations, truncations, infos
 
+    def _task_snapshot(self) -> _TaskSnapshot:
+        """What the outcome of the coming step is measured against (true state)."""
+        world, scene = self.world, self.scene
+        positions = world.positions
+        target = tasks.targets(scene.task, world.task_state, positions, world.starts, world.goals)
+        state = world.task_state
+        return _TaskSnapshot(positions, target, state.phase.copy(), state.swept.copy())
+
+    def _sense(self) -> None:
+        """After a world step: odometry (the command as executed, newest first) and this
+        step's measurements (the last step's become the previous ones)."""
+        if self.history:
+            self._history[:, 1:] = self._history[:, :-1].copy()
+            self._history[:, 0] = self.world.commands
+        self._previous, self._previous_visible = self._measured, self._visible
+        self._measured, self._visible = self._measure()
+
+    def _outcome(self, before: _TaskSnapshot, result: StepResult) -> StepOutcome:
+        """What the step did to every robot: progress toward the target it had before the
+        step (arc length while orbiting), contact events by kind, clearance, completion."""
+        world, state = self.world, self.world.task_state
+        dist_before = np.linalg.norm(before.target - before.positions, axis=1)
+        dist_after = np.linalg.norm(before.target - world.positions, axis=1)
+        progress = dist_before - dist_after
+        orbiting = (before.phase == tasks.ORBIT) & (state.phase == tasks.ORBIT)
+        arc = (state.swept - before.swept) * self.scene.task.orbit_ring
+        progress = np.where(orbiting, arc, progress)
+        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
+        return StepOutcome(progress, contacts, result.clearance, result.finished)
+
+    def _travel(
+        self, before: _TaskSnapshot, result: StepResult
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(N,) m each robot moved in the step, and (N,) whether it was on its task then."""
+        step = self.world.positions - before.positions
+        moved = np.sqrt(np.einsum("ij,ij->i", step, step))
+        return moved, ~self.world.task_state.done | result.finished
+
     def check_can_step(self) -> None:
         """RuntimeError unless an episode is running (reset() was called and it has not ended)."""
         if not self.agents:
@@ -594,55 +565,17 @@ class OrcaParallelEnv(ParallelEnv):
             raise RuntimeError("step() after the episode ended: call reset()")
 
     def episode_metrics(self) -> dict[str, Any]:
-        """Metrics of the episode so far (final once the episode ended).
-
-        Keys: ``collisions`` (events by kind, summed over robots), ``collided`` (any event),
-        ``collisions_per_robot`` (by kind, (N,) lists), ``collisions_1mm`` (events of overlaps
-        deeper than 1 mm, ``DEEP_CONTACT_DEPTH``, by kind, summed over robots),
-        ``collided_1mm`` (any such event), ``max_penetration`` (m by kind, the deepest overlap
-        of the episode, 0.0 if none), ``completion_time`` (s per robot, None
-        if not done), ``success`` (every robot done), ``stuck`` (robots not done), ``time``
-        (s), ``path_length`` (m per robot), ``optimal_path_length`` (m, straight lines through
-        the task's points; for approach/orbit/return: in, one ring turn, out),
-        ``min_clearance`` (m, smallest gap to anything), ``danger_time`` (s per robot with
-        clearance below ``DANGER_DISTANCE``).
+        """Metrics of the episode so far (final once the episode ended); every key, with its
+        unit and meaning, is in ``orca_env.env.metrics.METRIC_TABLE`` (docs/environment.md).
 
         Raises:
             RuntimeError: before the first ``reset()``.
         """
         if not self._started:
             raise RuntimeError("episode_metrics() before reset(): there is no episode yet")
-        state = self.world.task_state
-        done_time = [None if not math.isfinite(t) else float(t) for t in state.done_time]
-        return {
-            "collisions": {k: int(v.sum()) for k, v in self._collisions.items()},
-            "collided": bool(sum(int(v.sum()) for v in self._collisions.values()) > 0),
-            "collisions_per_robot": {k: v.tolist() for k, v in self._collisions.items()},
-            "collisions_1mm": {k: int(v.sum()) for k, v in self._collisions_1mm.items()},
-            "collided_1mm": bool(sum(int(v.sum()) for v in self._collisions_1mm.values()) > 0),
-            "max_penetration": {
-                k: float(v.max(initial=0.0)) for k, v in self._max_penetration.items()
-            },
-            "completion_time": done_time,
-            "success": bool(state.done.all()),
-            "stuck": int((~state.done).sum()),
-            "time": float(self.world.time),
-            "path_length": self._path_length.tolist(),
-            "optimal_path_length": self._optimal_lengths().tolist(),
-            "min_clearance": float(self._min_clearance.min()),
-            "danger_time": self._danger_time.tolist(),
-        }
-
-    def _optimal_lengths(self) -> NDArray[np.float64]:
-        task, world = self.scene.task, self.world
-        starts = world.starts
-        if task.kind == "goto":
-            return np.linalg.norm(world.goals - starts, axis=1)
-        if task.kind == "waypoints":
-            pts = np.concatenate([starts[:, None], np.asarray(task.waypoints)], axis=1)
-            return np.linalg.norm(np.diff(pts, axis=1), axis=2).sum(axis=1)
-        inward = np.maximum(np.linalg.norm(starts - task.center, axis=1) - task.orbit_ring, 0.0)
-        return 2 * inward + 2 * np.pi * task.orbit_ring * task.orbit_turns
+        world = self.world
+        optimal = optimal_path_lengths(self.scene.task, world.starts, world.goals)
+        return self._metrics.episode_metrics(world.task_state, world.time, optimal)
 
     # -- rendering ----------------------------------------------------------------------------
 
@@ -676,15 +609,24 @@ class OrcaParallelEnv(ParallelEnv):
             self._renderer = None
 
 
+OPTIONS: tuple[str, ...] = (
+    *SCENE_OPTIONS,
+    *(
+        p.name
+        for p in inspect.signature(OrcaParallelEnv.__init__).parameters.values()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    ),
+)
+"""Keyword options every scene accepts: the scene options (``SCENE_OPTION_TABLE``), then the
+env's own keyword arguments (``render_mode``, ``k_nearest``, ...; see :class:`OrcaParallelEnv`)."""
+
+
 def parallel_env(scene: str | Scene = "scene3", **options: Any) -> OrcaParallelEnv:
     """The parallel environment of ``scene`` (a name or a TOML path); see :class:`OrcaParallelEnv`.
 
     Raises:
         TypeError: an unknown option (the message lists the valid ones).
     """
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        raise TypeError(f"unknown option(s) {unknown}; valid options: {list(OPTIONS)}")
     return OrcaParallelEnv(scene, **options)
 
 

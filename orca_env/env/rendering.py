@@ -16,7 +16,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,13 @@ from orca_env.plotting import (
     plot_scene_trajectories,
     robot_colours,
 )
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import EllipseCollection, LineCollection
+    from matplotlib.figure import Figure
+    from matplotlib.text import Text
 
 DONE_ALPHA = 0.3
 """Opacity of a robot that has completed its task (1 while active)."""
@@ -71,32 +78,6 @@ def _bounds(points: NDArray[np.float64], aspect: float, margin: float) -> tuple[
     return cx - w / 2.0, cx + w / 2.0, y0, y0 + h_full
 
 
-class _DynamicHistory:
-    """Dynamic obstacle positions, one row per env step seen (complete only if rendered each
-    step)."""
-
-    def __init__(self) -> None:
-        self.steps: list[int] = []
-        self.positions: list[NDArray[np.float64]] = []
-
-    def clear(self) -> None:
-        self.steps, self.positions = [], []
-
-    def record(self, step: int, positions: NDArray[np.float64]) -> None:
-        """Keep ``positions`` (M, 2) m as those of env step ``step`` (once per step)."""
-        if step < (self.steps[-1] if self.steps else -1):
-            self.clear()
-        if not self.steps or step > self.steps[-1]:
-            self.steps.append(step)
-            self.positions.append(np.array(positions, dtype=np.float64))
-
-    def complete(self, num_steps: int) -> NDArray[np.float64] | None:
-        """(T + 1, M, 2) m if every step 0..``num_steps`` was recorded, else None."""
-        if self.steps == list(range(num_steps + 1)):
-            return np.array(self.positions)
-        return None
-
-
 class Renderer:
     """Draws ``env`` (an ``OrcaParallelEnv``) from its true state.
 
@@ -110,7 +91,6 @@ class Renderer:
             raise ValueError(f"frame size must be at least 16x16 pixels, got {width}x{height}")
         self.env = env
         self.width, self.height = int(width), int(height)
-        self.history = _DynamicHistory()
         self._fig: Any = None
         self._episode: tuple[Any, Any] | None = None  # the (starts, goals) arrays drawn
         self._step = -1
@@ -141,13 +121,10 @@ class Renderer:
         self._fig = None
         self._episode, self._step = None, -1
 
-    def dynamic_trajectory(self) -> NDArray[np.float64] | None:
-        """(T + 1, M, 2) m, the dynamic obstacles' positions this episode, when recorded at
-        every step (by the env, or by rendering every step); else None."""
-        recorded = getattr(self.env, "dynamic_trajectory", None)
-        if recorded is not None:
-            return np.asarray(recorded, dtype=np.float64)
-        return self.history.complete(len(self.env.trajectory) - 1)
+    def dynamic_trajectory(self) -> NDArray[np.float64]:
+        """(T + 1, M, 2) m, the dynamic obstacles' positions this episode as the env recorded
+        them (``env.dynamic_trajectory``, bounded by its ``record_trajectory``)."""
+        return np.asarray(self.env.dynamic_trajectory, dtype=np.float64)
 
     # -- drawing ------------------------------------------------------------------------------
 
@@ -157,7 +134,7 @@ class Renderer:
         if traj.ndim != 3 or traj.shape[0] == 0:
             traj = np.asarray(world.positions, dtype=np.float64)[None]
         # The env's step count: its trajectory may keep only the last frames (record_trajectory).
-        step = int(getattr(env, "num_steps", traj.shape[0] - 1))
+        step = int(env.num_steps)
         dyn_pos = np.asarray(world.dynamic.positions, dtype=np.float64).reshape(-1, 2)
         # A new episode: the step count went back, or new starts / goals (random layouts).
         key = (world.starts, world.goals)
@@ -166,18 +143,11 @@ class Renderer:
             or step < self._step
             or any(a is not b for a, b in zip(key, self._episode, strict=True))
         )
-        if new_episode:
-            self.history.clear()
-        recorded = getattr(env, "dynamic_trajectory", None)
-        if recorded is None:  # an env that does not record its obstacles: what was rendered
-            self.history.record(step, dyn_pos)
-            dyn_trail: Any = self.history.positions
-        else:  # the env's own record, bounded like the robots' trails
-            dyn_trail = np.asarray(recorded, dtype=np.float64)
         if self._fig is None or new_episode or self._escaped(traj[-1], dyn_pos):
             self._build(traj, dyn_pos)
         self._episode, self._step = key, step
-        self._update(traj, dyn_pos, dyn_trail)
+        # The obstacles' trails: the env's own record, bounded like the robots' trails.
+        self._update(traj, dyn_pos, self.dynamic_trajectory())
         canvas, ax = self._fig.canvas, self._ax
         canvas.restore_region(self._background)
         for artist in self._animated:
@@ -219,14 +189,33 @@ class Renderer:
 
     def _build(self, traj: NDArray[np.float64], dyn: NDArray[np.float64]) -> None:
         """A new figure: the static background, cached, and the moving artists."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
-        from matplotlib.figure import Figure
-        from matplotlib.patches import Circle
-
-        env, world = self.env, self.env.world
-        scene, task = env.scene, env.scene.task
+        world = self.env.world
         n = traj.shape[1]
+        radius = np.broadcast_to(np.asarray(world.radius, dtype=np.float64), (n,))
+        fig, canvas, ax = self._new_axes(traj, dyn, radius)
+        self._colours = colours = robot_colours(n)
+        # Background (in drawing order), then the animated artists, skipped by canvas.draw().
+        self._draw_static_map(ax)
+        self._draw_task(ax, colours)
+        self._dyn_trail, self._trails = self._trail_artists(colours)
+        self._dynamic = self._dynamic_artist(ax, dyn)
+        self._robots = self._robot_artist(ax, traj[-1], radius, colours)
+        self._text = self._draw_labels(ax)
+        for artist in (self._dyn_trail, self._trails, self._dynamic, self._robots):
+            ax.add_collection(artist)
+        self._animated = (self._dyn_trail, self._trails, self._dynamic, self._robots, self._text)
+        canvas.draw()  # animated artists are skipped: this is the background
+        self._background = canvas.copy_from_bbox(fig.bbox)
+        self._fig, self._ax = fig, ax
+
+    def _new_axes(
+        self, traj: NDArray[np.float64], dyn: NDArray[np.float64], radius: NDArray[np.float64]
+    ) -> tuple[Figure, FigureCanvasAgg, Axes]:
+        """A figure of the frame's size, its Agg canvas and its one axes, whose limits
+        (``self._limits``) hold every point of the scene with a margin."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
         dpi = 100.0
         # A hair over the size, so that the Agg canvas (which truncates) is exactly width x height.
         fig = Figure(
@@ -237,27 +226,36 @@ class Renderer:
         canvas = FigureCanvasAgg(fig)
         ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
         ax.set_axis_off()
-        radius = np.broadcast_to(np.asarray(world.radius, dtype=np.float64), (n,))
         points = self._scene_points(traj, dyn)
         span = float(np.ptp(points, axis=0).max())
-        margin = max(2.0 * float(radius.max(initial=scene.radius)) + 0.3, 0.06 * span)
+        margin = max(2.0 * float(radius.max(initial=self.env.scene.radius)) + 0.3, 0.06 * span)
         self._limits = _bounds(points, self.width / self.height, margin)
         x0, x1, y0, y1 = self._limits
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)  # equal scales: the limits have the frame's aspect ratio
+        return fig, canvas, ax
 
-        colours = robot_colours(n)
-        self._colours = colours
-        if scene.obstacles:
+    def _draw_static_map(self, ax: Axes) -> None:
+        """The static polygons (grey)."""
+        from matplotlib.collections import PolyCollection
+
+        obstacles = self.env.scene.obstacles
+        if obstacles:
             ax.add_collection(
                 PolyCollection(
-                    [np.asarray(p) for p in scene.obstacles],
+                    [np.asarray(p) for p in obstacles],
                     facecolors=OBSTACLE_FACE,
                     edgecolors=OBSTACLE_EDGE,
                     linewidths=0.8,
                     zorder=1,
                 )
             )
+
+    def _draw_task(self, ax: Axes, colours: NDArray[np.float64]) -> None:
+        """The task's marks, faint: orbit ring and region, starts, goals, waypoints."""
+        from matplotlib.patches import Circle
+
+        world, task = self.env.world, self.env.scene.task
         if task.kind == "approach_orbit_return":
             c = tuple(np.asarray(task.center, dtype=np.float64))
             ax.add_patch(
@@ -300,7 +298,12 @@ class Renderer:
                 zorder=2,
             )
 
-        self._dyn_trail = LineCollection(
+    @staticmethod
+    def _trail_artists(colours: NDArray[np.float64]) -> tuple[LineCollection, LineCollection]:
+        """The (animated) trails of the dynamic obstacles (red, dashed) and of the robots."""
+        from matplotlib.collections import LineCollection
+
+        dyn_trail = LineCollection(
             [],
             colors=[(*DYNAMIC_COLOUR, 0.35)],
             linewidths=0.8,
@@ -308,12 +311,18 @@ class Renderer:
             zorder=3,
             animated=True,
         )
-        self._trails = LineCollection(
+        trails = LineCollection(
             [], colors=colours, linewidths=1.0, alpha=0.6, zorder=3, animated=True
         )
+        return dyn_trail, trails
+
+    def _dynamic_artist(self, ax: Axes, dyn: NDArray[np.float64]) -> EllipseCollection:
+        """The (animated) dynamic obstacles, red discs at ``dyn`` (M, 2) m."""
+        from matplotlib.collections import EllipseCollection
+
         m = dyn.shape[0]
-        dyn_r = np.asarray(world.dynamic.radii, dtype=np.float64).reshape(m)
-        self._dynamic = EllipseCollection(
+        dyn_r = np.asarray(self.env.world.dynamic.radii, dtype=np.float64).reshape(m)
+        return EllipseCollection(
             2 * dyn_r,
             2 * dyn_r,
             np.zeros(m),
@@ -326,12 +335,23 @@ class Renderer:
             zorder=4,
             animated=True,
         )
-        self._robots = EllipseCollection(
+
+    @staticmethod
+    def _robot_artist(
+        ax: Axes,
+        positions: NDArray[np.float64],
+        radius: NDArray[np.float64],
+        colours: NDArray[np.float64],
+    ) -> EllipseCollection:
+        """The (animated) robots, one colour each, at ``positions`` (N, 2) m."""
+        from matplotlib.collections import EllipseCollection
+
+        return EllipseCollection(
             2 * radius,
             2 * radius,
-            np.zeros(n),
+            np.zeros(len(radius)),
             units="xy",
-            offsets=traj[-1],
+            offsets=positions,
             offset_transform=ax.transData,
             facecolors=colours,
             edgecolors="0.15",
@@ -339,7 +359,10 @@ class Renderer:
             zorder=5,
             animated=True,
         )
-        self._text = ax.text(
+
+    def _draw_labels(self, ax: Axes) -> Text:
+        """The scene's id (top right) and the (animated) time line (top left), returned."""
+        time_text = ax.text(
             0.02,
             0.985,
             "",
@@ -354,7 +377,7 @@ class Renderer:
         ax.text(
             0.98,
             0.98,
-            str(scene.id),
+            str(self.env.scene.id),
             transform=ax.transAxes,
             ha="right",
             va="top",
@@ -362,12 +385,7 @@ class Renderer:
             color="0.4",
             zorder=6,
         )
-        for artist in (self._dyn_trail, self._trails, self._dynamic, self._robots):
-            ax.add_collection(artist)
-        self._animated = (self._dyn_trail, self._trails, self._dynamic, self._robots, self._text)
-        canvas.draw()  # animated artists are skipped: this is the background
-        self._background = canvas.copy_from_bbox(fig.bbox)
-        self._fig, self._ax = fig, ax
+        return time_text
 
     def _update(self, traj: NDArray[np.float64], dyn: NDArray[np.float64], dyn_trail: Any) -> None:
         """Move the animated artists to the current state; ``dyn_trail`` (T, M, 2) m, the
@@ -441,21 +459,13 @@ class Renderer:
 def trajectory_figure(env: Any, path: str | Path, title: str | None = None) -> Path:
     """Write the paper-style figure of the episode so far (Figs. 5-6) to ``path``.
 
-    Every robot's whole path (``env.trajectory``), the static polygons, start and goal markers,
-    the orbit ring, and the dynamic obstacles' paths when they were recorded at every step (by
-    the env as ``env.dynamic_trajectory``, or by rendering every step). The format follows the
-    suffix (png, pdf, svg). Returns the path written.
+    Every robot's path (``env.trajectory``), the static polygons, start and goal markers, the
+    orbit ring, and the dynamic obstacles' paths (``env.dynamic_trajectory``); both as long as
+    the env's ``record_trajectory`` keeps them. The format follows the suffix (png, pdf, svg).
+    Returns the path written.
     """
-    renderer = getattr(env, "_renderer", None)
-    if isinstance(renderer, Renderer):
-        dyn = renderer.dynamic_trajectory()
-    else:
-        recorded = getattr(env, "dynamic_trajectory", None)
-        dyn = None if recorded is None else np.asarray(recorded, dtype=np.float64)
     world, scene = env.world, env.scene
     m = len(np.asarray(world.dynamic.radii).reshape(-1))
-    if dyn is None and m:
-        dyn = np.asarray(world.dynamic.positions, dtype=np.float64).reshape(1, m, 2)
     task = scene.task
     orbit = None
     if task.kind == "approach_orbit_return":
@@ -468,7 +478,7 @@ def trajectory_figure(env: Any, path: str | Path, title: str | None = None) -> P
         goals=world.goals,
         radius=np.asarray(world.radius, dtype=np.float64),
         title=f"{scene.id}, t = {t:.1f} s" if title is None else title,
-        dynamic_trajectory=dyn if m else None,
+        dynamic_trajectory=np.asarray(env.dynamic_trajectory, dtype=np.float64) if m else None,
         dynamic_radii=np.asarray(world.dynamic.radii, dtype=np.float64) if m else None,
         orbit=orbit,
     )

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.solver import solve
-from orca_env.env.parallel import OPTIONS, OrcaParallelEnv, check_reset_options, check_seed
+from orca_env.env.parallel import OrcaParallelEnv, check_reset_options, check_seed
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
 
@@ -42,9 +42,6 @@ class SingleAgentOrcaEnv(gymnasium.Env):
     """
 
     def __init__(self, scene: str | Scene = "scene3", learner: int = 0, **options: Any) -> None:
-        unknown = sorted(set(options) - set(OPTIONS))
-        if unknown:
-            raise TypeError(f"unknown option(s) {unknown}; valid options: {list(OPTIONS)}")
         self.parallel = OrcaParallelEnv(scene, **options)
         n = self.parallel.scene.num_robots
         if not isinstance(learner, (int, np.integer)) or not 0 <= learner < n:

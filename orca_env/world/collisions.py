@@ -29,8 +29,9 @@ CONTACT_TOLERANCE = 1e-6
 """m: overlap depth below which touching discs are not in contact."""
 DEEP_CONTACT_DEPTH = 1e-3
 """m: overlap depth beyond which a contact also counts as a deep (> 1 mm) contact event."""
-CONTACT_KINDS = ("robot", "static", "dynamic")
-"""The kinds of contact, in the column order of :attr:`ContactCounts.gaps`."""
+CONTACT_KINDS: tuple[str, ...] = ("robot", "static", "dynamic")
+"""The kinds of contact, in the column order of :attr:`ContactCounts.gaps`: the one list of
+them (rewards, episode metrics and bench rows take theirs from here)."""
 
 
 class StaticMap:
@@ -54,7 +55,6 @@ class StaticMap:
         self.ends = np.concatenate(ends) if ends else np.zeros((0, 2))
         self.owner = np.concatenate(owner).astype(np.int64) if owner else np.zeros(0, np.int64)
         self.solid = np.array(solid, dtype=bool)
-        self._first_edge = np.searchsorted(self.owner, np.arange(self.num_polygons))
 
     def signed_distances(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """(N, K) signed distance from each point to each polygon, negative inside."""
@@ -81,6 +81,16 @@ class ContactCounts:
     static_1mm: NDArray[np.int64]
     dynamic_1mm: NDArray[np.int64]
     gaps: NDArray[np.float64]
+
+    def events(self, kind: str) -> NDArray[np.int64]:
+        """(N,) contacts with ``kind`` (one of ``CONTACT_KINDS``) started in the step."""
+        events: NDArray[np.int64] = getattr(self, kind)
+        return events
+
+    def deep_events(self, kind: str) -> NDArray[np.int64]:
+        """(N,) deep contacts (overlap > ``DEEP_CONTACT_DEPTH``) with ``kind`` started."""
+        events: NDArray[np.int64] = getattr(self, f"{kind}_1mm")
+        return events
 
     def penetration(self, kind: str) -> NDArray[np.float64]:
         """(N,) m, each robot's deepest overlap with ``kind`` after the step (0 when none)."""
@@ -139,6 +149,8 @@ class CollisionTracker:
             DEEP_CONTACT_DEPTH,
         )
         counts = ContactCounts(
-            events[:, 0], events[:, 1], events[:, 2], deep[:, 0], deep[:, 1], deep[:, 2], gaps
+            **{kind: events[:, c] for c, kind in enumerate(CONTACT_KINDS)},
+            **{f"{kind}_1mm": deep[:, c] for c, kind in enumerate(CONTACT_KINDS)},
+            gaps=gaps,
         )
         return counts, clearance

@@ -21,6 +21,7 @@ from scipy import stats
 import orca_env
 import orca_env.scene1_v1
 import orca_env.scene3_v1
+from orca_env.env.metrics import EPISODE_METRICS
 from orca_env.env.observations import (
     ENTITY_FIELDS,
     KIND_DYNAMIC,
@@ -37,25 +38,11 @@ from orca_env.env.parallel import (
 )
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.scenes.loader import DATA_DIR
+from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import DynamicObstacleSpec, Scene, TaskSpec
 
-EPISODE_KEYS = {
-    "collisions",
-    "collided",
-    "collisions_per_robot",
-    "collisions_1mm",
-    "collided_1mm",
-    "max_penetration",
-    "completion_time",
-    "success",
-    "stuck",
-    "time",
-    "path_length",
-    "optimal_path_length",
-    "min_clearance",
-    "danger_time",
-}
-"""The keys :meth:`OrcaParallelEnv.episode_metrics` documents."""
+EPISODE_KEYS = set(EPISODE_METRICS)
+"""The keys :meth:`OrcaParallelEnv.episode_metrics` documents (``METRIC_TABLE``)."""
 
 
 def zeros(env: OrcaParallelEnv) -> dict[str, NDArray[np.float64]]:
@@ -613,6 +600,32 @@ def test_unknown_option_lists_valid_ones(make: Any) -> None:
     message = str(err.value)
     assert "noise" in message
     assert all(option in message for option in OPTIONS)
+
+
+def test_options_are_the_scene_options_then_the_env_ones() -> None:
+    env_options = ("render_mode", "k_nearest", "k_static", "history", "record_trajectory")
+    assert OPTIONS[: len(SCENE_OPTIONS)] == SCENE_OPTIONS
+    assert OPTIONS[len(SCENE_OPTIONS) :] == env_options
+
+
+@pytest.mark.parametrize("scene", ["scene1", "scene_object"])
+def test_the_class_names_an_unknown_option(scene: str) -> None:
+    """``OrcaParallelEnv`` itself (not only ``parallel_env``) refuses an unknown keyword."""
+    target: str | Scene = (
+        orca_env.parallel_env("scene1").scene if scene == "scene_object" else scene
+    )
+    with pytest.raises(TypeError, match="noise") as err:
+        OrcaParallelEnv(target, noise=0.1)
+    assert all(option in str(err.value) for option in OPTIONS)
+
+
+def test_scene_options_reach_the_scene() -> None:
+    env = OrcaParallelEnv("scene1", num_robots=3, noise_std=0.0, max_cycles=7)
+    assert (env.scene.num_robots, env.scene.noise_std, env.max_cycles) == (3, 0.0, 7)
+    scene = env.scene
+    assert OrcaParallelEnv(scene, noise_std=None).scene is scene  # None: not an override
+    with pytest.raises(ValueError, match="not a Scene"):
+        OrcaParallelEnv(scene, noise_std=0.0)
 
 
 @pytest.mark.parametrize(

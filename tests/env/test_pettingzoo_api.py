@@ -35,8 +35,23 @@ from orca_env.scenes import list_scenes, load_scene
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SCENES = list_scenes()
-FIXED_COUNT = {"blocks", "scene2"}
-"""Scenes whose layout (``list`` / ``grid``) fixes the robot count."""
+
+
+def _fixed_count(name: str) -> bool:
+    """Whether the scene's layout (``list`` / ``grid``) fixes its robot count."""
+    try:
+        with warnings.catch_warnings():  # more robots than the scene's max_neighbors covers
+            warnings.simplefilter("ignore")
+            load_scene(name, num_robots=load_scene(name).num_robots + 1)
+    except ValueError:
+        return True
+    return False
+
+
+FIXED_COUNT = {name for name in SCENES if _fixed_count(name)}
+"""Scenes whose layout fixes the robot count (another ``num_robots`` is refused)."""
+CROWDS = {name for name in SCENES if load_scene(name).num_robots > 50}
+"""Scenes with so many robots that the API checks run few cycles."""
 WITH_DYNAMIC = {name for name in SCENES if load_scene(name).dynamic_obstacles}
 
 OPTION_SETS: dict[str, dict[str, Any]] = {
@@ -73,21 +88,22 @@ CASES = [
 
 
 def _cycles(scene: str) -> int:
-    """Few cycles for the 100-robot crowd, more for the small scenes."""
-    return 6 if scene == "blocks" else 40
+    """Few cycles for the crowds, more for the small scenes."""
+    return 6 if scene in CROWDS else 40
 
 
 def test_option_grid_covers_the_scenes() -> None:
-    """The grid includes a scene with dynamic obstacles and the resizable scenes."""
+    """The grid includes a scene with dynamic obstacles, fixed and resizable scenes."""
     assert "scene3" in WITH_DYNAMIC
     assert set(SCENES) >= {"scene1", "scene2", "scene3", "blocks", "random"}
+    assert {"blocks", "scene2"} <= FIXED_COUNT and "scene1" not in FIXED_COUNT
 
 
 @pytest.mark.parametrize("scene", sorted(FIXED_COUNT))
 def test_fixed_layouts_reject_num_robots(scene: str) -> None:
-    """The scenes left out of the ``num_robots`` grid really cannot change their count."""
+    """The scenes left out of the ``num_robots`` grid cannot change their count in the env."""
     with pytest.raises(ValueError, match="num_robots"):
-        orca_env.parallel_env(scene, num_robots=4)
+        orca_env.parallel_env(scene, num_robots=4 if load_scene(scene).num_robots != 4 else 5)
 
 
 @pytest.mark.parametrize(("scene", "options"), CASES)

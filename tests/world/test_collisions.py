@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -46,6 +48,28 @@ def events(counts: ContactCounts) -> tuple[list[int], list[int]]:
 def test_thresholds() -> None:
     assert CONTACT_TOLERANCE == 1e-6 and DEEP_CONTACT_DEPTH == 1e-3
     assert CONTACT_KINDS == ("robot", "static", "dynamic")
+
+
+def test_counts_have_one_field_per_contact_kind() -> None:
+    """ContactCounts follows CONTACT_KINDS: events, deep events, then the gaps."""
+    names = [f.name for f in dataclasses.fields(ContactCounts)]
+    assert names == [*CONTACT_KINDS, *(f"{k}_1mm" for k in CONTACT_KINDS), "gaps"]
+    counts, _ = TwoDiscs().at(0.002)
+    for kind in CONTACT_KINDS:
+        assert counts.events(kind) is getattr(counts, kind)
+        assert counts.deep_events(kind) is getattr(counts, f"{kind}_1mm")
+    assert counts.events("robot").tolist() == counts.deep_events("robot").tolist() == [1, 1]
+
+
+def test_static_map_edges() -> None:
+    """A polygon of k vertices has k edges, a segment one; only polygons are solid."""
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    segment = np.array([[2.0, 0.0], [3.0, 0.0]])
+    static = StaticMap([square, segment])
+    assert static.num_polygons == 2 and static.owner.tolist() == [0, 0, 0, 0, 1]
+    assert static.solid.tolist() == [True, False]
+    np.testing.assert_array_equal(static.ends[3], square[0])
+    np.testing.assert_array_equal(static.starts[4], segment[0])
 
 
 def test_half_a_millimetre_is_a_contact_but_not_a_deep_one() -> None:

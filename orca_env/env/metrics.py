@@ -1,0 +1,333 @@
+"""Episode metrics and bench-row values: one table of what they are, and their computation.
+
+:data:`METRIC_TABLE` describes every episode metric (``OrcaParallelEnv.episode_metrics()``,
+``infos[agent]["episode"]``) and every value of a bench row (``orca_env.bench.summarize``):
+name, unit, meaning and, for row values, how the episodes combine into it. The tables of
+docs/environment.md and docs/benchmark.md are generated from it
+(:mod:`orca_env.env.metrics_docs`).
+
+:class:`EpisodeAccumulator` turns the steps of an episode into its metrics; :func:`row_values`
+turns the metrics of a scene x policy pair's episodes into a row. Adding a metric is one entry
+in :data:`METRIC_TABLE` and its computation here (``update`` / ``episode_metrics`` for an
+episode metric, ``row_values`` for a row value), then ``python -m orca_env.env.metrics_docs``
+to regenerate the docs tables (tests/env/test_metrics.py checks both).
+
+A row reads, beside the episode metrics, the keys ``orca_env.bench.run_episode`` adds to each
+episode: ``robots`` (N) and ``max_speed`` (m/s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.bench import wilson_interval
+from orca_env.scenes.spec import TaskSpec
+from orca_env.scenes.tasks import TaskState
+from orca_env.world.collisions import CONTACT_KINDS, DEEP_CONTACT_DEPTH, ContactCounts
+
+DANGER_DISTANCE = 0.1
+"""m: clearance below which time counts as 'in danger' in the episode metrics."""
+
+_KINDS = " / ".join(CONTACT_KINDS)
+_DEEP = f"deeper than {1000 * DEEP_CONTACT_DEPTH:g} mm"
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One episode metric or bench-row value.
+
+    Attributes:
+        name: its key in the metrics dict or the row.
+        level: ``"episode"`` (a key of the episode metrics) or ``"row"`` (a key of a bench row).
+        unit: its unit or type, e.g. ``m per robot``.
+        meaning: what it measures.
+        over_episodes: row values: how the episodes' metrics combine into it.
+    """
+
+    name: str
+    level: Literal["episode", "row"]
+    unit: str
+    meaning: str
+    over_episodes: str = ""
+
+
+def _episode(name: str, unit: str, meaning: str) -> Metric:
+    return Metric(name, "episode", unit, meaning)
+
+
+def _row(name: str, unit: str, meaning: str, over_episodes: str) -> Metric:
+    return Metric(name, "row", unit, meaning, over_episodes)
+
+
+METRIC_TABLE: tuple[Metric, ...] = (
+    _episode("collisions", "count by kind", f"contact events ({_KINDS}), summed over robots"),
+    _episode("collided", "bool", "any contact event"),
+    _episode("collisions_per_robot", "count by kind, per robot", "contact events, (N,) lists"),
+    _episode("collisions_1mm", "count by kind", f"events of overlaps {_DEEP}, summed over robots"),
+    _episode("collided_1mm", "bool", f"any event of an overlap {_DEEP}"),
+    _episode("max_penetration", "m by kind", "the deepest overlap of the episode, 0.0 if none"),
+    _episode("completion_time", "s per robot", "when the robot completed its task; null if not"),
+    _episode("success", "bool", "every robot completed its task"),
+    _episode("stuck", "count", "robots that did not complete their task"),
+    _episode("time", "s", "simulated time of the episode"),
+    _episode("path_length", "m per robot", "distance travelled until the task was done"),
+    _episode(
+        "optimal_path_length",
+        "m per robot",
+        "straight lines through the task's points (approach / orbit / return: in, the ring's "
+        "turns, out)",
+    ),
+    _episode(
+        "min_clearance",
+        "m",
+        "smallest gap between a robot and anything (negative: overlap; inf, null in JSON, when "
+        "there is nothing to be near)",
+    ),
+    _episode("danger_time", "s per robot", f"time with a clearance below {DANGER_DISTANCE:g} m"),
+    _row("scene", "name", "the scene", "the pair"),
+    _row("policy", "spec", "the policy, by its full spec", "the pair"),
+    _row("fair", "bool", "False for a policy that reads the true state (the oracle)", "the pair"),
+    _row("episodes", "count", "episodes run", "count"),
+    _row(
+        "collision_rate",
+        "fraction",
+        "episodes with at least one contact event of any kind",
+        "share of episodes",
+    ),
+    _row("collision_rate_ci95", "[low, high]", "Wilson 95 % interval of collision_rate", "-"),
+    _row(
+        "collision_rate_1mm", "fraction", f"episodes with an overlap {_DEEP}", "share of episodes"
+    ),
+    _row("collision_rate_1mm_ci95", "[low, high]", "Wilson 95 % interval", "-"),
+    _row("max_penetration", "m", "the deepest overlap, >= 0", "max over episodes and kinds"),
+    _row(
+        "collisions_per_robot_episode",
+        "count",
+        "contact events per robot and episode",
+        "events summed / robots summed",
+    ),
+    _row(
+        "collision_kinds",
+        "by kind",
+        f"{_KINDS}: contact events; "
+        + ", ".join(f"{k}_1mm" for k in CONTACT_KINDS)
+        + f": events {_DEEP}; "
+        + ", ".join(f"{k}_max_penetration" for k in CONTACT_KINDS)
+        + " (m): the deepest overlap",
+        "counts summed, depths max",
+    ),
+    _row(
+        "dynamic_collision_rate",
+        "fraction",
+        "episodes with a contact with a dynamic obstacle",
+        "share of episodes",
+    ),
+    _row("dynamic_collision_rate_ci95", "[low, high]", "Wilson 95 % interval", "-"),
+    _row(
+        "dynamic_collision_rate_1mm",
+        "fraction",
+        f"episodes with a dynamic obstacle overlap {_DEEP}",
+        "share of episodes",
+    ),
+    _row("dynamic_collision_rate_1mm_ci95", "[low, high]", "Wilson 95 % interval", "-"),
+    _row(
+        "success_rate", "fraction", "episodes in which every robot completed", "share of episodes"
+    ),
+    _row(
+        "mean_completion_time",
+        "s",
+        "completion time; null when no robot completed",
+        "mean over completed robots",
+    ),
+    _row(
+        "extra_time",
+        "s",
+        "completion time beyond the straight-line optimum at max speed; null when none completed",
+        "mean over completed robots",
+    ),
+    _row(
+        "path_length_ratio",
+        "ratio",
+        "path length / straight-line optimum (1 for an optimum of 0); null when none completed",
+        "mean over completed robots",
+    ),
+    _row(
+        "min_separation",
+        "m",
+        "smallest clearance between a robot and anything; negative is overlap; null when no "
+        "episode has one (a lone robot in an empty scene)",
+        "min over episodes with a finite clearance",
+    ),
+    _row(
+        "mean_min_separation",
+        "m",
+        "an episode's min_clearance; null when none is finite",
+        "mean over episodes with a finite clearance",
+    ),
+    _row(
+        "danger_time",
+        "s",
+        f"time within {DANGER_DISTANCE:g} m of anything",
+        "per robot-episode: summed / robots summed",
+    ),
+    _row(
+        "stuck_rate",
+        "fraction",
+        "robot-episodes not done at truncation",
+        "stuck summed / robots summed",
+    ),
+)
+"""Every episode metric and bench-row value, in the order of their dicts."""
+
+EPISODE_METRICS: tuple[str, ...] = tuple(m.name for m in METRIC_TABLE if m.level == "episode")
+"""The keys of the episode metrics, in order."""
+ROW_VALUES: tuple[str, ...] = tuple(m.name for m in METRIC_TABLE if m.level == "row")
+"""The keys of a bench row, in order (``scene``, ``policy``, ``fair``, then :func:`row_values`)."""
+
+
+class EpisodeAccumulator:
+    """The running per-robot sums of an episode, from each step's true-state outcome.
+
+    Args:
+        num_robots: N.
+        time_step: s, the duration of one step.
+    """
+
+    def __init__(self, num_robots: int, time_step: float) -> None:
+        n = num_robots
+        self.time_step = time_step
+        self.collisions = {k: np.zeros(n, dtype=np.int64) for k in CONTACT_KINDS}
+        self.collisions_1mm = {k: np.zeros(n, dtype=np.int64) for k in CONTACT_KINDS}
+        self.max_penetration = {k: np.zeros(n) for k in CONTACT_KINDS}
+        self.path_length = np.zeros(n)
+        self.min_clearance = np.full(n, np.inf)
+        self.danger_time = np.zeros(n)
+
+    def update(
+        self,
+        contacts: ContactCounts,
+        clearance: NDArray[np.float64],
+        moved: NDArray[np.float64],
+        on_task: NDArray[np.bool_],
+    ) -> None:
+        """Add one step: its contact events and depths, the (N,) clearances after it (m), the
+        (N,) distances moved (m) and which robots were on their task during it."""
+        for kind in CONTACT_KINDS:
+            self.collisions[kind] += contacts.events(kind)
+            self.collisions_1mm[kind] += contacts.deep_events(kind)
+            np.maximum(
+                self.max_penetration[kind],
+                contacts.penetration(kind),
+                out=self.max_penetration[kind],
+            )
+        self.path_length += moved * on_task
+        self.min_clearance = np.minimum(self.min_clearance, clearance)
+        self.danger_time += self.time_step * (clearance < DANGER_DISTANCE)
+
+    def episode_metrics(
+        self, task_state: TaskState, time: float, optimal_path_length: NDArray[np.float64]
+    ) -> dict[str, Any]:
+        """The metrics of the episode so far (keys and meanings: :data:`METRIC_TABLE`), given
+        the task's state, the time (s) and the (N,) optimal path lengths (m)."""
+        done_time = [None if not math.isfinite(t) else float(t) for t in task_state.done_time]
+        return {
+            "collisions": {k: int(v.sum()) for k, v in self.collisions.items()},
+            "collided": bool(sum(int(v.sum()) for v in self.collisions.values()) > 0),
+            "collisions_per_robot": {k: v.tolist() for k, v in self.collisions.items()},
+            "collisions_1mm": {k: int(v.sum()) for k, v in self.collisions_1mm.items()},
+            "collided_1mm": bool(sum(int(v.sum()) for v in self.collisions_1mm.values()) > 0),
+            "max_penetration": {
+                k: float(v.max(initial=0.0)) for k, v in self.max_penetration.items()
+            },
+            "completion_time": done_time,
+            "success": bool(task_state.done.all()),
+            "stuck": int((~task_state.done).sum()),
+            "time": float(time),
+            "path_length": self.path_length.tolist(),
+            "optimal_path_length": optimal_path_length.tolist(),
+            "min_clearance": float(self.min_clearance.min()),
+            "danger_time": self.danger_time.tolist(),
+        }
+
+
+def optimal_path_lengths(
+    task: TaskSpec, starts: NDArray[np.float64], goals: NDArray[np.float64] | None
+) -> NDArray[np.float64]:
+    """(N,) m, straight lines from each start through the task's points; approach / orbit /
+    return: in to the ring, its turns, and out again."""
+    if task.kind == "goto":
+        return np.linalg.norm(goals - starts, axis=1)  # type: ignore[operator]
+    if task.kind == "waypoints":
+        pts = np.concatenate([starts[:, None], np.asarray(task.waypoints)], axis=1)
+        return np.linalg.norm(np.diff(pts, axis=1), axis=2).sum(axis=1)
+    inward = np.maximum(np.linalg.norm(starts - task.center, axis=1) - task.orbit_ring, 0.0)
+    return 2 * inward + 2 * np.pi * task.orbit_ring * task.orbit_turns
+
+
+def row_values(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The values of a bench row from its episodes' metrics (keys: :data:`ROW_VALUES` after
+    ``scene``, ``policy``, ``fair``; meanings: :data:`METRIC_TABLE`). Every value is finite or
+    None, so rows are strict JSON.
+
+    Raises:
+        ValueError: no episodes.
+    """
+    n_episodes = len(episodes)
+    if not n_episodes:
+        raise ValueError("no episodes to summarize")
+    clearances = [float(e["min_clearance"]) for e in episodes]
+    finite = [c for c in clearances if math.isfinite(c)]
+    robots = sum(e["robots"] for e in episodes)
+    collided = sum(e["collided"] for e in episodes)
+    collided_1mm = sum(e["collided_1mm"] for e in episodes)
+    dynamic_hit = sum(e["collisions"]["dynamic"] > 0 for e in episodes)
+    dynamic_hit_1mm = sum(e["collisions_1mm"]["dynamic"] > 0 for e in episodes)
+    kinds: dict[str, Any] = {
+        k: int(sum(e["collisions"][k] for e in episodes)) for k in CONTACT_KINDS
+    }
+    events = sum(kinds.values())
+    depth = {
+        k: max((float(e["max_penetration"][k]) for e in episodes), default=0.0)
+        for k in CONTACT_KINDS
+    }
+    kinds.update(
+        {f"{k}_1mm": int(sum(e["collisions_1mm"][k] for e in episodes)) for k in CONTACT_KINDS}
+    )
+    kinds.update({f"{k}_max_penetration": depth[k] for k in CONTACT_KINDS})
+    times, extra, ratio = [], [], []
+    for e in episodes:
+        speed = e.get("max_speed", 1.0)
+        for t, length, optimal in zip(
+            e["completion_time"], e["path_length"], e["optimal_path_length"], strict=True
+        ):
+            if t is not None:
+                times.append(t)
+                extra.append(t - optimal / speed)
+                ratio.append(length / optimal if optimal > 0 else 1.0)
+    return {
+        "episodes": n_episodes,
+        "collision_rate": collided / n_episodes,
+        "collision_rate_ci95": wilson_interval(collided, n_episodes),
+        "collision_rate_1mm": collided_1mm / n_episodes,
+        "collision_rate_1mm_ci95": wilson_interval(collided_1mm, n_episodes),
+        "max_penetration": max(0.0, *depth.values()),
+        "collisions_per_robot_episode": events / robots if robots else 0.0,
+        "collision_kinds": kinds,
+        "dynamic_collision_rate": dynamic_hit / n_episodes,
+        "dynamic_collision_rate_ci95": wilson_interval(dynamic_hit, n_episodes),
+        "dynamic_collision_rate_1mm": dynamic_hit_1mm / n_episodes,
+        "dynamic_collision_rate_1mm_ci95": wilson_interval(dynamic_hit_1mm, n_episodes),
+        "success_rate": sum(e["success"] for e in episodes) / n_episodes,
+        "mean_completion_time": float(np.mean(times)) if times else None,
+        "extra_time": float(np.mean(extra)) if extra else None,
+        "path_length_ratio": float(np.mean(ratio)) if ratio else None,
+        "min_separation": min(finite) if finite else None,
+        "mean_min_separation": float(np.mean(finite)) if finite else None,
+        "danger_time": float(sum(sum(e["danger_time"]) for e in episodes) / robots),
+        "stuck_rate": sum(e["stuck"] for e in episodes) / robots if robots else 0.0,
+    }

@@ -1,0 +1,50 @@
+"""The reward of every robot in a step, from what the step did to it on the true state.
+
+Per robot and step: ``REWARD_PROGRESS`` per metre of progress toward its current target (arc
+length while orbiting), minus ``PENALTY_TIME``, minus ``PENALTY_COLLISION[kind]`` per contact
+event, plus ``REWARD_DONE`` when it completes its task. Rewards are not observations: they are
+computed from the true state, the :class:`StepOutcome` the env keeps as ``env.last_step``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.world.collisions import CONTACT_KINDS
+
+REWARD_PROGRESS = 1.0
+"""Reward per metre of progress toward the current target (or of arc swept while orbiting)."""
+REWARD_DONE = 10.0
+"""Reward once, when the robot completes its task."""
+PENALTY_COLLISION: dict[str, float] = dict.fromkeys(CONTACT_KINDS, 5.0)
+"""Penalty per contact event (the start of a contact), by kind (``CONTACT_KINDS``)."""
+PENALTY_TIME = 0.01
+"""Penalty per step while the task is not done."""
+
+
+class StepOutcome(NamedTuple):
+    """What the last step did to every robot, from the true state (for reward shaping).
+
+    Attributes:
+        progress: (N,) m toward the current target (arc length while orbiting).
+        contacts: kind (``CONTACT_KINDS``) -> (N,) contact events started.
+        clearance: (N,) m, distance to the nearest thing after the step (negative: overlap).
+        finished: (N,) bool, completed the task in this step.
+    """
+
+    progress: NDArray[np.float64]
+    contacts: dict[str, NDArray[np.int64]]
+    clearance: NDArray[np.float64]
+    finished: NDArray[np.bool_]
+
+
+def step_rewards(outcome: StepOutcome) -> NDArray[np.float64]:
+    """(N,) reward of every robot for the step that had ``outcome`` (module docstring)."""
+    reward = REWARD_PROGRESS * outcome.progress - PENALTY_TIME
+    for kind, penalty in PENALTY_COLLISION.items():
+        reward -= penalty * outcome.contacts[kind]
+    reward += REWARD_DONE * outcome.finished
+    return reward
