@@ -17,10 +17,12 @@ The entry point loads a Policy class (called with the keyword arguments of
 :func:`make_policy` and the spec's options) or a factory returning a Policy. A built-in name
 cannot be overridden: the built-in wins.
 
-Learned residual policies (``training.policy``, needs the ``[train]`` extra) are named
-``residual`` (the model the project ships) or ``residual:PATH`` (a saved model; loading one
-runs pickle, so only trusted files). For ``residual`` everything after the colon is the path:
-it takes no other options.
+The project's own learned policy is registered that way too (``residual =
+"training.policy:ResidualPolicy"`` in its ``pyproject.toml``; it needs the ``[train]`` extra):
+``residual`` is the model the project ships, ``residual:PATH`` a saved model (loading one runs
+pickle, so only trusted files). For ``residual`` everything after the colon is the path (its
+option ``path``): it takes no other options. It is not among :func:`policy_names`, the
+policies of a run over "every policy", since it needs torch and a model file.
 """
 
 from __future__ import annotations
@@ -63,14 +65,17 @@ def _registered() -> dict[str, EntryPoint]:
     return found
 
 
-def policy_names() -> list[str]:
-    """Built-in names (in their fixed order), then registered ones, sorted."""
-    extra = sorted(set(_registered()) - set(BUILTIN_POLICIES))
-    return [*BUILTIN_POLICIES, *extra]
-
-
 RESIDUAL = "residual"
 """Name of the learned residual family: ``residual`` or ``residual:PATH``."""
+
+
+def policy_names() -> list[str]:
+    """Built-in names (in their fixed order), then registered ones, sorted: the policies of a
+    run over every policy. ``residual`` is left out (it needs the ``[train]`` extra and a
+    model); it is found by name like any registered policy."""
+    extra = sorted(set(_registered()) - set(BUILTIN_POLICIES) - {RESIDUAL})
+    return [*BUILTIN_POLICIES, *extra]
+
 
 SPEC_FORM = "NAME or NAME:key=value[,key=value...]"
 """The form of a policy spec, for messages."""
@@ -201,33 +206,37 @@ def _unknown(name: str, spec: str) -> ValueError:
     )
 
 
-def _residual_class() -> type:
-    try:
-        from training.policy import ResidualPolicy
-    except ImportError as err:
+def _entry_point(name: str, spec: str) -> EntryPoint:
+    """The registered entry point of ``name``.
+
+    Raises:
+        ValueError: an unknown name (the message lists the valid ones).
+        ImportError: ``residual`` when the distribution that registers it is not installed.
+    """
+    registered = _registered()
+    if name in registered:
+        return registered[name]
+    if name == RESIDUAL:
         raise ImportError(
-            f"policy {RESIDUAL!r} needs the [train] extra (stable-baselines3, torch): {err}"
-        ) from err
-    return ResidualPolicy
+            f"policy {spec!r}: no entry point {RESIDUAL!r} in group {ENTRY_POINT_GROUP!r}; "
+            "install orca-env with its [train] extra (pip install -e '.[train]')"
+        )
+    raise _unknown(name, spec)
 
 
 def policy_class(spec: str) -> Any:
-    """What builds the policy of ``spec``, not called: the class of a built-in, the loaded
-    target of an entry point (a class or a factory), ``training.policy.ResidualPolicy`` for
-    ``residual[:PATH]`` (imported here; no model is loaded).
+    """What builds the policy of ``spec``, not called: the class of a built-in, or the loaded
+    target of an entry point (a class or a factory; for ``residual[:PATH]``,
+    ``training.policy.ResidualPolicy``). Nothing is built and no model is loaded.
 
     Raises:
         ValueError: a malformed spec or an unknown name (the message lists the valid ones).
+        ImportError: an entry point whose module cannot be imported.
     """
     name, _ = parse_policy_spec(spec)
     if name in BUILTIN_POLICIES:
         return BUILTIN_POLICIES[name]
-    if name == RESIDUAL:
-        return _residual_class()
-    registered = _registered()
-    if name not in registered:
-        raise _unknown(name, spec)
-    return registered[name].load()
+    return _entry_point(name, spec).load()
 
 
 def _accepted_options(target: Any) -> list[str] | None:
@@ -272,11 +281,12 @@ def reads_true_state(spec: str) -> bool:
 
 
 def _build(spec: str, target: Any, options: dict[str, Any], kwargs: dict[str, Any]) -> Any:
-    """``target(**options, **kwargs)``; a ValueError names the spec when it has options."""
+    """``target(**options, **kwargs)``; a ValueError names the spec when it has key=value
+    options (a ``residual:PATH``'s errors name the file themselves)."""
     try:
         return target(**options, **kwargs)
     except ValueError as err:
-        if not options:
+        if not options or is_residual(spec):
             raise
         raise ValueError(f"policy spec {spec!r}: {err}") from err
 
@@ -288,6 +298,7 @@ def make_policy(spec: str, **kwargs: Any) -> Policy:
     ``residual:PATH`` loads the saved residual at PATH, ``residual`` the shipped one.
 
     Raises:
+        ImportError: a policy whose extra is missing (``residual`` without ``[train]``).
         ValueError: a malformed spec, an unknown name (the message lists the valid ones), a
             spec option the constructor does not take (the message lists those it does), a
             value it rejects, or an option given both in the spec and in ``kwargs``.
@@ -303,25 +314,15 @@ def make_policy(spec: str, **kwargs: Any) -> Policy:
         cls = BUILTIN_POLICIES[name]
         _check_options(spec, name, cls, options)
         return _build(spec, cls, options, kwargs)
-    if name == RESIDUAL:
-        try:
-            import stable_baselines3  # noqa: F401  (fail here, not in the middle of a load)
-        except ImportError as err:
-            raise ImportError(
-                f"policy {spec!r} needs the [train] extra (stable-baselines3, torch): {err}"
-            ) from err
-        return _residual_class()(**options, **kwargs)
-    registered = _registered()
-    if name not in registered:
-        raise _unknown(name, spec)
-    target = registered[name].load()
+    entry_point = _entry_point(name, spec)
+    target = entry_point.load()
     if not callable(target):
-        raise TypeError(f"entry point {name!r} ({registered[name].value}) is not callable")
+        raise TypeError(f"entry point {name!r} ({entry_point.value}) is not callable")
     _check_options(spec, name, target, options)
     policy = _build(spec, target, options, kwargs)
     if not isinstance(policy, Policy):
         raise TypeError(
-            f"entry point {name!r} ({registered[name].value}) gave {type(policy).__name__}, "
+            f"entry point {name!r} ({entry_point.value}) gave {type(policy).__name__}, "
             "not a Policy (needs name, needs_true_state, reset, act)"
         )
     return policy

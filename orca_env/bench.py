@@ -16,7 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from orca_env.scenes.loader import SCENE_OPTIONS  # the environment options a bench may set
+from baselines.registry import make_policy, with_policy_options
+from baselines.rollout import run_episode as rollout
+from orca_env.env.parallel import parallel_env
+from orca_env.reporting import format_markdown as format_markdown  # re-exported
+from orca_env.scenes import load_scene
+from orca_env.scenes.options import SCENE_OPTIONS  # the environment options a bench may set
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -44,10 +49,6 @@ def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
     The policy is built from the job's spec (its options go to the constructor). With
     ``record`` the result also holds the env (key ``"env"``) for plots and recordings.
     """
-    from baselines.registry import make_policy
-    from baselines.rollout import run_episode as rollout
-    from orca_env.env.parallel import parallel_env
-
     env = parallel_env(job.scene, **job.options)
     metrics = rollout(env, make_policy(job.policy), seed=job.seed)
     metrics["seed"] = job.seed
@@ -174,9 +175,6 @@ def bench(
             or policy, a malformed spec or an option the policy does not take, before any
             episode runs.
     """
-    from baselines.registry import make_policy
-    from orca_env.scenes import load_scene
-
     check_counts(episodes=episodes, workers=workers, seed=seed)
     opts = dict(options or {})
     for spec in policies:
@@ -246,37 +244,6 @@ def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[
         bar.close()
 
 
-def format_markdown(rows: list[dict[str, Any]]) -> str:
-    """A markdown table of bench rows (unfair entries marked with an asterisk)."""
-    head = (
-        "| scene | policy | episodes | collision rate [95 % CI] | collision rate > 1 mm [95 % "
-        "CI] | dynamic collisions | collisions / robot-episode | robot / static / dynamic | "
-        "success | mean completion (s) | min separation (m) | max depth (mm) | stuck |"
-    )
-    lines = [head, "|---|---|---:|---|---|---:|---:|---|---:|---:|---:|---:|---:|"]
-    for r in rows:
-        low, high = r["collision_rate_ci95"]
-        low_1mm, high_1mm = r["collision_rate_1mm_ci95"]
-        k = r["collision_kinds"]
-        completion = (
-            "-" if r["mean_completion_time"] is None else f"{r['mean_completion_time']:.2f}"
-        )
-        separation = "-" if r["min_separation"] is None else f"{r['min_separation']:.3f}"
-        name = r["policy"] + ("" if r["fair"] else " *")
-        lines.append(
-            f"| {r['scene']} | {name} | {r['episodes']} | {r['collision_rate']:.3f} "
-            f"[{low:.3f}, {high:.3f}] | {r['collision_rate_1mm']:.3f} "
-            f"[{low_1mm:.3f}, {high_1mm:.3f}] | {r['dynamic_collision_rate']:.3f} | "
-            f"{r['collisions_per_robot_episode']:.3f} | {k['robot']} / {k['static']} / "
-            f"{k['dynamic']} | {r['success_rate']:.3f} | {completion} | "
-            f"{separation} | {1000 * r['max_penetration']:.1f} | "
-            f"{r['stuck_rate']:.3f} |"
-        )
-    if any(not r["fair"] for r in rows):
-        lines.append("\n\\* reads the true state: an upper bound, not a fair entry.")
-    return "\n".join(lines)
-
-
 SWEEP_PARAMETERS = {
     "obstacle_speed_ratio": "dynamic obstacles' max speed / robots' max speed",
     "noise_std": "position noise standard deviation per axis (m)",
@@ -308,9 +275,6 @@ def sweep(
             value the parameter cannot take (e.g. a negative noise), or (``margin``) a policy
             that takes no ``margin`` option, before any episode runs.
     """
-    from baselines.registry import make_policy, with_policy_options
-    from orca_env.scenes import load_scene
-
     if parameter not in SWEEP_PARAMETERS:
         raise ValueError(f"parameter must be one of {sorted(SWEEP_PARAMETERS)}, got {parameter!r}")
     check_counts(episodes=episodes, workers=workers, seed=seed)

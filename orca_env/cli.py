@@ -16,9 +16,43 @@ import sys
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import get_args
+from typing import Any
 
-from orca_env.scenes.spec import FinishedKind
+from baselines.registry import (
+    BUILTIN_POLICIES,
+    is_residual,
+    make_policy,
+    policy_class,
+    policy_names,
+    policy_options,
+    with_policy_options,
+)
+from orca_env import __version__, reporting
+from orca_env import bench as benchmark  # runs go through the module: one place to patch them
+from orca_env.bench import (
+    SWEEP_METRICS,
+    SWEEP_PARAMETERS,
+    EpisodeJob,
+    episode_seed,
+    plot_sweep,
+    to_json,
+)
+from orca_env.env.parallel import parallel_env
+from orca_env.env.recording import SUFFIXES, record_episode
+from orca_env.env.rendering import trajectory_figure
+from orca_env.env.single_agent import orca_on_true_state
+from orca_env.perf import (
+    env_steps_per_second,
+    pyrvo_loop_steps_per_second,
+    rows_as_dicts,
+    run_perf,
+    startup_seconds,
+)
+from orca_env.plotting import plot_trajectories
+from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, run_example
+from orca_env.scenes import list_scenes, load_scene
+from orca_env.scenes.loader import NeighborCountWarning
+from orca_env.scenes.options import SCENE_OPTION_TABLE, SCENE_OPTIONS, SceneOption
 
 
 class CliError(Exception):
@@ -35,16 +69,19 @@ RESIDUAL_HELP = (
 )
 
 
-def _integer(low: int, high: int | None = None) -> Callable[[str], int]:
-    """An argparse type: an integer from ``low`` (to ``high``)."""
+def _integer(low: int | None, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer from ``low`` (to ``high``; None: unbounded)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-        if value < low or (high is not None and value > high):
-            bound = f">= {low}" if high is None else f"from {low} to {high:,}"
+        if (low is not None and value < low) or (high is not None and value > high):
+            if low is None:
+                bound = f"<= {high:,}"
+            else:
+                bound = f">= {low}" if high is None else f"from {low} to {high:,}"
             raise argparse.ArgumentTypeError(f"must be an integer {bound}, got {text!r}")
         return value
 
@@ -52,9 +89,14 @@ def _integer(low: int, high: int | None = None) -> Callable[[str], int]:
 
 
 def _number(
-    low: float | None = None, *, strict: bool = False, allow_inf: bool = False
+    low: float | None = None,
+    *,
+    strict: bool = False,
+    allow_inf: bool = False,
+    high: float | None = None,
 ) -> Callable[[str], float]:
-    """An argparse type: a float, finite (or ``inf`` where allowed), above ``low``."""
+    """An argparse type: a float, finite (or ``inf`` where allowed), above ``low`` (``strict``:
+    not equal to it) and up to ``high``."""
 
     def parse(text: str) -> float:
         try:
@@ -67,6 +109,8 @@ def _number(
             raise argparse.ArgumentTypeError(
                 f"must be {'>' if strict else '>='} {low:g}, got {text!r}"
             )
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high:g}, got {text!r}")
         return value
 
     return parse
@@ -124,8 +168,6 @@ def _figure_suffixes() -> tuple[str, ...]:
 
 
 def _cmd_perf(args: argparse.Namespace) -> int:
-    from orca_env.perf import format_table, growth, rows_as_dicts, run_perf, startup_seconds
-
     json_out = _output_file(args.json, "--json")
     use_pyrvo = not args.no_pyrvo
     if use_pyrvo:
@@ -142,56 +184,38 @@ def _cmd_perf(args: argparse.Namespace) -> int:
         repeats=args.repeats,
         use_pyrvo=use_pyrvo,
     )
-    print(format_table(rows))
-    for line in growth(rows):
+    figures = rows_as_dicts(rows)
+    print(reporting.format_perf(figures))
+    for line in reporting.perf_growth(figures):
         print(line)
     print(
         f"fresh process, warm on-disk cache: first solve {warm_inner:.2f} s after start of "
         f"imports, {warm_wall:.2f} s for the whole process"
     )
-    report = {"rows": rows_as_dicts(rows), "startup_warm_s": warm_inner}
+    report = {"rows": figures, "startup_warm_s": warm_inner}
     if args.cold:
         cold_inner, cold_wall = startup_seconds(cold=True)
         print(f"cold compile (empty cache): {cold_inner:.2f} s ({cold_wall:.2f} s process)")
         report["startup_cold_s"] = cold_inner
     if json_out is not None:
-        from orca_env.bench import to_json
-
         json_out.write_text(to_json(report))
     return 0
 
 
 def _cmd_example(args: argparse.Namespace) -> int:
-    import statistics
-
-    from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, run_example
-
     if args.plot is not None:
         _output_file(args.plot, "--plot", _figure_suffixes())
     example = EXAMPLES[args.name]()
     solvers: list[SolverName] = ["orca_env", "pyrvo"] if args.compare else [args.solver]
-    print(
-        "| example | solver | seed | agents | finished | finish time (s) | mean arrival (s) "
-        "| min separation (m) | deepest in obstacle (m) | wall (s) | ms/step |\n"
-        "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"
-    )
+    print(reporting.EXAMPLE_RUNS_HEADER)
     results: dict[SolverName, list[RunResult]] = {s: [] for s in solvers}
     for solver in solvers:
         for seed in range(args.seed, args.seed + args.seeds):
             record = args.plot is not None and seed == args.seed and solver == solvers[0]
             result = run_example(example, seed, solver, record=record)
             results[solver].append(result)
-            finish = "-" if result.finish_time is None else f"{result.finish_time:.2f}"
-            depth = result.max_obstacle_penetration
-            print(
-                f"| {example.name} | {solver} | {seed} | {example.starts.shape[0]} | "
-                f"{result.finished} | {finish} | {result.mean_arrival_time():.1f} | "
-                f"{result.min_separation:.3f} | {'-' if depth == -math.inf else f'{depth:.3f}'} "
-                f"| {result.wall_time:.2f} | {1e3 * result.wall_time / max(result.steps, 1):.3f} |"
-            )
+            print(reporting.example_run_row(example, result))
             if record and result.trajectory is not None:  # recorded: never None
-                from orca_env.plotting import plot_trajectories
-
                 out = plot_trajectories(
                     result.trajectory,
                     args.plot,
@@ -200,136 +224,99 @@ def _cmd_example(args: argparse.Namespace) -> int:
                     title=f"RVO2 {example.name} example, {solver}, seed {seed}",
                 )
                 print(f"wrote {out}")
-    print(
-        "\n| solver | runs finished | median of mean arrival (s) | closest approach (m) "
-        "| deepest in obstacle (m) |\n|---|---:|---:|---:|---:|"
-    )
-    for solver, rs in results.items():
-        depth = max(r.max_obstacle_penetration for r in rs)
-        print(
-            f"| {solver} | {sum(r.finished for r in rs)} of {len(rs)} | "
-            f"{statistics.median(r.mean_arrival_time() for r in rs):.1f} | "
-            f"{min(r.min_separation for r in rs):.4f} | "
-            f"{'-' if depth == -math.inf else f'{depth:.4f}'} |"
-        )
+    print("\n" + reporting.format_example_summary(results))
     return 0
 
 
 def _cmd_perf_env(args: argparse.Namespace) -> int:
-    from orca_env.perf import env_steps_per_second, pyrvo_loop_steps_per_second
-
     _check_names([args.scene], [])
     figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
-    print("| what | robot-steps per second |\n|---|---:|")
-    print(
-        f"| {args.scene} parallel env, {figures['robots']} robots, ORCA for every robot "
-        f"| {figures['with_orca']:,.0f} |"
-    )
-    print(f"| {args.scene} parallel env alone (zero commands) | {figures['env_only']:,.0f} |")
     try:
-        loop = pyrvo_loop_steps_per_second(int(figures["robots"]), steps=args.steps)
-        print(f"| bare Python loop around pyrvo, {figures['robots']} agents | {loop:,.0f} |")
+        loop: float | None = pyrvo_loop_steps_per_second(int(figures["robots"]), steps=args.steps)
     except ImportError:
-        print("| bare Python loop around pyrvo | pyrvo not installed |")
+        loop = None
+    print(reporting.format_perf_env(args.scene, figures, loop))
     return 0
 
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
-    from orca_env.env.parallel import parallel_env
-    from orca_env.env.rendering import trajectory_figure
-    from orca_env.env.single_agent import orca_on_true_state
-    from orca_env.scenes import list_scenes
-
     out_dir = _output_folder(args.out, "--out") if args.out else Path()
-    print(
-        "| scene | id | robots | static | dynamic | steps | picture |\n"
-        "|---|---|---:|---:|---:|---:|---|"
-    )
+    print(reporting.SCENES_HEADER)
     for name in list_scenes():
         env = parallel_env(name)
         env.reset(seed=args.seed)
+        picture = "-"
         if args.out:
             while env.agents:
                 commands = orca_on_true_state(env)
                 env.step({a: commands[env.agent_name_mapping[a]] for a in env.agents})
-            picture = trajectory_figure(
-                env,
-                out_dir / f"{name}.png",
-                title=f"{name}: plain ORCA on the true state, seed {args.seed}",
+            picture = str(
+                trajectory_figure(
+                    env,
+                    out_dir / f"{name}.png",
+                    title=f"{name}: plain ORCA on the true state, seed {args.seed}",
+                )
             )
         scene = env.scene
         print(
-            f"| {name} | {env.metadata['name']} | {scene.num_robots} | {len(scene.obstacles)} | "
-            f"{len(scene.dynamic_obstacles)} | {env.num_steps} | {picture if args.out else '-'} |"
+            reporting.scene_row(
+                name,
+                env.metadata["name"],
+                scene.num_robots,
+                len(scene.obstacles),
+                len(scene.dynamic_obstacles),
+                env.num_steps,
+                picture,
+            )
         )
         env.close()
     return 0
 
 
-def _scene_options(args: argparse.Namespace) -> dict:
-    """The environment options given on the command line (unset ones are left out)."""
-    from orca_env.scenes.loader import SCENE_OPTIONS
+def _dest(option: SceneOption) -> str:
+    """The argparse attribute of a scene option's flag (``--noise`` -> ``noise``)."""
+    return option.flag.removeprefix("--").replace("-", "_")
 
-    names = {("noise" if key == "noise_std" else key): key for key in SCENE_OPTIONS}  # --noise
-    return {
-        key: getattr(args, flag) for flag, key in names.items() if getattr(args, flag) is not None
-    }
+
+def _scene_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The scene options given on the command line, by keyword (unset ones are left out)."""
+    given = {o.name: getattr(args, _dest(o)) for o in SCENE_OPTION_TABLE}
+    return {name: value for name, value in given.items() if value is not None}
+
+
+def _scene_option_type(option: SceneOption) -> Callable[[str], int | float]:
+    """The argparse type of a number option: its bounds checked as the command line is read."""
+    if option.kind is int:
+        low = None if option.low is None else int(option.low)
+        return _integer(low, None if option.high is None else int(option.high))
+    return _number(
+        option.low,
+        strict=not option.low_inclusive,
+        allow_inf=option.allow_inf,
+        high=option.high,
+    )
 
 
 def _add_scene_options(parser: argparse.ArgumentParser) -> None:
-    from orca_env.scenes.loader import MAX_CYCLES, MAX_ROBOTS
-
-    parser.add_argument(
-        "--num-robots",
-        type=_integer(1, MAX_ROBOTS),
-        default=None,
-        help=f"robot count (1 to {MAX_ROBOTS:,})",
-    )
-    parser.add_argument(
-        "--noise",
-        type=_number(0.0),
-        default=None,
-        help="position noise standard deviation per axis, m, >= 0 (0.01: 1 cm^2)",
-    )
-    parser.add_argument(
-        "--sensing-range",
-        type=_number(0.0, strict=True, allow_inf=True),
-        default=None,
-        help="m, > 0 (inf: everything)",
-    )
-    parser.add_argument(
-        "--dynamics", choices=["holonomic", "holonomic_accel", "unicycle"], default=None
-    )
-    parser.add_argument(
-        "--obstacle-speed",
-        type=_number(0.0, strict=True),
-        default=None,
-        help="max speed of the dynamic obstacles, m/s, > 0",
-    )
-    parser.add_argument("--time-step", type=_number(0.0, strict=True), default=None, help="s, > 0")
-    parser.add_argument(
-        "--max-cycles",
-        type=_integer(1, MAX_CYCLES),
-        default=None,
-        help=f"steps (1 to {MAX_CYCLES:,})",
-    )
-    parser.add_argument(
-        "--finished-robots",
-        choices=list(get_args(FinishedKind)),
-        default=None,
-        help="what a robot does once done: parked (default), cooperative (the old behaviour), "
-        "rvo2 (keeps avoiding)",
-    )
+    """One flag per row of :data:`orca_env.scenes.options.SCENE_OPTION_TABLE`, default None."""
+    for option in SCENE_OPTION_TABLE:
+        if option.choices:
+            parser.add_argument(
+                option.flag, choices=list(option.choices), default=None, help=option.help
+            )
+        else:
+            parser.add_argument(
+                option.flag,
+                type=_scene_option_type(option),
+                default=None,
+                help=f"{option.help}; {option.bounds()}",
+            )
 
 
 def _check_names(scenes: list[str], policies: list[str], options: dict | None = None) -> None:
     """CliError on a scene that does not load (an unknown name, a missing file or folder, a bad
     field, or a bad option in ``options``), or an unknown policy, a malformed policy spec or an
     option (or value) the policy does not take."""
-    from baselines.registry import is_policy_name, is_residual, make_policy, policy_names
-    from orca_env.scenes import load_scene
-    from orca_env.scenes.loader import SCENE_OPTIONS, NeighborCountWarning
-
     scene_options = {k: v for k, v in (options or {}).items() if k in SCENE_OPTIONS}
     for scene in scenes:
         with warnings.catch_warnings():  # the run warns, once
@@ -339,108 +326,84 @@ def _check_names(scenes: list[str], policies: list[str], options: dict | None = 
             except (ValueError, OSError) as err:
                 raise CliError(str(err)) from err
     for policy in policies:
-        if not is_policy_name(policy):
-            raise CliError(
-                f"unknown policy {policy!r}; policies: {policy_names()} "
-                "(and residual[:PATH], a trained residual)"
-            )
-        if not is_residual(policy):  # a residual's model is loaded once, later
-            try:
+        try:
+            if is_residual(policy):
+                policy_class(policy)  # found; its model is loaded once, later
+            else:
                 make_policy(policy)  # the spec's options and their values
-            except (ValueError, TypeError) as err:
-                raise CliError(str(err)) from err
+        except (ValueError, TypeError) as err:
+            raise CliError(str(err)) from err
+
+
+PAPER_SCENES = ("scene1", "scene2", "scene3")
+"""The paper's scenes: what ``bench`` runs by default and ``reproduce`` runs."""
+
+REPRODUCE_FIGURES = ("orca", "orca_kf")
+"""The policies ``reproduce`` draws an episode of per scene (the paper's comparison)."""
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from orca_env.bench import EpisodeJob, run_episode, to_json
-    from orca_env.env.recording import SUFFIXES
-
     options = _scene_options(args)
     _check_names([args.scene], [args.policy], options)
     _output_file(args.gif, "--gif", SUFFIXES)
     if args.plot is not None:
         _output_file(args.plot, "--plot", _figure_suffixes())
     if args.gif:
-        options["render_mode"] = "rgb_array"
-    job = EpisodeJob(args.scene, args.policy, args.seed, options)
-    if args.gif:
-        from baselines.base import context_of
-        from baselines.registry import make_policy
-        from orca_env.env.parallel import parallel_env
-        from orca_env.env.recording import record_episode
-
-        env = parallel_env(args.scene, **options)
-        policy = make_policy(args.policy)
-        env.reset(seed=args.seed)
-        policy.reset(context_of(env, policy), seed=args.seed)
-        record_episode(env, lambda obs, infos: policy.act(obs, infos), args.gif, seed=args.seed)
+        env = parallel_env(args.scene, render_mode="rgb_array", **options)
+        record_episode(env, make_policy(args.policy), args.gif, seed=args.seed)
         metrics = dict(env.episode_metrics())
         print(f"wrote {args.gif}")
     else:
-        metrics = run_episode(job, record=args.plot is not None)
+        metrics = benchmark.run_episode(
+            EpisodeJob(args.scene, args.policy, args.seed, options), record=args.plot is not None
+        )
         env = metrics.pop("env", None)
     if args.plot:
-        from orca_env.env.rendering import trajectory_figure
-
         title = f"{args.scene}, {args.policy}, seed {args.seed}"
         print(f"wrote {trajectory_figure(env, args.plot, title=title)}")
-    print(to_json({k: v for k, v in metrics.items() if k != "env"}), end="")
+    print(to_json(metrics), end="")
     return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from baselines.registry import policy_names
-    from orca_env.bench import bench, format_markdown, to_json
-
-    scenes = args.scenes or ["scene1", "scene2", "scene3"]
+    scenes = args.scenes or list(PAPER_SCENES)
     policies = args.policies or policy_names()
-    _check_names(scenes, policies, _scene_options(args))
+    options = _scene_options(args)
+    _check_names(scenes, policies, options)
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
-    rows = bench(
+    rows = benchmark.bench(
         scenes,
         policies,
         args.episodes,
         seed=args.seed,
         workers=args.workers,
-        options=_scene_options(args),
+        options=options,
         progress=not args.no_progress,
     )
-    table = format_markdown(rows)
+    table = reporting.format_markdown(rows)
     print(table)
     if json_out is not None:
         json_out.write_text(to_json(rows))
     if markdown_out is not None:
         command = "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
-        from orca_env import __version__
-
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
         markdown_out.write_text(header + table + "\n")
     return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from baselines.registry import BUILTIN_POLICIES
-    from orca_env.bench import (
-        EpisodeJob,
-        bench,
-        episode_seed,
-        format_markdown,
-        run_episode,
-        to_json,
-    )
-    from orca_env.env.rendering import trajectory_figure
-
-    scenes = ["scene1", "scene2", "scene3"]
+    scenes = list(PAPER_SCENES)
     policies = list(BUILTIN_POLICIES)  # every built-in, in the registry's order
     out = _output_folder(args.out, "--out")
     for name in ("reproduce.json", "reproduce.md"):
         _output_file(str(out / name), "--out")
     print(
-        f"The paper's scenes under every baseline: {args.episodes} episodes per pair, "
-        f"seed {args.seed}, position noise 1 cm^2, {args.workers} worker(s)."
+        f"The paper's scenes under every built-in policy ({', '.join(policies)}): "
+        f"{args.episodes} episodes per pair, seed {args.seed}, position noise 1 cm^2, "
+        f"{args.workers} worker(s)."
     )
-    rows = bench(
+    rows = benchmark.bench(
         scenes,
         policies,
         args.episodes,
@@ -448,14 +411,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.no_progress,
     )
-    table = format_markdown(rows)
+    table = reporting.format_markdown(rows)
     print(table)
     (out / "reproduce.json").write_text(to_json(rows))
     (out / "reproduce.md").write_text(table + "\n")
     for scene in scenes:
-        for policy in ("orca", "orca_kf"):
+        for policy in REPRODUCE_FIGURES:
             job = EpisodeJob(scene, policy, episode_seed(args.seed, 0))
-            env = run_episode(job, record=True)["env"]
+            env = benchmark.run_episode(job, record=True)["env"]
             path = trajectory_figure(
                 env,
                 out / f"{scene}_{policy}.png",
@@ -468,9 +431,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from baselines.registry import policy_names, policy_options, with_policy_options
-    from orca_env.bench import plot_sweep, sweep, to_json
-
     policies = args.policies
     if not policies and args.parameter == "margin":  # those that take a margin
         takes = {p: policy_options(p) for p in policy_names()}  # None: takes any option
@@ -485,7 +445,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 raise CliError(f"sweep --parameter margin: {err}") from err
     json_out = _output_file(args.json, "--json")
     plot_out = None if args.plot is None else _output_file(args.plot, "--plot", _figure_suffixes())
-    rows = sweep(
+    rows = benchmark.sweep(
         args.scene,
         policies,
         args.parameter,
@@ -495,20 +455,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.no_progress,
     )
-    print(
-        f"| {args.parameter} | policy | episodes | collision rate [95 % CI] | "
-        "> 1 mm [95 % CI] | dynamic collision rate | success |\n"
-        "|---:|---|---:|---|---|---:|---:|"
-    )
-    for r in rows:
-        low, high = r["collision_rate_ci95"]
-        deep_low, deep_high = r["collision_rate_1mm_ci95"]
-        print(
-            f"| {r['value']:g} | {r['policy']} | {r['episodes']} | {r['collision_rate']:.3f} "
-            f"[{low:.3f}, {high:.3f}] | {r['collision_rate_1mm']:.3f} "
-            f"[{deep_low:.3f}, {deep_high:.3f}] | {r['dynamic_collision_rate']:.3f} | "
-            f"{r['success_rate']:.3f} |"
-        )
+    print(reporting.format_sweep(rows, args.parameter))
     if json_out is not None:
         json_out.write_text(to_json(rows))
     if plot_out is not None:
@@ -519,8 +466,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``orca-env``."""
-    from orca_env.bench import SWEEP_METRICS, SWEEP_PARAMETERS
-
     parser = argparse.ArgumentParser(
         prog="orca-env",
         description="The orca-env benchmark's commands. An error is one line, 'orca-env: "

@@ -24,6 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.solver import AgentParams, orca_velocities
+from orca_env.env.parallel import parallel_env
+from orca_env.env.single_agent import orca_on_true_state
+from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
+from orca_env.reporting import format_perf, perf_growth
 
 PARAMS: AgentParams = {
     "radius": 0.5,
@@ -108,8 +112,6 @@ def _time_case(n: int, layout: str, with_obstacles: bool, repeats: int, use_pyrv
     ours()  # compile or load from the cache
     sim: Any = None  # a pyrvo.RVOSimulator when use_pyrvo
     if use_pyrvo:
-        from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
-
         sim = make_simulator(pos, vel, obstacles=obstacles, **PARAMS)
         set_pref_velocities(sim, pref)
         xy = [(float(x), float(y)) for x, y in pos]
@@ -189,47 +191,14 @@ def run_perf(
 
 
 def format_table(rows: list[PerfRow]) -> str:
-    """A markdown table of the rows."""
-    lines = [
-        "| N | layout | obstacles | orca_env ms/step | pyrvo ms/step | ratio ours/pyrvo |",
-        "|---:|---|---:|---:|---:|---:|",
-    ]
-    for r in rows:
-        theirs = "n/a" if r.pyrvo_ms is None else f"{r.pyrvo_ms:.3f}"
-        ratio = "n/a" if r.ratio is None else f"{r.ratio:.2f}"
-        lines.append(
-            f"| {r.n} | {r.layout} | {r.obstacles} | {r.ours_ms:.3f} | {theirs} | {ratio} |"
-        )
-    return "\n".join(lines)
+    """A markdown table of the rows (:func:`orca_env.reporting.format_perf`)."""
+    return format_perf(rows_as_dicts(rows))
 
 
 def growth(rows: list[PerfRow], small: int = 1000, large: int = 5000) -> list[str]:
-    """Lines saying how ours grows from ``small`` to ``large`` agents, per layout and obstacles."""
-    out = []
-    by_key = {(r.layout, r.obstacles > 0, _size_class(r.n)): r for r in rows}
-    for (layout, obst, size), row in sorted(by_key.items()):
-        if size != small:
-            continue
-        big = by_key.get((layout, obst, large))
-        if big is not None:
-            out.append(
-                f"{layout}{' + obstacles' if obst else ''}: N {small} -> {large}: "
-                f"ours x{big.ours_ms / row.ours_ms:.1f}"
-                + (
-                    f", pyrvo x{big.pyrvo_ms / row.pyrvo_ms:.1f}"
-                    if row.pyrvo_ms and big.pyrvo_ms is not None
-                    else ""
-                )
-            )
-    return out
-
-
-def _size_class(n: int) -> int:
-    """The requested size a case belongs to (obstacle cases drop the agents standing on them)."""
-    for size in (12, 100, 1000, 5000, 10000):
-        if n <= size and n >= 0.8 * size:
-            return size
-    return n
+    """Lines saying how ours grows from ``small`` to ``large`` agents, per layout and obstacles
+    (:func:`orca_env.reporting.perf_growth`)."""
+    return perf_growth(rows_as_dicts(rows), small, large)
 
 
 def rows_as_dicts(rows: list[PerfRow]) -> list[dict]:
@@ -246,9 +215,6 @@ def env_steps_per_second(
     (:func:`orca_env.env.single_agent.orca_on_true_state`); no rendering. Episodes are reset
     when they end. Returns robot-steps/s with and without the solver, and the robot count.
     """
-    from orca_env.env.parallel import parallel_env
-    from orca_env.env.single_agent import orca_on_true_state
-
     env = parallel_env(scene)
     n = env.scene.num_robots
 
@@ -275,8 +241,6 @@ def env_steps_per_second(
 
 def pyrvo_loop_steps_per_second(num_agents: int = 12, steps: int = 3000) -> float:
     """Agent-steps per second of a bare Python loop around pyrvo (set preferences, do_step)."""
-    from orca_env.reference.pyrvo_adapter import make_simulator
-
     angle = np.arange(num_agents) * 2 * math.pi / num_agents
     pos = 2.0 * np.column_stack([np.cos(angle), np.sin(angle)])
     sim = make_simulator(

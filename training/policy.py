@@ -182,14 +182,26 @@ def load_residual(path: str | Path) -> tuple[Any, dict[str, Any]]:
 class ResidualPolicy:
     """A trained residual acting for every robot (deterministic actions).
 
+    Registered as the policy ``residual`` (entry-point group ``orca_env.policies``): the spec
+    ``residual:PATH`` builds ``ResidualPolicy(path=PATH)``.
+
     Args:
         path: a saved residual (NAME or NAME.zip); None: the shipped model.
+
+    Raises:
+        ImportError: without the ``[train]`` extra (stable-baselines3, torch).
     """
 
     name: ClassVar[str] = "residual"
     needs_true_state: ClassVar[bool] = False
 
     def __init__(self, path: str | Path | None = None) -> None:
+        try:
+            import stable_baselines3  # noqa: F401  (fail here, not in the middle of a load)
+        except ImportError as err:
+            raise ImportError(
+                f"policy {self.name!r} needs the [train] extra (stable-baselines3, torch): {err}"
+            ) from err
         self.path = Path(path) if path is not None else SHIPPED_MODEL
         self.model, self.metadata = load_residual(self.path)
         self.config = _residual_config(model_paths(self.path)[1], self.metadata)

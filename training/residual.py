@@ -6,8 +6,8 @@ One policy for every robot (parameter sharing, :class:`training.vec_env.RobotSlo
 residual and the learner's reward are in :mod:`training.residual_env`. Writes into ``--out``:
 ``model.zip`` + ``model.json`` (the model and how it was made), ``checkpoints/``, ``tb/``
 (TensorBoard: ``tensorboard --logdir OUT/tb``), ``curve.csv`` and ``curve.png`` (the training
-curve), and ``eval.json`` / ``eval.md``: the model beside ``orca``, ``orca_kf`` and
-``orca_cvkf`` on ``--eval-episodes`` episodes of bench seed ``--eval-seed``. With
+curve), and ``eval.json`` / ``eval.md``: the model beside every baseline a residual can sit on
+(:data:`EVAL_BASELINES`) on ``--eval-episodes`` episodes of bench seed ``--eval-seed``. With
 ``--val-episodes``, the checkpoint with the fewest collisions on validation episodes (bench seed
 ``--val-seed``) becomes the model (:func:`select_checkpoint`). Training episodes have seeds of
 their own stream (:func:`training_seed`), checked disjoint from the evaluation's and the
@@ -32,8 +32,8 @@ import numpy as np
 from orca_env.bench import bench, episode_seed, format_markdown
 from training.residual_env import BASES, MODES, ResidualConfig, ResidualParallelEnv
 
-EVAL_BASELINES = ("orca", "orca_kf", "orca_cvkf")
-"""Baselines evaluated beside the residual."""
+EVAL_BASELINES = BASES
+"""Baselines evaluated beside the residual: those it can sit on (:data:`BASES`)."""
 
 
 TRAINING_STREAM = 0x7472
@@ -75,15 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0, help="training seed (model, episodes)")
     parser.add_argument(
         "--base",
-        default="orca_kf",
+        default=ResidualConfig.base,
         help=f"baseline under it: {', '.join(BASES)}, with options as NAME:key=value[,...]",
     )
-    parser.add_argument("--mode", choices=MODES, default="output", help="where c goes")
+    parser.add_argument("--mode", choices=MODES, default=ResidualConfig.mode, help="where c goes")
     parser.add_argument(
         "--max-correction",
         type=float,
-        default=0.5,
-        help="largest correction per axis, fraction of max speed (default 0.5)",
+        default=ResidualConfig.max_correction,
+        help="largest correction per axis, fraction of max speed "
+        f"(default {ResidualConfig.max_correction:g})",
     )
     parser.add_argument("--envs", type=int, default=4, help="parallel environments (default 4)")
     parser.add_argument("--noise", type=float, default=None, help="position noise std, m")

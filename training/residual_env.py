@@ -1,7 +1,7 @@
 """The residual: a learned correction on top of a baseline's ORCA velocity.
 
-For every robot, a baseline of the ORCA family (``orca`` or ``orca_kf``; ``orca_cvkf`` is
-accepted too) computes the base velocity v_base from that robot's own measurement, exactly as
+For every robot, a baseline of the ORCA family on measurements (one of :data:`BASES`)
+computes the base velocity v_base from that robot's own measurement, exactly as
 the baseline would act alone. The learner sees the robot's observation (the environment's
 layout, :mod:`orca_env.env.observations`) followed by v_base / max_speed (2 floats), and answers
 with an action a in [-1, 1]² (values outside are clipped; NaN, infinite or wrongly shaped
@@ -46,14 +46,15 @@ from pettingzoo import ParallelEnv
 
 from baselines.base import PolicyContext, context_of
 from baselines.orca_common import MeasuredOrcaPolicy, OrcaEstimates
-from baselines.registry import make_policy, parse_policy_spec
+from baselines.registry import BUILTIN_POLICIES, make_policy, parse_policy_spec
 from orca_env.env.parallel import OrcaParallelEnv, check_action, parallel_env
 from orca_env.scenes.spec import Scene
 
 MODES = ("output", "preferred")
 """Where the correction goes (see the module docstring)."""
-BASES = ("orca", "orca_kf", "orca_cvkf")
-"""Baselines a residual can sit on (the measured-state ORCA family)."""
+BASES = tuple(n for n, cls in BUILTIN_POLICIES.items() if issubclass(cls, MeasuredOrcaPolicy))
+"""Baselines a residual can sit on: the built-in policies of the measured-state ORCA family
+(subclasses of :class:`MeasuredOrcaPolicy`), in the registry's order."""
 
 
 @dataclass(frozen=True)

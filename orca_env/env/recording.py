@@ -10,6 +10,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.env.policy import Policy as PolicyObject
+from orca_env.env.policy import context_of
+
 SUFFIXES = (".gif", ".mp4")
 """File suffixes :func:`save_animation` can write."""
 
@@ -137,7 +140,7 @@ def save_animation(
 
 def record_episode(
     env: Any,
-    policy: Policy,
+    policy: Policy | PolicyObject,
     path: str | Path,
     seed: int | None = None,
     max_steps: int | None = None,
@@ -145,10 +148,13 @@ def record_episode(
     """Run one episode of ``env`` with ``policy`` and write its animation to ``path``.
 
     ``env`` (an ``OrcaParallelEnv`` made with ``render_mode="rgb_array"``) is reset with
-    ``seed``; every step ``policy(obs, infos)`` gets the observations and infos of the agents
-    still acting and returns their actions. One frame is rendered at reset and after each step,
-    streamed to the file (played back at ``env.metadata["render_fps"]``, real time). Stops when
-    the episode ends or after ``max_steps`` steps.
+    ``seed``. ``policy`` is a policy object (:class:`orca_env.env.policy.Policy`, e.g. from
+    ``baselines.make_policy``: reset with ``context_of(env, policy)`` and ``seed`` after the
+    env, then ``policy.act(obs, infos)`` every step, the episode ``baselines.run_episode``
+    runs) or a function ``policy(obs, infos)``; either gets the observations and infos of the
+    agents still acting and returns their actions. One frame is rendered at reset and after each
+    step, streamed to the file (played back at ``env.metadata["render_fps"]``, real time). Stops
+    when the episode ends or after ``max_steps`` steps.
 
     Returns the ``"episode"`` metrics of the last infos (``{}`` if the episode did not end).
 
@@ -165,12 +171,17 @@ def record_episode(
         raise ValueError(f"max_steps must be >= 0 or None, got {max_steps!r}")
     out = _AnimationFile(path, env.metadata.get("render_fps", 20))
     obs, infos = env.reset(seed=seed)
+    if isinstance(policy, PolicyObject):
+        policy.reset(context_of(env, policy), seed=seed)
+        act: Policy = policy.act
+    else:
+        act = policy
     steps = 0
     try:
         out.add(env.render())
         while env.agents and (max_steps is None or steps < max_steps):
             live = list(env.agents)
-            actions = policy({a: obs[a] for a in live}, {a: infos[a] for a in live})
+            actions = act({a: obs[a] for a in live}, {a: infos[a] for a in live})
             obs, _, _, _, infos = env.step({a: v for a, v in actions.items() if a in live})
             steps += 1
             out.add(env.render())

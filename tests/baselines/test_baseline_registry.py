@@ -5,11 +5,19 @@ from __future__ import annotations
 import re
 import sys
 import textwrap
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
 
-from baselines import BUILTIN_POLICIES, ENTRY_POINT_GROUP, Policy, make_policy, policy_names
+from baselines import (
+    BUILTIN_POLICIES,
+    ENTRY_POINT_GROUP,
+    Policy,
+    make_policy,
+    policy_names,
+    registry,
+)
 from baselines.orca import OrcaPolicy
 from baselines.registry import (
     format_policy_spec,
@@ -98,6 +106,20 @@ def test_entry_point_policies_show_up(tmp_path: Path, monkeypatch: pytest.Monkey
         make_policy("not_a_policy")
     with pytest.raises(ValueError, match="slow_greedy"):
         make_policy("missing")
+
+
+def test_residual_comes_through_its_entry_point(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``residual`` is registered by the project's own entry point, not named in the registry;
+    a run over every policy leaves it out (it needs torch and a model file)."""
+    registered = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    assert registered.get("residual") == "training.policy:ResidualPolicy"
+    assert "residual" not in policy_names() and is_policy_name("residual")
+    monkeypatch.setattr(registry, "_registered", dict)  # as if orca-env were not installed
+    for spec in ("residual", "residual:some/model"):
+        with pytest.raises(ImportError, match=r"\[train\] extra"):
+            make_policy(spec)
+        with pytest.raises(ImportError, match=r"\[train\] extra"):
+            policy_class(spec)
 
 
 @pytest.mark.parametrize(

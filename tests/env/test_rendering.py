@@ -225,6 +225,21 @@ def test_record_episode_max_steps_and_render_mode(tmp_path: Path) -> None:
         record_episode(make_env("human"), pref_policy, tmp_path / "human.gif")
 
 
+def test_record_episode_takes_a_policy_object(tmp_path: Path) -> None:
+    """A policy object is reset and run as ``baselines.run_episode`` does: the same episode."""
+    from baselines import make_policy, run_episode
+    from orca_env.env.parallel import parallel_env
+
+    options = {"max_cycles": 60, "noise_std": 0.01}
+    expected = run_episode(parallel_env("scene1", **options), make_policy("orca"), seed=5)
+    env = parallel_env("scene1", render_mode="rgb_array", **options)
+    returned = record_episode(env, make_policy("orca"), tmp_path / "orca.gif", seed=5)
+    recorded = env.episode_metrics()
+    assert recorded == {k: v for k, v in expected.items() if k != "steps"}
+    assert returned == recorded and len(env.trajectory) - 1 == expected["steps"]
+    env.close()
+
+
 def test_trajectory_figure_png(tmp_path: Path) -> None:
     env = make_env()
     _, infos = env.reset(seed=0)
