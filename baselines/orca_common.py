@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from baselines.base import PolicyContext
 from baselines.helpers import measurements_of
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
+from orca_env.core.constants import COOPERATIVE_SHARE, NONCOOPERATIVE_SHARE
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.solver import SolverInputs, solve_agent
 from orca_env.env.observations import KIND_DYNAMIC, KIND_PARKED, Measurement
@@ -80,7 +81,11 @@ def orca_command(
         pref_velocities=np.ascontiguousarray(pref, dtype=np.float64),
         radius=np.ascontiguousarray(radii[idx], dtype=np.float64),
         max_speed=np.full(k, float(max_speed)),
-        share=np.select([kinds[idx] == KIND_DYNAMIC, parked], [float(dynamic_share), 1.0], 0.5),
+        share=np.select(
+            [kinds[idx] == KIND_DYNAMIC, parked],
+            [float(dynamic_share), NONCOOPERATIVE_SHARE],
+            COOPERATIVE_SHARE,
+        ),
         time_step=float(time_step),
         neighbor_dist=float(params.neighbor_dist),
         max_neighbors=int(params.max_neighbors),
@@ -130,7 +135,7 @@ class MeasuredOrcaPolicy:
 
     name: ClassVar[str] = ""
     needs_true_state: ClassVar[bool] = False
-    dynamic_share: ClassVar[float] = 0.5
+    dynamic_share: ClassVar[float] = COOPERATIVE_SHARE
 
     def __init__(
         self,

@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.registry import make_policy, with_policy_options
+from baselines.registry import make_policy, reads_true_state, with_policy_options
 from baselines.rollout import run_episode as rollout
+from orca_env.env.metrics import row_values
+from orca_env.env.metrics import wilson_interval as wilson_interval  # re-exported
 from orca_env.env.parallel import parallel_env
 from orca_env.reporting import format_markdown as format_markdown  # re-exported
 from orca_env.scenes import load_scene
@@ -61,18 +63,6 @@ def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
     return metrics
 
 
-def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> list[float]:
-    """Wilson score 95 % interval [low, high] of a binomial proportion."""
-    if trials == 0:
-        return [0.0, 1.0]
-    p = successes / trials
-    denom = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    # The interval contains p; clamp the rounding at p = 0 and p = 1 (e.g. 0.9999999999999999).
-    return [max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))]
-
-
 def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
     """One benchmark row from a scene x policy pair's episode metrics.
 
@@ -85,9 +75,6 @@ def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[s
     Raises:
         ValueError: no episodes.
     """
-    from baselines.registry import reads_true_state
-    from orca_env.env.metrics import row_values
-
     if not episodes:
         raise ValueError(f"summarize {scene!r} x {policy!r}: no episodes to summarize")
     return {

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from orca_env.reference.rvo2_examples import Example, RunResult, SolverName
+from orca_env.world.collisions import CONTACT_KINDS
 
 
 def _header(columns: Sequence[tuple[str, str]]) -> str:
@@ -72,7 +73,7 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
                     f"{r['collision_rate_1mm']:.3f} [{low_1mm:.3f}, {high_1mm:.3f}]",
                     f"{r['dynamic_collision_rate']:.3f}",
                     f"{r['collisions_per_robot_episode']:.3f}",
-                    f"{k['robot']} / {k['static']} / {k['dynamic']}",
+                    " / ".join(str(k[kind]) for kind in CONTACT_KINDS),
                     f"{r['success_rate']:.3f}",
                     _or_dash(r["mean_completion_time"], ".2f"),
                     _or_dash(r["min_separation"], ".3f"),

@@ -49,6 +49,7 @@ from baselines.orca_common import MeasuredOrcaPolicy, OrcaEstimates
 from baselines.registry import BUILTIN_POLICIES, make_policy, parse_policy_spec
 from orca_env.env.parallel import OrcaParallelEnv, check_action, parallel_env
 from orca_env.scenes.spec import Scene
+from orca_env.world.collisions import CONTACT_KINDS
 
 MODES = ("output", "preferred")
 """Where the correction goes (see the module docstring)."""
@@ -86,9 +87,10 @@ class RewardWeights:
             values = value.values() if isinstance(value, dict) else (value,)
             if not all(np.isfinite(v) and v >= 0 for v in values):
                 raise ValueError(f"reward weight {name} must be finite and >= 0, got {value}")
-        if set(self.collision) != {"robot", "static", "dynamic"}:
+        if set(self.collision) != set(CONTACT_KINDS):
             raise ValueError(
-                f"reward weight collision needs kinds robot, static, dynamic; got {self.collision}"
+                f"reward weight collision needs kinds {', '.join(CONTACT_KINDS)}; "
+                f"got {self.collision}"
             )
         if self.close_distance <= 0:
             raise ValueError(f"close_distance must be > 0 (m), got {self.close_distance}")

@@ -25,7 +25,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.bench import wilson_interval
 from orca_env.scenes.spec import TaskSpec
 from orca_env.scenes.tasks import TaskState
 from orca_env.world.collisions import CONTACT_KINDS, DEEP_CONTACT_DEPTH, ContactCounts
@@ -35,6 +34,18 @@ DANGER_DISTANCE = 0.1
 
 _KINDS = " / ".join(CONTACT_KINDS)
 _DEEP = f"deeper than {1000 * DEEP_CONTACT_DEPTH:g} mm"
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> list[float]:
+    """Wilson score 95 % interval [low, high] of a binomial proportion."""
+    if trials == 0:
+        return [0.0, 1.0]
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    # The interval contains p; clamp the rounding at p = 0 and p = 1 (e.g. 0.9999999999999999).
+    return [max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))]
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.constants import COOPERATIVE_SHARE
 from orca_env.core.obstacles import prepare_obstacles
 from orca_env.core.solver import SolverInputs, solve
 from orca_env.scenes import tasks
@@ -126,7 +127,7 @@ class World:
     def orca_inputs(
         self,
         pref_velocities: NDArray[np.float64],
-        dynamic_share: float = 0.5,
+        dynamic_share: float = COOPERATIVE_SHARE,
         dynamic_velocities: NDArray[np.float64] | None = None,
     ) -> SolverInputs:
         """Solver inputs for ORCA on the true state: robots first, then the dynamic obstacles
@@ -141,7 +142,7 @@ class World:
         orca = self.scene.orca
         dyn_obst = self.dynamic
         dyn_vel = dyn_obst.velocities if dynamic_velocities is None else dynamic_velocities
-        robot_share = np.where(self.parked, float(dynamic_share), 0.5)
+        robot_share = np.where(self.parked, float(dynamic_share), COOPERATIVE_SHARE)
         return SolverInputs(
             positions=np.concatenate([self.positions, dyn_obst.positions]),
             velocities=np.concatenate([self.velocities, dyn_vel]),

@@ -55,19 +55,19 @@ def measurement(
     e = positions.shape[0]
     radii = np.where(kinds == KIND_DYNAMIC, 0.15, radius).astype(np.float64)
     return Measurement(
-        time,
-        robot,
-        int((kinds == KIND_ROBOT).sum()),
-        np.asarray(positions, dtype=np.float64),
-        np.ones(e, dtype=bool),
-        np.asarray(kinds, dtype=np.int64),
-        radii,
-        np.asarray(command, dtype=np.float64),
-        np.asarray(pref, dtype=np.float64),
-        np.asarray(positions[robot], dtype=np.float64) + np.asarray(pref),
-        max_speed,
-        radius,
-        time_step,
+        time=time,
+        robot=robot,
+        num_robots=int((kinds == KIND_ROBOT).sum()),
+        positions=np.asarray(positions, dtype=np.float64),
+        visible=np.ones(e, dtype=bool),
+        kinds=np.asarray(kinds, dtype=np.int64),
+        radii=radii,
+        command=np.asarray(command, dtype=np.float64),
+        pref_velocity=np.asarray(pref, dtype=np.float64),
+        target=np.asarray(positions[robot], dtype=np.float64) + np.asarray(pref),
+        max_speed=max_speed,
+        radius=radius,
+        time_step=time_step,
     )
 
 
