@@ -120,3 +120,18 @@ def test_no_citation_of_a_missing_design_document() -> None:
                 if name in path.read_text(encoding="utf-8", errors="replace"):
                     citing.append(path.relative_to(ROOT).as_posix())
     assert not citing, f"these cite {name}, which is not in the repository: {citing}"
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/scenes.md"])
+def test_scene_tables_list_every_scene(page: str) -> None:
+    """The table of ``page`` whose header starts ``| scene |`` has one row per built-in scene."""
+    from orca_env.scenes import list_scenes
+
+    lines = (ROOT / page).read_text(encoding="utf-8").splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| scene |"))
+    rows = []
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        rows.append(line.split("|")[1].strip().strip("`"))
+    assert sorted(rows) == list_scenes()
