@@ -135,3 +135,15 @@ def test_scene_tables_list_every_scene(page: str) -> None:
             break
         rows.append(line.split("|")[1].strip().strip("`"))
     assert sorted(rows) == list_scenes()
+
+
+def test_readme_python_examples_run() -> None:
+    """The README's Python blocks run as written, in order, in one namespace."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 3, "the PettingZoo, baseline and solver examples"
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    assert namespace["new_velocities"].shape == (2, 2)
+    assert set(namespace["metrics"]) >= {"collisions", "success"}
