@@ -42,6 +42,8 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from stable_baselines3.common.vec_env import VecEnv
 
+from orca_env.env.metrics import EPISODE_METRICS_KEY
+
 
 class RobotSlotVecEnv(VecEnv):
     """One SB3 slot per robot of ``len(env_fns)`` parallel environments (module docstring).
@@ -154,9 +156,8 @@ class RobotSlotVecEnv(VecEnv):
                     infos[slot] = {"inactive": True, "terminal_observation": self._zero.copy()}
                     continue
                 info = dict(env_infos.get(agent, {}))
-                if "episode" in info:
-                    metrics = info.pop("episode")
-                    info["episode_metrics"] = metrics
+                if EPISODE_METRICS_KEY in info:
+                    metrics = info[EPISODE_METRICS_KEY]
                 rewards[slot] = step_rewards[agent]
                 self._returns[slot] += step_rewards[agent]
                 self._lengths[slot] += 1
@@ -176,8 +177,8 @@ class RobotSlotVecEnv(VecEnv):
                 infos[slot] = info
             if not env.agents:
                 for j in range(n):
-                    if "episode_metrics" not in infos[k * n + j] and metrics is not None:
-                        infos[k * n + j]["episode_metrics"] = metrics
+                    if EPISODE_METRICS_KEY not in infos[k * n + j] and metrics is not None:
+                        infos[k * n + j][EPISODE_METRICS_KEY] = metrics
                 self._reset_env(k, obs)
         self._reset_seeds()
         self._reset_options()

@@ -1,7 +1,8 @@
 """Episode metrics and bench-row values: one table of what they are, and their computation.
 
 :data:`METRIC_TABLE` describes every episode metric (``OrcaParallelEnv.episode_metrics()``,
-``infos[agent]["episode"]``) and every value of a bench row (``orca_env.bench.summarize``):
+``infos[agent]["episode_metrics"]``) and every value of a bench row
+(``orca_env.bench.summarize``):
 name, unit, meaning and, for row values, how the episodes combine into it. The tables of
 docs/environment.md and docs/benchmark.md are generated from it
 (:mod:`orca_env.env.metrics_docs`).
@@ -28,6 +29,11 @@ from numpy.typing import NDArray
 from orca_env.scenes.spec import TaskSpec
 from orca_env.scenes.tasks import TaskState
 from orca_env.world.collisions import CONTACT_KINDS, DEEP_CONTACT_DEPTH, ContactCounts
+
+EPISODE_METRICS_KEY = "episode_metrics"
+"""The infos key of the episode metrics, set for every agent of the step that ends the episode.
+Not ``"episode"``: Gymnasium's ``RecordEpisodeStatistics`` and Stable-Baselines3's ``Monitor``
+reserve that key for their own return / length records."""
 
 DANGER_DISTANCE = 0.1
 """m: clearance below which time counts as 'in danger' in the episode metrics."""

@@ -14,7 +14,12 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from orca_env.env.metrics import DANGER_DISTANCE, EpisodeAccumulator, optimal_path_lengths
+from orca_env.env.metrics import (
+    DANGER_DISTANCE,
+    EPISODE_METRICS_KEY,
+    EpisodeAccumulator,
+    optimal_path_lengths,
+)
 from orca_env.env.observations import (
     KIND_DYNAMIC,
     KIND_PARKED,
@@ -187,8 +192,10 @@ class OrcaParallelEnv(ParallelEnv):
     from that step on, and measured by the others as kind 2 (parked), which the ORCA baselines
     avoid with full responsibility (``finished_robots``: ``parked``, ``cooperative`` or
     ``rvo2``, see :class:`~orca_env.scenes.spec.Scene`). All robots are truncated after
-    ``max_cycles`` steps. When the episode ends every robot's ``infos`` carries ``"episode"``:
-    the metrics of the whole episode (:meth:`episode_metrics`).
+    ``max_cycles`` steps. When the episode ends every robot's ``infos`` carries
+    ``"episode_metrics"`` (``EPISODE_METRICS_KEY``; not ``"episode"``, which Gymnasium's and
+    SB3's episode statistics reserve): the metrics of the whole episode
+    (:meth:`episode_metrics`).
 
     ## Arguments
     ``scene``: a built-in scene name (``orca_env.scenes.list_scenes()``) or a TOML file path.
@@ -514,7 +521,7 @@ class OrcaParallelEnv(ParallelEnv):
         if not self.agents:
             summary = self.episode_metrics()
             for a in acting:
-                infos[a]["episode"] = summary
+                infos[a][EPISODE_METRICS_KEY] = summary
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
@@ -608,6 +615,14 @@ class OrcaParallelEnv(ParallelEnv):
             self._renderer.close()
             self._renderer = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything but the renderer (matplotlib state does not pickle), so the env pickles,
+        deep-copies and crosses process boundaries at any time; the copy draws anew on its
+        first ``render``."""
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
 
 OPTIONS: tuple[str, ...] = (
     *SCENE_OPTIONS,
@@ -633,11 +648,16 @@ def parallel_env(scene: str | Scene = "scene3", **options: Any) -> OrcaParallelE
 class CheckedParallelToAEC(parallel_to_aec_wrapper):
     """PettingZoo's ``parallel_to_aec_wrapper`` that checks each action when its agent acts.
 
+    Its class-level ``metadata`` declares the render modes (an instance's is the parallel
+    env's).
+
     PettingZoo's wrapper only collects the actions and hands them to the parallel env at the
     last agent's turn, so a NaN action of ``robot_0`` was reported at the last robot's step.
     Here every live agent's action goes through :func:`check_action` (ValueError naming the
     agent) in its own ``step``; dead steps (None for a finished agent) are PettingZoo's.
     """
+
+    metadata: ClassVar[dict[str, Any]] = dict(OrcaParallelEnv.metadata)
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection

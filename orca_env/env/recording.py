@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.policy import Policy as PolicyObject
 from orca_env.env.policy import context_of
 
@@ -156,7 +157,7 @@ def record_episode(
     step, streamed to the file (played back at ``env.metadata["render_fps"]``, real time). Stops
     when the episode ends or after ``max_steps`` steps.
 
-    Returns the ``"episode"`` metrics of the last infos (``{}`` if the episode did not end).
+    Returns the ``"episode_metrics"`` of of the last infos (``{}`` if the episode did not end).
 
     Raises:
         ValueError: ``env.render_mode`` is not ``"rgb_array"``, or a bad suffix.
@@ -188,6 +189,6 @@ def record_episode(
     finally:
         out.close()
     for info in infos.values():
-        if "episode" in info:
-            return dict(info["episode"])
+        if EPISODE_METRICS_KEY in info:
+            return dict(info[EPISODE_METRICS_KEY])
     return {}

@@ -52,10 +52,13 @@ def register_all() -> None:
         if env_id not in pettingzoo.aec_registry:
             pettingzoo.register("aec", env_id, "orca_env.env.parallel:env", kwargs={"scene": name})
         if env_id not in gymnasium.registry:
+            # max_episode_steps: the scene's own step budget, which the env truncates at itself;
+            # Gymnasium's TimeLimit then agrees with it (give both when changing max_cycles).
             gymnasium.register(
                 env_id,
                 entry_point="orca_env.env.single_agent:SingleAgentOrcaEnv",
                 kwargs={"scene": name},
+                max_episode_steps=load_scene(name).max_cycles,
             )
 
 

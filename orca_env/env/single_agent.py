@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.solver import solve
+from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.parallel import OrcaParallelEnv, check_reset_options, check_seed
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
@@ -38,8 +39,15 @@ class SingleAgentOrcaEnv(gymnasium.Env):
 
     Spaces, rewards and the observation layout are those of :class:`OrcaParallelEnv` for that
     robot; ``info`` is its ``infos`` entry. Arguments: ``scene``, ``learner`` (robot index, 0 by
-    default) and the options of :class:`OrcaParallelEnv`.
+    default) and the options of :class:`OrcaParallelEnv`. The class-level ``metadata`` declares
+    the render modes (for ``gymnasium.make(..., render_mode=...)``); an instance's also has the
+    scene's name and frame rate.
     """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012 (typed as gymnasium.Env types it)
+        "render_modes": list(OrcaParallelEnv.metadata["render_modes"]),
+        "render_fps": OrcaParallelEnv.metadata["render_fps"],
+    }
 
     def __init__(self, scene: str | Scene = "scene3", learner: int = 0, **options: Any) -> None:
         self.parallel = OrcaParallelEnv(scene, **options)
@@ -50,8 +58,10 @@ class SingleAgentOrcaEnv(gymnasium.Env):
         self.observation_space = self.parallel.observation_space(self.learner)
         self.action_space = self.parallel.action_space(self.learner)
         self.render_mode = self.parallel.render_mode
-        self.metadata = dict(self.parallel.metadata)
-        self.metadata["render_modes"] = list(self.metadata["render_modes"])
+        self.metadata = {
+            **self.parallel.metadata,
+            "render_modes": list(self.metadata["render_modes"]),
+        }
 
     def reset(
         self, *, seed: int | None = None, options: dict | None = None
@@ -73,8 +83,8 @@ class SingleAgentOrcaEnv(gymnasium.Env):
         obs, rewards, terms, truncs, infos = self.parallel.step(actions)
         info = infos[self.learner]
         terminated, truncated = terms[self.learner], truncs[self.learner]
-        if (terminated or truncated) and "episode" not in info:
-            info["episode"] = self.parallel.episode_metrics()
+        if (terminated or truncated) and EPISODE_METRICS_KEY not in info:
+            info[EPISODE_METRICS_KEY] = self.parallel.episode_metrics()
         return obs[self.learner], rewards[self.learner], terminated, truncated, info
 
     def render(self) -> NDArray[np.uint8] | None:

@@ -107,7 +107,7 @@ def test_same_seed_is_bit_identical(scene: str, options: dict[str, Any]) -> None
     for info_1, info_2 in zip(first[3], second[3], strict=True):
         assert data_equivalence(info_1, info_2, exact=True)
     assert first[4] == second[4]
-    assert "episode" in first[3][-1][next(iter(first[3][-1]))]
+    assert "episode_metrics" in first[3][-1][next(iter(first[3][-1]))]
 
 
 @pytest.mark.parametrize(("scene", "options"), DETERMINISM_CASES[:4])
@@ -760,7 +760,7 @@ def test_orca_on_true_state_completes_scene1() -> None:
     _, infos = env.reset(seed=0)
     steps = 0
     while env.agents:
-        assert all("episode" not in infos[a] for a in env.agents)
+        assert all("episode_metrics" not in infos[a] for a in env.agents)
         commands = orca_on_true_state(env)
         actions = {a: commands[env.agent_name_mapping[a]] for a in env.agents}
         _, rewards, terminations, truncations, infos = env.step(actions)
@@ -770,9 +770,9 @@ def test_orca_on_true_state_completes_scene1() -> None:
             if done:
                 assert rewards[a] > REWARD_DONE - 1.0
     n = env.scene.num_robots
-    episode = infos[next(iter(infos))]["episode"]
+    episode = infos[next(iter(infos))]["episode_metrics"]
     assert set(episode) >= EPISODE_KEYS
-    assert all(info["episode"] == episode for info in infos.values())
+    assert all(info["episode_metrics"] == episode for info in infos.values())
     assert episode == env.episode_metrics()
     assert episode["success"] and episode["stuck"] == 0
     assert episode["collisions"] == {"robot": 0, "static": 0, "dynamic": 0}
@@ -804,7 +804,7 @@ def test_zero_actions_until_truncation() -> None:
         assert all(r == pytest.approx(-PENALTY_TIME) for r in rewards.values())
     assert not env.agents
     n = env.scene.num_robots
-    episode = infos["robot_0"]["episode"]
+    episode = infos["robot_0"]["episode_metrics"]
     assert set(episode) >= EPISODE_KEYS
     assert episode["stuck"] == n and not episode["success"]
     assert episode["completion_time"] == [None] * n

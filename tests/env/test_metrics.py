@@ -42,7 +42,7 @@ def test_env_metrics_have_exactly_the_table_keys_in_order() -> None:
     assert tuple(env.episode_metrics()) == EPISODE_METRICS
     while env.agents:
         _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
-    assert tuple(infos["robot_0"]["episode"]) == EPISODE_METRICS
+    assert tuple(infos["robot_0"]["episode_metrics"]) == EPISODE_METRICS
 
 
 def test_row_values_of_env_metrics_have_the_table_keys_in_order() -> None:

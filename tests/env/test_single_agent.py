@@ -75,12 +75,12 @@ def test_episode_ends_when_learner_finishes(learner: int) -> None:
         if terminated:
             break
         assert not truncated
-        assert "episode" not in info
+        assert "episode_metrics" not in info
     assert terminated, "the learner never finished"
     assert not truncated
     assert steps < env.parallel.max_cycles
     assert bool(env.parallel.world.task_state.done[learner])
-    episode = info["episode"]
+    episode = info["episode_metrics"]
     assert episode["completion_time"][learner] == pytest.approx(
         steps * env.parallel.scene.time_step
     )
@@ -95,8 +95,8 @@ def test_episode_truncates_at_max_cycles() -> None:
         _, _, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
         assert not terminated
         assert truncated == (step == 12)
-    assert info["episode"]["stuck"] >= 1
-    assert info["episode"]["completion_time"][3] is None
+    assert info["episode_metrics"]["stuck"] >= 1
+    assert info["episode_metrics"]["completion_time"][3] is None
     obs, _ = env.reset(seed=1)  # a new episode starts cleanly
     assert env.observation_space.contains(obs)
 
