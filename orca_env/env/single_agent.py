@@ -87,7 +87,8 @@ class SingleAgentOrcaEnv(gymnasium.Env):
             info[EPISODE_METRICS_KEY] = self.parallel.episode_metrics()
         return obs[self.learner], rewards[self.learner], terminated, truncated, info
 
-    def render(self) -> NDArray[np.uint8] | None:
+    def render(self) -> Any:  # Gymnasium types it as its own RenderFrame
+        """The parallel env's frame: (H, W, 3) uint8 in ``rgb_array`` mode, else None."""
         return self.parallel.render()
 
     def close(self) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import data_equivalence, data_shares_objects
+from gymnasium.utils.env_checker import data_equivalence
 from numpy.typing import NDArray
 from scipy import stats
 
@@ -748,7 +748,21 @@ def test_infos_of_different_calls_share_no_arrays() -> None:
     env = orca_env.parallel_env("scene3")
     _, first = env.reset(seed=0)
     _, _, _, _, second = env.step(zeros(env))
-    assert not data_shares_objects(first, second)
+    assert not shares_objects(first, second)
+
+
+def shares_objects(a: Any, b: Any) -> bool:
+    """Whether a mutable part (dict, list, array) of ``a`` is the very object of one in ``b``."""
+
+    def parts(x: Any) -> list[Any]:
+        if isinstance(x, dict):
+            return [x, *(p for v in x.values() for p in parts(v))]
+        if isinstance(x, (list, tuple)):
+            return [*([x] if isinstance(x, list) else []), *(p for v in x for p in parts(v))]
+        return [x] if isinstance(x, np.ndarray) else []
+
+    seen = {id(p) for p in parts(b)}
+    return any(id(p) in seen for p in parts(a))
 
 
 # -- episode metrics ----------------------------------------------------------------------
