@@ -14,12 +14,19 @@ from baselines.oracle import OrcaOraclePolicy
 from baselines.orca import OrcaPolicy
 from baselines.orca_cvkf import OrcaCVKalmanPolicy
 from baselines.orca_kf import OrcaKalmanPolicy
-from baselines.registry import BUILTIN_POLICIES, ENTRY_POINT_GROUP, make_policy, policy_names
+from baselines.registry import (
+    BUILTIN_POLICIES,
+    ENTRY_POINT_GROUP,
+    PATH_POLICIES,
+    make_policy,
+    policy_names,
+)
 from baselines.rollout import run_episode
 
 __all__ = [
     "BUILTIN_POLICIES",
     "ENTRY_POINT_GROUP",
+    "PATH_POLICIES",
     "GreedyPolicy",
     "OrcaCVKalmanPolicy",
     "OrcaKalmanPolicy",

@@ -17,12 +17,14 @@ The entry point loads a Policy class (called with the keyword arguments of
 :func:`make_policy` and the spec's options) or a factory returning a Policy. A built-in name
 cannot be overridden: the built-in wins.
 
-The project's own learned policy is registered that way too (``residual =
-"training.policy:ResidualPolicy"`` in its ``pyproject.toml``; it needs the ``[train]`` extra):
-``residual`` is the model the project ships, ``residual:PATH`` a saved model (loading one runs
-pickle, so only trusted files). For ``residual`` everything after the colon is the path (its
-option ``path``): it takes no other options. It is not among :func:`policy_names`, the
-policies of a run over "every policy", since it needs torch and a model file.
+The project's own learned policies are registered that way too, in its ``pyproject.toml``:
+``residual = "training.policy:ResidualPolicy"`` (the ``[train]`` extra): ``residual`` is the
+model the project ships, ``residual:PATH`` a saved model; ``rllib =
+"training.rllib_policy:RLlibPolicy"`` (the ``[ray]`` extra): ``rllib:PATH`` an RLlib checkpoint
+(loading either runs pickle, so only trusted files). These are the policies of
+:data:`PATH_POLICIES`: everything after the colon is the path (their option ``path``), and they
+take no other options. They are not among :func:`policy_names`, the policies of a run over
+"every policy", since they need their extra and a model file.
 """
 
 from __future__ import annotations
@@ -68,12 +70,17 @@ def _registered() -> dict[str, EntryPoint]:
 RESIDUAL = "residual"
 """Name of the learned residual family: ``residual`` or ``residual:PATH``."""
 
+PATH_POLICIES: dict[str, str] = {RESIDUAL: "[train]", "rllib": "[ray]"}
+"""name -> the extra it needs, of the policies whose spec is ``NAME:PATH`` (everything after
+the colon is a model path, the option ``path``): the learned ones, registered by the
+project's entry points and left out of :func:`policy_names`."""
+
 
 def policy_names() -> list[str]:
     """Built-in names (in their fixed order), then registered ones, sorted: the policies of a
-    run over every policy. ``residual`` is left out (it needs the ``[train]`` extra and a
-    model); it is found by name like any registered policy."""
-    extra = sorted(set(_registered()) - set(BUILTIN_POLICIES) - {RESIDUAL})
+    run over every policy. The policies of :data:`PATH_POLICIES` are left out (they need an
+    extra and a model); they are found by name like any registered policy."""
+    extra = sorted(set(_registered()) - set(BUILTIN_POLICIES) - set(PATH_POLICIES))
     return [*BUILTIN_POLICIES, *extra]
 
 
@@ -84,6 +91,11 @@ SPEC_FORM = "NAME or NAME:key=value[,key=value...]"
 def is_residual(name: str) -> bool:
     """Whether ``name`` names a learned residual (``residual`` or ``residual:PATH``)."""
     return name == RESIDUAL or name.startswith(RESIDUAL + ":")
+
+
+def takes_path(spec: str) -> bool:
+    """Whether ``spec`` names a policy of :data:`PATH_POLICIES` (``NAME`` or ``NAME:PATH``)."""
+    return spec.partition(":")[0] in PATH_POLICIES
 
 
 def _parse_value(text: str) -> Any:
@@ -102,8 +114,9 @@ def parse_policy_spec(spec: str) -> tuple[str, dict[str, Any]]:
     """``(NAME, options)`` of a spec ``NAME`` or ``NAME:key=value[,key=value...]``.
 
     Values: ``true`` / ``false`` (any case) -> bool, else an int, else a float, else the
-    string (spaces around keys and values are dropped). For ``residual`` everything after the
-    colon is a model path: ``residual:PATH`` -> ``("residual", {"path": "PATH"})``. Whether
+    string (spaces around keys and values are dropped). For a policy of :data:`PATH_POLICIES`
+    everything after the colon is a model path: ``residual:PATH`` -> ``("residual", {"path":
+    "PATH"})``, ``rllib:PATH`` -> ``("rllib", {"path": "PATH"})``. Whether
     NAME is a known policy is not checked here.
 
     Raises:
@@ -113,7 +126,7 @@ def parse_policy_spec(spec: str) -> tuple[str, dict[str, Any]]:
     name, colon, rest = spec.partition(":")
     if not name:
         raise ValueError(f"policy spec {spec!r}: no policy name (the form is {SPEC_FORM})")
-    if name == RESIDUAL:
+    if name in PATH_POLICIES:
         return name, ({"path": rest} if rest else {})
     if not colon:
         return name, {}
@@ -156,17 +169,17 @@ def format_policy_spec(name: str, options: dict[str, Any] | None = None) -> str:
     """The spec of policy ``name`` with ``options``: the inverse of :func:`parse_policy_spec`.
 
     Raises:
-        ValueError: a value a spec cannot hold (e.g. a string with ``,``), or a ``residual``
-            option other than ``path``.
+        ValueError: a value a spec cannot hold (e.g. a string with ``,``), or an option other
+            than ``path`` of a policy of :data:`PATH_POLICIES`.
     """
     options = dict(options or {})
-    if name == RESIDUAL:
+    if name in PATH_POLICIES:
         if set(options) - {"path"}:
             raise ValueError(
-                f"policy {RESIDUAL!r} takes no options in a spec (only {RESIDUAL}:PATH), got "
+                f"policy {name!r} takes no options in a spec (only {name}:PATH), got "
                 f"{sorted(set(options) - {'path'})}"
             )
-        return f"{RESIDUAL}:{options['path']}" if options.get("path") else RESIDUAL
+        return f"{name}:{options['path']}" if options.get("path") else name
     if not options:
         return name
     return name + ":" + ",".join(f"{k}={_format_value(k, v)}" for k, v in options.items())
@@ -178,13 +191,13 @@ def with_policy_options(spec: str, **options: Any) -> str:
 
     Raises:
         ValueError: an unknown policy, or an option its constructor does not take (the
-            message lists those it does; a ``residual`` takes none).
+            message lists those it does; a policy of :data:`PATH_POLICIES` takes none).
     """
     name, current = parse_policy_spec(spec)
-    if name == RESIDUAL and options:
+    if name in PATH_POLICIES and options:
         raise ValueError(
-            f"policy spec {spec!r}: {RESIDUAL!r} takes no option {sorted(options)[0]!r} "
-            f"(everything after '{RESIDUAL}:' is a model path)"
+            f"policy spec {spec!r}: {name!r} takes no option {sorted(options)[0]!r} "
+            f"(everything after '{name}:' is a model path)"
         )
     merged = {**current, **options}
     result = format_policy_spec(name, merged)
@@ -194,15 +207,15 @@ def with_policy_options(spec: str, **options: Any) -> str:
 
 def is_policy_name(name: str) -> bool:
     """Whether ``make_policy(name)`` can find the policy: ``name`` is a spec whose NAME is
-    known (a residual's file and the spec's options are checked by :func:`make_policy`)."""
-    return is_residual(name) or name.partition(":")[0] in policy_names()
+    known (a model file and the spec's options are checked by :func:`make_policy`)."""
+    return takes_path(name) or name.partition(":")[0] in policy_names()
 
 
 def _unknown(name: str, spec: str) -> ValueError:
     where = "" if spec == name else f" (in spec {spec!r})"
     return ValueError(
         f"unknown policy {name!r}{where}; valid policies: {policy_names()} "
-        f"(and {RESIDUAL}[:PATH], a trained residual)"
+        f"(and the trained models {', '.join(f'{n}:PATH' for n in PATH_POLICIES)})"
     )
 
 
@@ -211,15 +224,17 @@ def _entry_point(name: str, spec: str) -> EntryPoint:
 
     Raises:
         ValueError: an unknown name (the message lists the valid ones).
-        ImportError: ``residual`` when the distribution that registers it is not installed.
+        ImportError: a policy of :data:`PATH_POLICIES` when the distribution that registers
+            it is not installed (the message names its extra).
     """
     registered = _registered()
     if name in registered:
         return registered[name]
-    if name == RESIDUAL:
+    if name in PATH_POLICIES:
+        extra = PATH_POLICIES[name]
         raise ImportError(
-            f"policy {spec!r}: no entry point {RESIDUAL!r} in group {ENTRY_POINT_GROUP!r}; "
-            "install orca-env with its [train] extra (pip install -e '.[train]')"
+            f"policy {spec!r}: no entry point {name!r} in group {ENTRY_POINT_GROUP!r}; "
+            f"install orca-env with its {extra} extra (pip install -e '.{extra}')"
         )
     raise _unknown(name, spec)
 
@@ -227,7 +242,8 @@ def _entry_point(name: str, spec: str) -> EntryPoint:
 def policy_class(spec: str) -> Any:
     """What builds the policy of ``spec``, not called: the class of a built-in, or the loaded
     target of an entry point (a class or a factory; for ``residual[:PATH]``,
-    ``training.policy.ResidualPolicy``). Nothing is built and no model is loaded.
+    ``training.policy.ResidualPolicy``, for ``rllib:PATH``, ``training.rllib_policy.RLlibPolicy``).
+    Nothing is built and no model is loaded.
 
     Raises:
         ValueError: a malformed spec or an unknown name (the message lists the valid ones).
@@ -282,11 +298,11 @@ def reads_true_state(spec: str) -> bool:
 
 def _build(spec: str, target: Any, options: dict[str, Any], kwargs: dict[str, Any]) -> Any:
     """``target(**options, **kwargs)``; a ValueError names the spec when it has key=value
-    options (a ``residual:PATH``'s errors name the file themselves)."""
+    options (a ``NAME:PATH``'s errors name the file themselves)."""
     try:
         return target(**options, **kwargs)
     except ValueError as err:
-        if not options or is_residual(spec):
+        if not options or takes_path(spec):
             raise
         raise ValueError(f"policy spec {spec!r}: {err}") from err
 
@@ -295,10 +311,12 @@ def make_policy(spec: str, **kwargs: Any) -> Policy:
     """A new policy of ``spec`` (``NAME`` or ``NAME:key=value[,...]``): the spec's options and
     ``kwargs`` go to its constructor as keyword arguments.
 
-    ``residual:PATH`` loads the saved residual at PATH, ``residual`` the shipped one.
+    ``residual:PATH`` loads the saved residual at PATH, ``residual`` the shipped one,
+    ``rllib:PATH`` the RLlib checkpoint at PATH.
 
     Raises:
-        ImportError: a policy whose extra is missing (``residual`` without ``[train]``).
+        ImportError: a policy whose extra is missing (``residual`` without ``[train]``,
+            ``rllib`` without ``[ray]``).
         ValueError: a malformed spec, an unknown name (the message lists the valid ones), a
             spec option the constructor does not take (the message lists those it does), a
             value it rejects, or an option given both in the spec and in ``kwargs``.

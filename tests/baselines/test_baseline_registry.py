@@ -20,6 +20,7 @@ from baselines import (
 )
 from baselines.orca import OrcaPolicy
 from baselines.registry import (
+    PATH_POLICIES,
     format_policy_spec,
     is_policy_name,
     parse_policy_spec,
@@ -97,6 +98,8 @@ def test_entry_point_policies_show_up(tmp_path: Path, monkeypatch: pytest.Monkey
     monkeypatch.delitem(sys.modules, module, raising=False)
     names = policy_names()
     assert names[: len(CONTRACT)] == CONTRACT
+    # The project's own path-taking policies (residual, rllib) are registered, but not listed.
+    assert set(PATH_POLICIES) <= {ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)}
     assert names[len(CONTRACT) :] == ["not_a_policy", "slow_factory", "slow_greedy"]
     policy = make_policy("slow_greedy", factor=2.0)
     assert isinstance(policy, Policy) and policy.factor == 2.0
@@ -108,17 +111,28 @@ def test_entry_point_policies_show_up(tmp_path: Path, monkeypatch: pytest.Monkey
         make_policy("missing")
 
 
-def test_residual_comes_through_its_entry_point(monkeypatch: pytest.MonkeyPatch) -> None:
-    """``residual`` is registered by the project's own entry point, not named in the registry;
-    a run over every policy leaves it out (it needs torch and a model file)."""
+@pytest.mark.parametrize(
+    ("name", "target", "extra"),
+    [
+        ("residual", "training.policy:ResidualPolicy", "[train]"),
+        ("rllib", "training.rllib_policy:RLlibPolicy", "[ray]"),
+    ],
+)
+def test_path_policies_come_through_their_entry_points(
+    monkeypatch: pytest.MonkeyPatch, name: str, target: str, extra: str
+) -> None:
+    """``residual`` and ``rllib`` are registered by the project's own entry points, not named
+    in the registry; a run over every policy leaves them out (they need an extra and a model
+    file)."""
+    assert PATH_POLICIES[name] == extra
     registered = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
-    assert registered.get("residual") == "training.policy:ResidualPolicy"
-    assert "residual" not in policy_names() and is_policy_name("residual")
+    assert registered.get(name) == target
+    assert name not in policy_names() and is_policy_name(f"{name}:some/model")
     monkeypatch.setattr(registry, "_registered", dict)  # as if orca-env were not installed
-    for spec in ("residual", "residual:some/model"):
-        with pytest.raises(ImportError, match=r"\[train\] extra"):
+    for spec in (name, f"{name}:some/model"):
+        with pytest.raises(ImportError, match=re.escape(f"{extra} extra")):
             make_policy(spec)
-        with pytest.raises(ImportError, match=r"\[train\] extra"):
+        with pytest.raises(ImportError, match=re.escape(f"{extra} extra")):
             policy_class(spec)
 
 
@@ -135,6 +149,7 @@ def test_residual_comes_through_its_entry_point(monkeypatch: pytest.MonkeyPatch)
          ("x", {"a": -3, "b": 0.001, "c": "abc", "d": "two words"})),
         ("residual", ("residual", {})),
         ("residual:models/a,b=c:d.zip", ("residual", {"path": "models/a,b=c:d.zip"})),
+        ("rllib:runs/a,b=c:d/checkpoint", ("rllib", {"path": "runs/a,b=c:d/checkpoint"})),
     ],
 )  # fmt: skip
 def test_parse_policy_spec(spec: str, expected: tuple) -> None:
@@ -233,9 +248,14 @@ def test_options_and_with_policy_options() -> None:
     spec = "orca_cvkf:margin_sigmas=0.5,margin=0.02"
     assert format_policy_spec(*parse_policy_spec(spec)) == spec
     assert format_policy_spec("residual", {"path": "a/b"}) == "residual:a/b"
+    assert format_policy_spec("rllib", {"path": "a/b"}) == "rllib:a/b"
     with pytest.raises(ValueError, match="'greedy' has no option 'margin'"):
         with_policy_options("greedy", margin=0.1)
     with pytest.raises(ValueError, match="'residual' takes no option 'margin'"):
         with_policy_options("residual:some/model", margin=0.1)
+    with pytest.raises(ValueError, match="'rllib' takes no option 'margin'"):
+        with_policy_options("rllib:some/checkpoint", margin=0.1)
+    with pytest.raises(ValueError, match="'rllib' takes no options in a spec"):
+        format_policy_spec("rllib", {"path": "a", "margin": 1})
     with pytest.raises(ValueError, match="cannot be written"):
         format_policy_spec("orca", {"margin": "a,b"})
