@@ -19,6 +19,9 @@ from baselines.rollout import run_episode
 from orca_env.bench import bench
 from training.residual_env import ResidualConfig, ResidualParallelEnv
 
+# RLlib registers its env wrapper with Gymnasium again for each algorithm it builds.
+pytestmark = pytest.mark.filterwarnings("ignore:.*Overriding environment rllib-multi-agent-env")
+
 OPTIONS = {"num_robots": 2, "max_cycles": 40}
 TINY = {"train_batch_size": 200, "minibatch_size": 100, "epochs": 2}
 
