@@ -119,7 +119,12 @@ class RLlibPolicy:
     name: ClassVar[str] = "rllib"
     needs_true_state: ClassVar[bool] = False
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path | None = None) -> None:
+        if path is None or not str(path):
+            raise ValueError(
+                "policy 'rllib' needs a checkpoint: rllib:PATH (OUT/checkpoint, written by "
+                "python -m training.rllib_train --out OUT)"
+            )
         self.path = Path(path)
         self.module, self.metadata = load_rllib(self.path)
         residual = self.metadata["residual"]
