@@ -2,14 +2,17 @@
 
 Episode seeds derive from the bench seed S and the episode index k only (``SeedSequence([S,
 k])``), so every policy meets the same episodes (a paired comparison) and the rows do not depend
-on how many worker processes ran them: results are put back in submission order.
+on how many worker processes ran them: results are put back in submission order. The episodes
+run in this process, in worker processes (``workers``), or as Ray tasks on a local Ray instance
+or a cluster (``backend="ray"``, docs/benchmark.md), with the same rows.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,6 +27,10 @@ from orca_env.env.parallel import parallel_env
 from orca_env.reporting import format_markdown as format_markdown  # re-exported
 from orca_env.scenes import load_scene
 from orca_env.scenes.options import SCENE_OPTIONS  # the environment options a bench may set
+
+BACKENDS = ("local", "ray")
+"""Where :func:`bench` and :func:`sweep` run episodes: ``local`` (this process, or ``workers``
+processes) or ``ray`` (one Ray task per episode, on a local Ray instance or a cluster)."""
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -93,18 +100,29 @@ def bench(
     workers: int = 1,
     options: dict[str, Any] | None = None,
     progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Every scene x policy pair over ``episodes`` episodes; one row per pair (see summarize).
 
     ``policies`` are specs (``NAME`` or ``NAME:key=value[,...]``); a row's ``policy`` is the
     whole spec, so two variants of one policy are two rows.
 
+    ``backend="ray"`` runs every episode as a Ray task, with the same rows as ``"local"``
+    whatever the number of Ray workers. An already initialised Ray is used as is; else
+    ``ray.init(address=address)`` connects to a cluster (``"auto"``, ``"ray://HOST:10001"``,
+    ``"HOST:PORT"``), or without ``address`` a local Ray instance of ``workers`` CPUs starts,
+    and is shut down when the bench ends.
+
     Raises:
         ValueError: ``episodes`` or ``workers`` below 1, a negative ``seed``, an unknown scene
-            or policy, a malformed spec or an option the policy does not take, before any
-            episode runs.
+            or policy, a malformed spec or an option the policy does not take, an unknown
+            backend or an ``address`` without ``backend="ray"``, before any episode runs.
+        ImportError: ``backend="ray"`` without Ray installed (the ``[ray]`` extra).
+        ConnectionError: no Ray cluster answers at ``address``.
     """
     check_counts(episodes=episodes, workers=workers, seed=seed)
+    check_backend(backend, address)
     opts = dict(options or {})
     for spec in policies:
         make_policy(spec)  # unknown names and bad options fail here, before any work
@@ -116,7 +134,8 @@ def bench(
         for p in policies
         for k in range(episodes)
     ]
-    results = _run_all(jobs, workers, progress)
+    with ray_session(backend, address, workers):
+        results = _run_all(jobs, workers, progress, backend)
     rows, i = [], 0
     for s in scenes:
         for p in policies:
@@ -132,6 +151,76 @@ def check_counts(**counts: int) -> None:
         low = 0 if name == "seed" else 1
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def check_backend(backend: str, address: str | None) -> None:
+    """ValueError on a backend not in :data:`BACKENDS`, or an ``address`` without ``ray``."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"an address ({address!r}) needs backend 'ray'")
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError as err:
+        raise ImportError(
+            f"backend 'ray' needs Ray ({err}): pip install 'orca-env[ray]' "
+            "(with -c requirements/constraints.txt for the tested versions)"
+        ) from None
+    return ray
+
+
+@contextlib.contextmanager
+def ray_session(backend: str, address: str | None, workers: int) -> Iterator[None]:
+    """Ray initialised for the block when ``backend`` is ``"ray"`` (else nothing happens).
+
+    An initialised Ray is used as is. Otherwise ``ray.init(address=address)`` (a cluster) or,
+    with no ``address``, a local instance of ``workers`` CPUs; what the block started it shuts
+    down at the end.
+
+    Raises:
+        ImportError: Ray is not installed.
+        ConnectionError: no Ray cluster answers at ``address``.
+    """
+    if backend != "ray":
+        yield
+        return
+    ray = _import_ray()
+    if ray.is_initialized():
+        yield
+        return
+    import logging
+
+    if address is not None:
+        _check_reachable(address)
+    try:
+        if address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, logging_level=logging.WARNING)
+        else:
+            ray.init(address=address, logging_level=logging.WARNING)
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        where = "a local Ray instance" if address is None else f"the Ray cluster at {address!r}"
+        raise ConnectionError(f"cannot start or reach {where}: {err}") from None
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+def _check_reachable(address: str) -> None:
+    """ConnectionError, within seconds, when nothing listens at a ``[ray://]HOST:PORT`` address
+    (Ray itself retries for minutes); ``auto`` and other forms are left to Ray."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=5).close()
+    except OSError as err:
+        raise ConnectionError(f"cannot reach the Ray cluster at {address!r}: {err}") from None
 
 
 def to_json(value: Any) -> str:
@@ -151,12 +240,16 @@ def _no_infinities(value: Any) -> Any:
     return value
 
 
-def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[str, Any]]:
+def _run_all(
+    jobs: list[EpisodeJob], workers: int, progress: bool, backend: str = "local"
+) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     workers = min(workers, len(jobs))  # no idle processes
     bar = tqdm(total=len(jobs), desc="episodes", unit="ep", disable=not progress, leave=False)
     try:
+        if backend == "ray":
+            return _run_on_ray(jobs, bar.update)
         if workers <= 1:
             results = []
             for job in jobs:
@@ -171,6 +264,22 @@ def _run_all(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[dict[
             return results
     finally:
         bar.close()
+
+
+def _run_on_ray(jobs: list[EpisodeJob], advance: Any) -> list[dict[str, Any]]:
+    """One Ray task per job (Ray initialised); results in submission order, ``advance()``
+    called as each task finishes."""
+    ray = _import_ray()
+    task = ray.remote(num_cpus=1)(run_episode)
+    pending = [task.remote(job) for job in jobs]
+    position = {ref: i for i, ref in enumerate(pending)}
+    results: list[dict[str, Any]] = [{} for _ in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            results[position[ref]] = ray.get(ref)
+            advance()
+    return results
 
 
 SWEEP_PARAMETERS = {
@@ -191,22 +300,27 @@ def sweep(
     workers: int = 1,
     progress: bool = True,
     options: dict[str, Any] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Bench rows of ``scene`` for every value of ``parameter`` (each row gains ``parameter``
     and ``value``). ``obstacle_speed_ratio`` is the dynamic obstacles' speed in units of the
     robots' max speed; ``noise_std`` is in metres; ``margin`` (m) is set (or replaced) in
     every policy spec's options (``orca`` runs as ``orca:margin=VALUE``), and the rows keep
     the spec as given, one line per policy in :func:`plot_sweep`. ``options`` are environment
-    options for every run (the swept one wins).
+    options for every run (the swept one wins). ``backend`` and ``address`` are as for
+    :func:`bench` (one Ray session serves every value).
 
     Raises:
-        ValueError: an unknown parameter, scene or policy, a bad count (see :func:`bench`), a
-            value the parameter cannot take (e.g. a negative noise), or (``margin``) a policy
-            that takes no ``margin`` option, before any episode runs.
+        ValueError: an unknown parameter, scene or policy, a bad count or backend (see
+            :func:`bench`), a value the parameter cannot take (e.g. a negative noise), or
+            (``margin``) a policy that takes no ``margin`` option, before any episode runs.
+        ImportError, ConnectionError: as for :func:`bench`.
     """
     if parameter not in SWEEP_PARAMETERS:
         raise ValueError(f"parameter must be one of {sorted(SWEEP_PARAMETERS)}, got {parameter!r}")
     check_counts(episodes=episodes, workers=workers, seed=seed)
+    check_backend(backend, address)
     if not values:
         raise ValueError(f"sweep over {parameter}: no values")
     for value in values:
@@ -237,10 +351,13 @@ def sweep(
             raise ValueError(f"sweep over {parameter}, value {value:g}: {err}") from None
         runs.append(run_options)
     rows = []
-    for value, specs, run_options in zip(values, variants, runs, strict=True):
-        found = bench([scene], specs, episodes, seed, workers, run_options, progress)
-        for spec, row in zip(given, found, strict=True):
-            rows.append({**row, "policy": spec, "parameter": parameter, "value": float(value)})
+    with ray_session(backend, address, workers):
+        for value, specs, run_options in zip(values, variants, runs, strict=True):
+            found = bench(
+                [scene], specs, episodes, seed, workers, run_options, progress, backend=backend
+            )
+            for spec, row in zip(given, found, strict=True):
+                rows.append({**row, "policy": spec, "parameter": parameter, "value": float(value)})
     return rows
 
 

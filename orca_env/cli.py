@@ -30,6 +30,7 @@ from baselines.registry import (
 from orca_env import __version__, reporting
 from orca_env import bench as benchmark  # runs go through the module: one place to patch them
 from orca_env.bench import (
+    BACKENDS,
     SWEEP_METRICS,
     SWEEP_PARAMETERS,
     EpisodeJob,
@@ -313,6 +314,27 @@ def _add_scene_options(parser: argparse.ArgumentParser) -> None:
             )
 
 
+def _add_backend_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--backend",
+        choices=list(BACKENDS),
+        default="local",
+        help="where episodes run: local (this process, or --workers processes) or ray (one Ray "
+        "task per episode, same JSON; needs the [ray] extra)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the Ray cluster (auto, HOST:PORT, ray://HOST:10001); without "
+        "it a local Ray instance of --workers CPUs starts",
+    )
+
+
+def _check_backend(args: argparse.Namespace) -> None:
+    if args.address is not None and args.backend != "ray":
+        raise CliError("--address needs --backend ray")
+
+
 def _check_names(scenes: list[str], policies: list[str], options: dict | None = None) -> None:
     """CliError on a scene that does not load (an unknown name, a missing file or folder, a bad
     field, or a bad option in ``options``), or an unknown policy, a malformed policy spec or an
@@ -369,6 +391,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     scenes = args.scenes or list(PAPER_SCENES)
     policies = args.policies or policy_names()
     options = _scene_options(args)
+    _check_backend(args)
     _check_names(scenes, policies, options)
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
@@ -380,6 +403,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         workers=args.workers,
         options=options,
         progress=not args.no_progress,
+        backend=args.backend,
+        address=args.address,
     )
     table = reporting.format_markdown(rows)
     print(table)
@@ -436,6 +461,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         takes = {p: policy_options(p) for p in policy_names()}  # None: takes any option
         policies = [p for p, options in takes.items() if options is None or "margin" in options]
     policies = policies or policy_names()
+    _check_backend(args)
     _check_names([args.scene], policies)
     if args.parameter == "margin":
         for policy in policies:
@@ -454,6 +480,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         seed=args.seed,
         workers=args.workers,
         progress=not args.no_progress,
+        backend=args.backend,
+        address=args.address,
     )
     print(reporting.format_sweep(rows, args.parameter))
     if json_out is not None:
@@ -527,6 +555,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the table as markdown here; missing folders are made before the run",
     )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_backend_options(bench_cmd)
     _add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
 
@@ -577,6 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the rate the figure draws",
     )
     sweep_cmd.add_argument("--no-progress", action="store_true")
+    _add_backend_options(sweep_cmd)
     sweep_cmd.set_defaults(func=_cmd_sweep)
 
     perf = sub.add_parser("perf", help="solver milliseconds per step against pyrvo (RVO2)")

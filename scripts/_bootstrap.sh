@@ -1,6 +1,6 @@
 # Sourced by scripts/main and scripts/test: make the virtual environment and install the pinned
 # dependencies once (again only when pyproject.toml or the constraints change).
-# Usage: source scripts/_bootstrap.sh EXTRAS   (EXTRAS: "" for the package alone, or e.g. "dev,train")
+# Usage: source scripts/_bootstrap.sh EXTRAS   (EXTRAS: "" for the package alone, or e.g. "dev,train,ray")
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"

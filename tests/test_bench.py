@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import textwrap
 from pathlib import Path
 
@@ -513,3 +514,34 @@ def test_cli_sweep_over_margin_defaults_to_policies_with_a_margin(
     (policies,) = seen
     assert {"orca", "orca_kf", "orca_cvkf"} <= set(policies)
     assert "greedy" not in policies and "apf" not in policies
+
+
+@pytest.mark.parametrize(
+    ("backend", "address", "message"),
+    [
+        ("dask", None, "backend must be one of ['local', 'ray'], got 'dask'"),
+        ("local", "auto", "an address ('auto') needs backend 'ray'"),
+    ],
+)
+def test_a_bad_backend_fails_before_any_episode(
+    backend: str, address: str | None, message: str
+) -> None:
+    from orca_env.bench import sweep
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        bench(["scene1"], ["orca"], 1, options=SMALL, backend=backend, address=address)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        sweep("scene1", ["orca"], "noise_std", [0.0], 1, backend=backend, address=address)
+
+
+def test_the_local_bench_does_not_import_ray() -> None:
+    """Ray is imported only when ``backend="ray"`` asks for it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from orca_env.bench import bench, sweep; "
+        "bench(['scene1'], ['orca'], 1, options={'num_robots': 2, 'max_cycles': 5}, "
+        "progress=False); assert 'ray' not in sys.modules, 'ray was imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)

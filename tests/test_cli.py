@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import sys
 from pathlib import Path
 
 import pytest
@@ -65,6 +66,8 @@ ARGPARSE = [
     (["perf-env", "--seed", "-1"], "--seed: must be an integer >= 0"),
     (["scenes", "--seed", "-1"], "--seed: must be an integer >= 0"),
     (["run", "scene1", "--policy", "orca", "--debug"], "unrecognized arguments: --debug"),
+    (["bench", "--backend", "dask"], "--backend: invalid choice: 'dask'"),
+    (["sweep", "--parameter", "noise_std", "--values", "0", "--backend", "x"], "--backend"),
 ]
 """Usage errors argparse reports (its usage, then ``orca-env CMD: error: argument ...``)."""
 
@@ -102,6 +105,9 @@ ONE_LINE = [
     (["perf", "--json", "{tmp}/folder.toml"], "--json {tmp}/folder.toml: is a directory"),
     (["perf-env", "--scene", "scene9"], "unknown scene 'scene9'"),
     (["bench", "--scenes", "scene2", "--num-robots", "5"], "has a fixed robot count"),
+    (["bench", "--scenes", "scene1", "--address", "auto"], "--address needs --backend ray"),
+    (["sweep", "--parameter", "noise_std", "--values", "0", "--address", "auto"],
+     "--address needs --backend ray"),
 ]  # fmt: skip
 """Errors ``orca-env`` reports itself: exactly one line, ``orca-env: ...``. ``{tmp}``: a folder
 with ``file.txt`` (a file), ``folder.toml`` and ``shot.png`` (folders), ``bad.toml`` and
@@ -124,6 +130,23 @@ def test_bad_inputs_are_one_line_errors_before_any_work(
     (line,) = error_lines(args, capsys)
     assert line.startswith("orca-env: ")
     assert message.replace("{tmp}", str(tmp_path)) in line
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["bench", "--scenes", "scene1", "--policies", "orca", "--backend", "ray"],
+        ["sweep", "--parameter", "noise_std", "--values", "0", "--policies", "orca",
+         "--backend", "ray", "--address", "auto"],
+    ],
+)  # fmt: skip
+def test_backend_ray_without_ray_names_the_extra(
+    args: list[str], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    (line,) = error_lines(args, capsys)
+    assert line.startswith("orca-env: backend 'ray' needs Ray (")
+    assert "pip install 'orca-env[ray]'" in line
 
 
 def test_missing_output_folders_are_made_before_the_run(
