@@ -20,11 +20,11 @@ from typing import Any
 
 from baselines.registry import (
     BUILTIN_POLICIES,
-    is_residual,
     make_policy,
     policy_class,
     policy_names,
     policy_options,
+    takes_path,
     with_policy_options,
 )
 from orca_env import __version__, reporting
@@ -349,7 +349,7 @@ def _check_names(scenes: list[str], policies: list[str], options: dict | None = 
                 raise CliError(str(err)) from err
     for policy in policies:
         try:
-            if is_residual(policy):
+            if takes_path(policy):
                 policy_class(policy)  # found; its model is loaded once, later
             else:
                 make_policy(policy)  # the spec's options and their values
