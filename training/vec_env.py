@@ -4,8 +4,8 @@ Parameter sharing: one policy acts for every robot. Slot ``k * N + j`` is robot
 ``possible_agents[j]`` of environment ``k`` (N robots per environment, all with the same
 spaces). Written here rather than taken from SuperSuit because robots leave an episode one by
 one (a robot that completes its task terminates while the others go on) and the learner must see
-each robot's own episode end (docs/design.md, SuperSuit; SuperSuit's route still works for users,
-with ``black_death_v3``, and is tested).
+each robot's own episode end (docs/design.md, SuperSuit). SuperSuit's route works for users with
+``black_death_v3`` over :class:`EpisodeEndForSuperSuit` (below), and is tested.
 
 Episode boundaries, per slot, in SB3's conventions:
 
@@ -40,6 +40,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.wrappers import BaseParallelWrapper
 from stable_baselines3.common.vec_env import VecEnv
 
 from orca_env.env.metrics import EPISODE_METRICS_KEY
@@ -216,3 +217,31 @@ class RobotSlotVecEnv(VecEnv):
     def get_images(self) -> Sequence[NDArray[np.uint8] | None]:
         frames = [env.render() for env in self.envs]
         return [frames[i // self.robots] for i in range(self.num_envs)]
+
+
+class EpisodeEndForSuperSuit(BaseParallelWrapper):
+    """A PettingZoo parallel env whose last step reports every robot still acting as terminated
+    *and* truncated, so that SuperSuit 3.11's ``black_death_v3`` sees the episode end.
+
+    SuperSuit 3.11 ends a ``black_death_v3`` episode only when every acting agent is both
+    terminated and truncated, which never happens here (a robot is one or the other), so the
+    route crashed at the first truncation (the next step went to an episode that had ended). Put
+    this wrapper under ``black_death_v3``::
+
+        venv = ss.concat_vec_envs_v1(
+            ss.pettingzoo_env_to_vec_env_v1(ss.black_death_v3(EpisodeEndForSuperSuit(env))),
+            1, base_class="stable_baselines3")
+
+    Steps before the last are the env's own. SuperSuit reports every slot's end as both
+    terminated and truncated anyway (its SB3 vector env does not bootstrap truncations): the
+    wrapper loses nothing that route kept. ``info`` of the last step is the env's.
+    """
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict, dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        if not self.env.agents:
+            terminations = dict.fromkeys(terminations, True)
+            truncations = dict.fromkeys(truncations, True)
+        return observations, rewards, terminations, truncations, infos

@@ -21,7 +21,7 @@ All entity positions are noisy measurements (no true state). Empty slots are zer
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -86,6 +86,26 @@ class Measurement(NamedTuple):
     def own_position(self) -> NDArray[np.float64]:
         """(2,) m, the robot's measured own position."""
         return self.positions[self.robot]
+
+    def as_arrays(self) -> dict[str, NDArray[Any]]:
+        """Every field as a numpy array under its own name: the (E, 2), (E,) and (2,) arrays as
+        they are, the scalars as 0-d arrays (``time``, ``max_speed``, ``radius``, ``time_step``
+        float64; ``robot``, ``num_robots`` int64). The ``info_format="arrays"`` infos."""
+        return {  # np.asarray passes the arrays through as they are (no copy)
+            name: np.asarray(value, _SCALAR_DTYPES.get(name))
+            for name, value in zip(self._fields, self, strict=True)
+        }
+
+
+_SCALAR_DTYPES: dict[str, type[np.generic]] = {
+    "time": np.float64,
+    "robot": np.int64,
+    "num_robots": np.int64,
+    "max_speed": np.float64,
+    "radius": np.float64,
+    "time_step": np.float64,
+}
+"""The dtype of each scalar field of :class:`Measurement` in :meth:`Measurement.as_arrays`."""
 
 
 def build_observations(

@@ -46,6 +46,7 @@ from orca_env.world.world import StepResult
 
 __all__ = [
     "DANGER_DISTANCE",
+    "INFO_FORMATS",
     "OPTIONS",
     "PENALTY_COLLISION",
     "PENALTY_TIME",
@@ -142,6 +143,10 @@ def check_reset_options(options: Any) -> None:
         )
 
 
+INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
+"""Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
+
+
 class _TaskSnapshot(NamedTuple):
     """The true state a step's outcome is measured against: (N, 2) positions and targets, m,
     and (N,) task phases and swept angles, before the step."""
@@ -173,7 +178,8 @@ class OrcaParallelEnv(ParallelEnv):
     ## Observation Space
     ``Box(-inf, inf, (D,), float32)`` per robot, D from :func:`observation_size`; the layout is in
     :mod:`orca_env.env.observations`. The raw measurements with entity ids and kinds are in
-    ``infos[agent]["measurement"]`` (a :class:`Measurement`), which the scripted baselines use.
+    ``infos[agent]["measurement"]`` (a :class:`Measurement`), which the scripted baselines use;
+    the ``info_format`` option gives them as plain arrays instead, or leaves them out.
     Actions for robots that already finished are ignored.
 
     ## Rewards
@@ -206,7 +212,21 @@ class OrcaParallelEnv(ParallelEnv):
     sizes. ``record_trajectory``: ``True`` (default) keeps every step of the episode for
     ``trajectory`` / ``dynamic_trajectory`` (at most ``max_cycles + 1`` frames, 16 bytes per
     entity and step), an int k >= 1 only the last k frames, ``False`` only the current one (the
-    renderer then draws no trails). Unknown options raise TypeError.
+    renderer then draws no trails). ``info_format``: what ``infos[agent]`` carries of the
+    measurement (ValueError for another value):
+
+    * ``"measurement"`` (default): ``infos[agent]["measurement"]``, a :class:`Measurement`, and
+      the episode metrics at the end;
+    * ``"arrays"``: the measurement's fields as numpy arrays under their own names
+      (:meth:`Measurement.as_arrays`: ``positions`` (E, 2), ``visible`` (E,), ``kinds`` (E,),
+      ``radii`` (E,), ``command``, ``pref_velocity``, ``target`` (2,), the scalars 0-d), the
+      same keys, shapes and dtypes at every step, and nothing else: no episode metrics (read
+      :meth:`episode_metrics`). For consumers that build a fixed spec of every info value from
+      the reset's infos (TorchRL's ``PettingZooWrapper``);
+    * ``"none"``: no measurement; ``infos[agent]`` is empty but for the episode metrics at the
+      end (the cheapest; TorchRL then reads no infos at all).
+
+    Unknown options raise TypeError.
 
     ``reset(seed=None, options=None)``: ``seed`` an int >= 0 (numpy integers too; not a bool);
     the env reads no reset ``options``, and any key raises ValueError (PettingZoo's signature
@@ -236,6 +256,7 @@ class OrcaParallelEnv(ParallelEnv):
         k_static: int = 4,
         history: int = 3,
         record_trajectory: bool | int = True,
+        info_format: str = "measurement",
         **scene_options: Any,
     ) -> None:
         unknown = sorted(set(scene_options) - set(SCENE_OPTIONS))
@@ -262,6 +283,11 @@ class OrcaParallelEnv(ParallelEnv):
                 f"record_trajectory must be True, False or an int >= 1 (frames kept), "
                 f"got {record_trajectory!r}"
             )
+        if not isinstance(info_format, str) or info_format not in INFO_FORMATS:
+            raise ValueError(
+                f"info_format must be one of {list(INFO_FORMATS)}, got {info_format!r}"
+            )
+        self.info_format = str(info_format)
         self.record_trajectory: bool | int = (
             bool(record_trajectory)
             if isinstance(record_trajectory, (bool, np.bool_))
@@ -430,7 +456,9 @@ class OrcaParallelEnv(ParallelEnv):
             k_nearest=self.k_nearest,
             k_static=self.k_static,
         )
-        obs, infos = {}, {}
+        obs: dict[str, NDArray[np.float32]] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        info_format = self.info_format
         measured, visible, commands = self._measured, self._visible, world.commands
         speeds, sizes = self._speed_list, self._radius_list
         # Fresh arrays per call: infos of different calls must not share memory.
@@ -439,23 +467,27 @@ class OrcaParallelEnv(ParallelEnv):
         for agent in agents:
             i = self.agent_name_mapping[agent]
             obs[agent] = obs_all[i]
-            infos[agent] = {
-                "measurement": Measurement(
-                    time=t,
-                    robot=i,
-                    num_robots=n,
-                    positions=measured[i],
-                    visible=visible[i],
-                    kinds=kinds,
-                    radii=radii,
-                    command=commands[i],
-                    pref_velocity=pref[i],
-                    target=target[i],
-                    max_speed=speeds[i],
-                    radius=sizes[i],
-                    time_step=dt,
-                )
-            }
+            if info_format == "none":
+                infos[agent] = {}
+                continue
+            measurement = Measurement(
+                time=t,
+                robot=i,
+                num_robots=n,
+                positions=measured[i],
+                visible=visible[i],
+                kinds=kinds,
+                radii=radii,
+                command=commands[i],
+                pref_velocity=pref[i],
+                target=target[i],
+                max_speed=speeds[i],
+                radius=sizes[i],
+                time_step=dt,
+            )
+            infos[agent] = (
+                measurement.as_arrays() if info_format == "arrays" else {"measurement": measurement}
+            )
         return obs, infos
 
     def _commands(self, actions: dict[str, Any]) -> NDArray[np.float64]:
@@ -518,7 +550,7 @@ class OrcaParallelEnv(ParallelEnv):
         terminations = {a: bool(done[self.agent_name_mapping[a]]) for a in acting}
         truncations = {a: truncate and not terminations[a] for a in acting}
         self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
-        if not self.agents:
+        if not self.agents and self.info_format != "arrays":
             summary = self.episode_metrics()
             for a in acting:
                 infos[a][EPISODE_METRICS_KEY] = summary

@@ -38,8 +38,9 @@ class SingleAgentOrcaEnv(gymnasium.Env):
     """Robot ``learner`` of a scene learns; the others run ORCA (see the module docstring).
 
     Spaces, rewards and the observation layout are those of :class:`OrcaParallelEnv` for that
-    robot; ``info`` is its ``infos`` entry. Arguments: ``scene``, ``learner`` (robot index, 0 by
-    default) and the options of :class:`OrcaParallelEnv`. The class-level ``metadata`` declares
+    robot; ``info`` is its ``infos`` entry, with the episode metrics when the learner's episode
+    ends (unless ``info_format="arrays"``). Arguments: ``scene``, ``learner`` (robot index, 0
+    by default) and the options of :class:`OrcaParallelEnv`. The class-level ``metadata`` declares
     the render modes (for ``gymnasium.make(..., render_mode=...)``); an instance's also has the
     scene's name and frame rate.
     """
@@ -83,7 +84,11 @@ class SingleAgentOrcaEnv(gymnasium.Env):
         obs, rewards, terms, truncs, infos = self.parallel.step(actions)
         info = infos[self.learner]
         terminated, truncated = terms[self.learner], truncs[self.learner]
-        if (terminated or truncated) and EPISODE_METRICS_KEY not in info:
+        if (
+            (terminated or truncated)
+            and self.parallel.info_format != "arrays"
+            and EPISODE_METRICS_KEY not in info
+        ):
             info[EPISODE_METRICS_KEY] = self.parallel.episode_metrics()
         return obs[self.learner], rewards[self.learner], terminated, truncated, info
 

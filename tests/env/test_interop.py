@@ -1,5 +1,6 @@
-"""What other RL stacks need of the env: infos without reserved keys, pickling at any time,
-render modes declared on the classes, the step budget in the Gymnasium registration."""
+"""What other RL stacks need of the env: infos without reserved keys (and, with ``info_format``,
+of plain arrays or without the measurement), pickling at any time, render modes declared on the
+classes, the step budget in the Gymnasium registration. The stacks themselves: test_stacks.py."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from gymnasium.wrappers import RecordEpisodeStatistics
 
 import orca_env
 from orca_env.env.metrics import EPISODE_METRICS_KEY
-from orca_env.env.parallel import CheckedParallelToAEC, OrcaParallelEnv
+from orca_env.env.observations import Measurement
+from orca_env.env.parallel import INFO_FORMATS, OPTIONS, CheckedParallelToAEC, OrcaParallelEnv
 from orca_env.env.single_agent import SingleAgentOrcaEnv
 from orca_env.scenes import load_scene
 
@@ -92,3 +94,56 @@ def test_gymnasium_registration_has_the_step_budget_and_render_modes() -> None:
     env.reset(seed=0)
     assert env.render().ndim == 3
     env.close()
+
+
+def _run_infos(info_format: str) -> tuple[list[dict], np.ndarray]:
+    """Every step's infos of robot_0 (reset included) under ``info_format``, and the trajectory."""
+    env = orca_env.parallel_env("random", num_robots=3, max_cycles=6, info_format=info_format)
+    _, infos = env.reset(seed=4)
+    seen = [infos["robot_0"]]
+    while env.agents:
+        _, _, _, _, infos = env.step(zero_actions(env))
+        seen.append(infos["robot_0"])
+    return seen, env.trajectory
+
+
+def test_array_infos_are_the_measurement_fields_with_fixed_keys_and_shapes() -> None:
+    objects, trajectory = _run_infos("measurement")
+    arrays, same_trajectory = _run_infos("arrays")
+    np.testing.assert_array_equal(same_trajectory, trajectory)  # infos change nothing else
+    assert set(objects[-1]) == {"measurement", EPISODE_METRICS_KEY}
+    first = arrays[0]
+    assert list(first) == list(Measurement._fields)
+    expected_shapes = {"positions": (3, 2), "visible": (3,), "kinds": (3,), "radii": (3,)}
+    expected_shapes |= {"command": (2,), "pref_velocity": (2,), "target": (2,)}
+    for info, objects_info in zip(arrays, objects, strict=True):
+        assert list(info) == list(first)  # the last step too: no episode metrics
+        for name, value in info.items():
+            assert isinstance(value, np.ndarray)
+            assert value.shape == expected_shapes.get(name, ())
+            assert value.dtype == first[name].dtype
+            np.testing.assert_array_equal(value, getattr(objects_info["measurement"], name))
+    assert first["visible"].dtype == bool and first["kinds"].dtype == np.int64
+    assert first["time"].dtype == np.float64 and first["robot"].dtype == np.int64
+
+
+def test_infos_without_measurement_keep_only_the_episode_metrics() -> None:
+    infos, _ = _run_infos("none")
+    assert all(info == {} for info in infos[:-1])
+    assert list(infos[-1]) == [EPISODE_METRICS_KEY]
+
+
+def test_single_agent_view_follows_the_info_format() -> None:
+    env = SingleAgentOrcaEnv("scene1", num_robots=2, max_cycles=2, info_format="arrays")
+    _, info = env.reset(seed=0)
+    keys = list(info)
+    for _ in range(2):
+        _, _, _, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+    assert truncated and list(info) == keys
+
+
+@pytest.mark.parametrize("value", ["array", "Arrays", None, 1, ["none"]])
+def test_info_format_is_checked(value: object) -> None:
+    assert "info_format" in OPTIONS and INFO_FORMATS == ("measurement", "arrays", "none")
+    with pytest.raises(ValueError, match="info_format must be one of"):
+        orca_env.parallel_env("scene1", info_format=value)

@@ -1,16 +1,19 @@
-"""The one-slot-per-robot VecEnv: shapes, resets, episode ends, seeding, SB3's own tools."""
+"""The one-slot-per-robot VecEnv: shapes, resets, episode ends, seeding, SB3's own tools
+(``VecMonitor`` and PPO's logging included); SuperSuit's route past truncations."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 import pytest
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.utils import check_for_correct_spaces
-from stable_baselines3.common.vec_env import VecCheckNan, VecNormalize
+from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor, VecNormalize
 
 from orca_env.env.parallel import parallel_env
 from training.residual_env import ResidualParallelEnv
-from training.vec_env import RobotSlotVecEnv
+from training.vec_env import EpisodeEndForSuperSuit, RobotSlotVecEnv
 
 
 def _venv(envs: int = 2, max_cycles: int = 40, seeds=None, residual: bool = True):
@@ -164,3 +167,83 @@ def test_nan_action_through_the_adapter_names_the_robot() -> None:
     actions[3] = np.nan
     with pytest.raises(ValueError, match="residual action of robot_3 is not finite"):
         venv.step(actions)
+
+
+def _finishing_venv(max_cycles: int = 100) -> RobotSlotVecEnv:
+    """3 robots of ``random`` on the residual's base: at episode seed 3 and zero corrections
+    they finish at steps 47, 53 and 58, so slots go inactive before the environment ends."""
+    return RobotSlotVecEnv(
+        [lambda: ResidualParallelEnv("random", num_robots=3, max_cycles=max_cycles)],
+        episode_seeds=lambda c: 3 + c,
+    )
+
+
+@pytest.mark.parametrize("monitor", [False, True], ids=["own_records", "VecMonitor"])
+def test_ppo_logs_episodes_over_it(monitor: bool, capsys: pytest.CaptureFixture[str]) -> None:
+    """SB3's ``dump_logs`` reads ``"r"`` of every episode record: the env's metrics, under their
+    own key, never reach its buffer (``KeyError: 'r'`` when they were under ``"episode"``, which
+    inactive slots carried at their environment's end)."""
+    venv = _finishing_venv()
+    model = PPO(
+        "MlpPolicy",
+        VecMonitor(venv) if monitor else venv,
+        n_steps=100,  # a rollout holds an episode's end (max_cycles 100)
+        batch_size=100,
+        n_epochs=1,
+        seed=0,
+        verbose=1,
+    )
+    model.learn(2 * 3 * 100)
+    assert "ep_rew_mean" in capsys.readouterr().out  # dump_logs ran over the records
+    assert len(model.ep_info_buffer) > 0
+    assert all(set(record) == {"r", "l", "t"} for record in model.ep_info_buffer)
+
+
+def test_own_episode_records_are_the_robots_episodes_only() -> None:
+    venv, monitored = _finishing_venv(), VecMonitor(_finishing_venv())
+    venv.reset()
+    monitored.reset()
+    records, monitored_records = [], []
+    for _ in range(60):  # past the first episode's end
+        _, _, _, infos = venv.step(np.zeros((3, 2), dtype=np.float32))
+        records += [info["episode"] for info in infos if "episode" in info]
+        _, _, _, infos = monitored.step(np.zeros((3, 2), dtype=np.float32))
+        monitored_records += [info["episode"] for info in infos if "episode" in info]
+    assert len(records) == 3 and all(record["l"] > 1 for record in records)
+    # VecMonitor counts an inactive slot's every step as a one-step episode of return 0.
+    assert sum(record["l"] == 1 for record in monitored_records) > 0
+    assert len(monitored_records) > len(records)
+
+
+def test_supersuit_route_runs_past_truncations_with_the_episode_end_wrapper() -> None:
+    ss = pytest.importorskip("supersuit", reason="SuperSuit is not installed ([dev] extra)")
+
+    def route(max_cycles: int) -> Any:
+        env = EpisodeEndForSuperSuit(parallel_env("random", num_robots=3, max_cycles=max_cycles))
+        venv = ss.pettingzoo_env_to_vec_env_v1(ss.black_death_v3(env))
+        return ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+
+    # Zero commands: nobody finishes, every end is a truncation (where SuperSuit 3.11 crashed).
+    venv = route(max_cycles=5)
+    venv.reset()
+    dones_at = [venv.step(np.zeros((3, 2), dtype=np.float32))[2].tolist() for _ in range(12)]
+    assert [step for step, dones in enumerate(dones_at, 1) if any(dones)] == [5, 10]
+    assert all(all(dones) for dones in dones_at[4::5])
+    # Heading for the targets: robots finish one by one, black_death_v3 keeps their slots
+    # (zero observation) until the environment ends, every slot with it.
+    venv = route(max_cycles=25)
+    obs = venv.reset()  # SuperSuit 3.11's vector env takes no seed
+    ends = 0
+    for _ in range(60):
+        norm = np.maximum(np.linalg.norm(obs[:, 0:2], axis=1, keepdims=True), 1e-9)
+        obs, _, dones, infos = venv.step(0.9 * obs[:, 0:2] / norm)
+        assert dones.all() or not dones.any()
+        if dones.all():
+            ends += 1
+            assert all("terminal_observation" in info for info in infos)
+    assert ends >= 2
+    # PPO through it, rollouts longer than an episode (no seed=: SuperSuit's ConcatVecEnv has
+    # no seed()).
+    model = PPO("MlpPolicy", route(max_cycles=10), n_steps=32, batch_size=96, n_epochs=1)
+    model.learn(3 * 32 * 2)
+    assert model.num_timesteps >= 192
