@@ -603,7 +603,14 @@ def test_unknown_option_lists_valid_ones(make: Any) -> None:
 
 
 def test_options_are_the_scene_options_then_the_env_ones() -> None:
-    env_options = ("render_mode", "k_nearest", "k_static", "history", "record_trajectory")
+    env_options = (
+        "render_mode",
+        "k_nearest",
+        "k_static",
+        "history",
+        "record_trajectory",
+        "info_format",
+    )
     assert OPTIONS[: len(SCENE_OPTIONS)] == SCENE_OPTIONS
     assert OPTIONS[len(SCENE_OPTIONS) :] == env_options
 
