@@ -6,6 +6,10 @@ k-d tree build, neighbour search, solve and update), with the state written back
 simulator, untimed, before every step. The figure reported is the median over repetitions, and
 the ratio is ours / pyrvo. Start-up (imports plus loading the compiled code from numba's on-disk
 cache) and a cold compile are measured in fresh subprocesses.
+
+Obstacle preparation (:func:`obstacle_prep_times`, :func:`tree_agreement`; run
+``python -m orca_env.perf --obstacle-prep``) is timed per tree build on one convex polygon and
+on random segments, with how often the fast tree's answers differ from RVO2's tree's.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.obstacles import prepare_obstacles
 from orca_env.core.solver import AgentParams, orca_velocities
 from orca_env.env.parallel import parallel_env
 from orca_env.env.single_agent import orca_on_true_state
@@ -262,3 +267,163 @@ def pyrvo_loop_steps_per_second(num_agents: int = 12, steps: int = 3000) -> floa
             sim.set_agent_pref_velocity(i, (goals[i][0] - p[0], goals[i][1] - p[1]))
         sim.do_step()
     return num_agents * steps / (time.perf_counter() - start)
+
+
+def convex_polygon(vertices: int, radius: float = 10.0) -> NDArray[np.float64]:
+    """(vertices, 2) regular polygon, counter-clockwise, m: the worst case of RVO2's tree build
+    (every edge has all others on its left, so the tree is a chain)."""
+    angle = np.arange(vertices) * 2.0 * math.pi / vertices
+    return radius * np.column_stack([np.cos(angle), np.sin(angle)])
+
+
+def random_segments(count: int, seed: int = 0) -> list[NDArray[np.float64]]:
+    """``count`` segments of 0.2 to 1.5 m at random places and angles (crossing freely), in a
+    square of 9 m^2 per segment: a map of wall pieces, as from an occupancy grid."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(0.0, 3.0 * math.sqrt(count), (count, 2))
+    angle = rng.uniform(0.0, 2.0 * math.pi, count)
+    direction = np.column_stack([np.cos(angle), np.sin(angle)])
+    end = start + rng.uniform(0.2, 1.5, (count, 1)) * direction
+    return [np.array([a, b]) for a, b in zip(start, end, strict=True)]
+
+
+OBSTACLE_PREP_CASES: dict[str, Any] = {
+    "polygon, 100 vertices": lambda: [convex_polygon(100)],
+    "polygon, 1,000 vertices": lambda: [convex_polygon(1000)],
+    "polygon, 2,000 vertices": lambda: [convex_polygon(2000)],
+    "10,000 random segments": lambda: random_segments(10_000),
+}
+"""The maps :func:`obstacle_prep_times` times: one convex polygon, and wall pieces."""
+
+
+@dataclass
+class ObstaclePrepRow:
+    """Seconds ``prepare_obstacles`` takes for one map with each tree build."""
+
+    case: str
+    input_edges: int
+    auto_build: str
+    seconds: dict[str, float]
+    edges_after_splits: dict[str, int]
+
+
+def obstacle_prep_times(
+    cases: tuple[str, ...] = tuple(OBSTACLE_PREP_CASES), builds: tuple[str, ...] = ("rvo2", "fast")
+) -> list[ObstaclePrepRow]:
+    """Time ``prepare_obstacles(map, tree=build)`` (validation, edge list, tree) per case."""
+    for build in builds:  # compile or load from the cache
+        prepare_obstacles([convex_polygon(5)], tree=build)
+    rows = []
+    for case in cases:
+        polygons = OBSTACLE_PREP_CASES[case]()
+        seconds, edges = {}, {}
+        for build in builds:
+            start = time.perf_counter()
+            prepared = prepare_obstacles(polygons, tree=build)
+            seconds[build] = time.perf_counter() - start
+            edges[build] = prepared.num_edges
+        rows.append(
+            ObstaclePrepRow(
+                case=case,
+                input_edges=sum(len(p) for p in polygons),
+                auto_build=prepare_obstacles(polygons).tree_build,
+                seconds=seconds,
+                edges_after_splits=edges,
+            )
+        )
+    return rows
+
+
+def format_obstacle_prep(rows: list[ObstaclePrepRow]) -> str:
+    """A markdown table of :func:`obstacle_prep_times` rows."""
+    builds = list(rows[0].seconds) if rows else []
+    head = ["map", "input edges", *(f"tree={b} s" for b in builds)]
+    head += [*(f"edges after splits ({b})" for b in builds), "tree=auto picks"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [r.case, f"{r.input_edges:,}", *(f"{r.seconds[b]:.3f}" for b in builds)]
+        cells += [*(f"{r.edges_after_splits[b]:,}" for b in builds), r.auto_build]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def tree_agreement(maps: int = 20, agents: int = 200, seed: int = 0) -> dict[str, float]:
+    """How the solver's answers with the fast tree differ from those with RVO2's exact tree.
+
+    Each map has 100 to 400 random segments (200 to 800 edges, so both trees build quickly and
+    differ); ``agents`` agents at random places off the segments (10 cm clear), random
+    velocities and preferences, :data:`PARAMS`. Returns the agents compared, the share whose
+    velocity differs at all, the share differing by more than 1e-6 m/s, the largest difference
+    (m/s) and the share of maps whose trees differ; and, for scale, the same shares for RVO2's
+    exact tree built from the same segments listed in another order (RVO2's tree depends on
+    the order: it takes the first of the best split edges).
+    """
+    rng = np.random.default_rng(seed)
+    compared = differ = differ_big = trees_differ = reorder_differ = reorder_big = 0
+    largest = reorder_largest = 0.0
+    radius = float(PARAMS["radius"])
+    for k in range(maps):
+        segments = random_segments(int(rng.integers(100, 401)), seed=seed * 1000 + k)
+        side = 3.0 * math.sqrt(len(segments))
+        pos = rng.uniform(0.0, side, (4 * agents, 2))
+        a = np.array([s[0] for s in segments])
+        e = np.array([s[1] - s[0] for s in segments])
+        t = np.clip(
+            np.einsum("nmk,mk->nm", pos[:, None, :] - a[None], e) / (e * e).sum(axis=1), 0.0, 1.0
+        )
+        gap = np.hypot(*(pos[:, None, :] - a[None] - t[..., None] * e[None]).transpose(2, 0, 1))
+        pos = pos[gap.min(axis=1) > radius + 0.1][:agents]
+        vel = rng.uniform(-1.0, 1.0, pos.shape)
+        pref = rng.uniform(-2.0, 2.0, pos.shape)
+        exact = prepare_obstacles(segments, tree="rvo2")
+        fast = prepare_obstacles(segments, tree="fast")
+        trees_differ += not np.array_equal(exact.tree_vertex, fast.tree_vertex)
+        v_exact = orca_velocities(pos, vel, pref, obstacles=exact, **PARAMS)
+        v_fast = orca_velocities(pos, vel, pref, obstacles=fast, **PARAMS)
+        diff = np.hypot(*(v_exact - v_fast).T)
+        compared += len(pos)
+        differ += int((diff > 0.0).sum())
+        differ_big += int((diff > 1e-6).sum())
+        largest = max(largest, float(diff.max(initial=0.0)))
+        shuffled = [segments[i] for i in rng.permutation(len(segments))]
+        v_reordered = orca_velocities(pos, vel, pref, obstacles=shuffled, **PARAMS)
+        diff = np.hypot(*(v_exact - v_reordered).T)
+        reorder_differ += int((diff > 0.0).sum())
+        reorder_big += int((diff > 1e-6).sum())
+        reorder_largest = max(reorder_largest, float(diff.max(initial=0.0)))
+    return {
+        "agents": compared,
+        "differ_share": differ / max(compared, 1),
+        "differ_over_1e-6_share": differ_big / max(compared, 1),
+        "largest_difference": largest,
+        "maps_with_different_trees": trees_differ / max(maps, 1),
+        "reordered_differ_share": reorder_differ / max(compared, 1),
+        "reordered_differ_over_1e-6_share": reorder_big / max(compared, 1),
+        "reordered_largest_difference": reorder_largest,
+    }
+
+
+def obstacle_prep_report() -> str:
+    """The obstacle-preparation table and the fast tree's agreement with RVO2's, as text."""
+    lines = [format_obstacle_prep(obstacle_prep_times())]
+    agreement = tree_agreement()
+    lines.append(
+        f"fast tree vs RVO2's on {agreement['agents']:,} agents in 20 random maps of 200 to 800 "
+        f"edges ({agreement['maps_with_different_trees']:.0%} of the trees differ): "
+        f"{agreement['differ_share']:.3%} of the velocities differ, "
+        f"{agreement['differ_over_1e-6_share']:.3%} by more than 1e-6 m/s, at most by "
+        f"{agreement['largest_difference']:.3g} m/s; RVO2's own tree, the segments listed in "
+        f"another order: {agreement['reordered_differ_share']:.3%}, "
+        f"{agreement['reordered_differ_over_1e-6_share']:.3%}, at most "
+        f"{agreement['reordered_largest_difference']:.3g} m/s"
+    )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="obstacle preparation timings")
+    parser.add_argument("--obstacle-prep", action="store_true", required=True)
+    parser.parse_args()
+    print(obstacle_prep_report())

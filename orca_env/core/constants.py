@@ -57,3 +57,21 @@ COOPERATIVE_SHARE = 0.5
 NONCOOPERATIVE_SHARE = 1.0
 """The part of u an agent takes against a neighbour that does not react (the paper's Eq. 5).
 The kernel counts a neighbour as non-cooperative when its share is at least this value."""
+
+RVO2_TREE_MAX_EDGES = 1000
+"""Edges (input vertices): up to this many, ``prepare_obstacles(tree="auto")`` builds RVO2's exact
+obstacle tree; above it, the sampled one (``tree="fast"``). RVO2's split choice tests every edge
+of a node against every other, O(E^3) for a convex polygon (whose tree is a chain): compiled, a
+1,000-vertex convex polygon takes about 0.6 s, and the time grows eightfold per doubling. Every
+built-in scene and RVO2 example has at most a few dozen edges."""
+
+FAST_TREE_CANDIDATES = 32
+"""Split candidates per node of the fast obstacle tree: this many edges, evenly spaced in the
+node's edge order, are scored by RVO2's rule (the fewest edges on the larger side, splits
+counting on both). A node with at most this many edges gets RVO2's exact choice, so on maps of
+at most this many edges the fast tree is RVO2's."""
+
+FAST_TREE_SAMPLE = 512
+"""Edges the fast obstacle tree scores each candidate against: this many, evenly spaced in the
+node's edge order (all of them in a smaller node). Without the sample a convex polygon, whose
+tree is a chain of E nodes, costs E^2 x ``FAST_TREE_CANDIDATES``."""

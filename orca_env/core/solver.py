@@ -330,6 +330,152 @@ def _time(name: str, value: float) -> float:
     return x
 
 
+@compiled_leaf
+def _all_in_range(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    pref_velocities: np.ndarray,
+    radius: np.ndarray,
+    max_speed: np.ndarray,
+) -> bool:
+    """Whether every value is finite and inside its valid range (one pass, no copies).
+
+    (N, 2) positions within +-``MAX_COORDINATE``, velocities within +-``MAX_SPEED``, (N,) radius
+    in [0, ``MAX_RADIUS``] and max_speed in [0, ``MAX_SPEED``]; NaN fails every comparison.
+    """
+    for i in range(positions.shape[0]):
+        for d in range(2):
+            if not (
+                abs(positions[i, d]) <= MAX_COORDINATE
+                and abs(velocities[i, d]) <= MAX_SPEED
+                and abs(pref_velocities[i, d]) <= MAX_SPEED
+            ):
+                return False
+        if not (0.0 <= radius[i] <= MAX_RADIUS and 0.0 <= max_speed[i] <= MAX_SPEED):
+            return False
+    return True
+
+
+_FLOAT64 = np.dtype(np.float64)
+_BOOL = np.dtype(np.bool_)
+
+
+def _plain_state(value: object, n: int) -> bool:
+    """Whether ``value`` is an (n, 2) float64 C-contiguous ndarray (used as it is)."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype is _FLOAT64
+        and value.shape == (n, 2)
+        and value.flags.c_contiguous
+    )
+
+
+def _plain_number(value: object) -> bool:
+    """Whether ``value`` is a Python float, a numpy float64 or a Python int that numpy reads as
+    an int64 (not a bool): a number the full checks convert with ``float``."""
+    kind = type(value)
+    return kind is float or kind is np.float64 or (kind is int and -(2**63) <= value < 2**63)  # type: ignore[operator]
+
+
+def _plain_per_agent(
+    value: object, n: int, filled: NDArray[np.float64]
+) -> NDArray[np.float64] | None:
+    """``value`` as an (n,) float64 array: ``filled`` set to it when it is a plain number (see
+    :func:`_plain_number`), ``value`` itself when it is an (n,) float64 C-contiguous ndarray;
+    None otherwise. The range is checked later."""
+    if _plain_number(value):
+        filled.fill(value)
+        return filled
+    if (
+        type(value) is np.ndarray
+        and value.dtype is _FLOAT64
+        and value.shape == (n,)
+        and value.flags.c_contiguous
+    ):
+        return value
+    return None
+
+
+def _validate_plain(
+    positions: object,
+    velocities: object,
+    pref_velocities: object,
+    radius: object,
+    max_speed: object,
+    time_step: object,
+    neighbor_dist: object,
+    max_neighbors: object,
+    time_horizon: object,
+    time_horizon_obst: object,
+    obstacles: PreparedObstacles | Iterable[ArrayLike] | None,
+    cooperative: object,
+    hard_noncooperative: object,
+) -> SolverInputs | None:
+    """:func:`validate_inputs` for the common case, without copies or per-agent Python work.
+
+    Returns the same :class:`SolverInputs` as the full checks when every state array is an
+    (N, 2) float64 C-contiguous ndarray, ``radius`` and ``max_speed`` plain numbers or (N,)
+    such arrays, the times and ``neighbor_dist`` plain numbers (see :func:`_plain_number`),
+    ``max_neighbors`` a Python int, ``cooperative`` None or an (N,) bool array, and every value
+    in range; None otherwise, and the full checks then run (and name what is wrong).
+    """
+    if type(positions) is not np.ndarray:
+        return None
+    n = positions.shape[0]
+    if not (
+        (hard_noncooperative is False or hard_noncooperative is True)
+        and _plain_state(positions, n)
+        and _plain_state(velocities, n)
+        and _plain_state(pref_velocities, n)
+        and type(max_neighbors) is int
+        and max_neighbors >= 0
+        and _plain_number(time_step)
+        and _plain_number(neighbor_dist)
+        and _plain_number(time_horizon)
+        and _plain_number(time_horizon_obst)
+    ):
+        return None
+    lo, hi = TIME_RANGE
+    if not (
+        lo <= time_step <= hi  # type: ignore[operator]
+        and lo <= time_horizon <= hi  # type: ignore[operator]
+        and lo <= time_horizon_obst <= hi  # type: ignore[operator]
+        and 0.0 <= neighbor_dist < math.inf  # type: ignore[operator]
+    ):
+        return None
+    per_agent = np.empty((3, n))  # radius, max_speed and share when given as numbers
+    radius_arr = _plain_per_agent(radius, n, per_agent[0])
+    max_speed_arr = _plain_per_agent(max_speed, n, per_agent[1])
+    if radius_arr is None or max_speed_arr is None:
+        return None
+    if cooperative is None:
+        share = per_agent[2]
+        share.fill(COOPERATIVE_SHARE)
+    elif (
+        type(cooperative) is np.ndarray and cooperative.dtype is _BOOL and cooperative.shape == (n,)
+    ):
+        share = np.where(cooperative, COOPERATIVE_SHARE, NONCOOPERATIVE_SHARE)
+    else:
+        return None
+    if not _all_in_range(positions, velocities, pref_velocities, radius_arr, max_speed_arr):
+        return None
+    return SolverInputs(
+        positions,  # _plain_state checked these three
+        velocities,  # type: ignore[arg-type]
+        pref_velocities,  # type: ignore[arg-type]
+        radius_arr,
+        max_speed_arr,
+        share,
+        float(time_step),  # type: ignore[arg-type]
+        float(neighbor_dist),  # type: ignore[arg-type]
+        min(max_neighbors, max(n - 1, 0)),  # _neighbor_cap
+        float(time_horizon),  # type: ignore[arg-type]
+        float(time_horizon_obst),  # type: ignore[arg-type]
+        prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        hard_noncooperative,
+    )
+
+
 def validate_inputs(
     positions: ArrayLike,
     velocities: ArrayLike,
@@ -346,7 +492,62 @@ def validate_inputs(
     cooperative: ArrayLike | None = None,
     hard_noncooperative: bool = False,
 ) -> SolverInputs:
-    """Check and convert :func:`orca_velocities` arguments (ValueError names the argument)."""
+    """Check and convert :func:`orca_velocities` arguments (ValueError names the argument).
+
+    Inputs that are already float64 C-contiguous arrays (and plain numbers) are checked in one
+    compiled pass and used without copies; anything else goes through the full conversion.
+    Either way every check applies and the result is the same.
+    """
+    plain = _validate_plain(
+        positions,
+        velocities,
+        pref_velocities,
+        radius,
+        max_speed,
+        time_step,
+        neighbor_dist,
+        max_neighbors,
+        time_horizon,
+        time_horizon_obst,
+        obstacles,
+        cooperative,
+        hard_noncooperative,
+    )
+    if plain is not None:
+        return plain
+    return _validate_checked(
+        positions,
+        velocities,
+        pref_velocities,
+        radius,
+        max_speed,
+        time_step,
+        neighbor_dist,
+        max_neighbors,
+        time_horizon,
+        time_horizon_obst,
+        obstacles,
+        cooperative,
+        hard_noncooperative,
+    )
+
+
+def _validate_checked(
+    positions: ArrayLike,
+    velocities: ArrayLike,
+    pref_velocities: ArrayLike,
+    radius: ArrayLike,
+    max_speed: ArrayLike,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    obstacles: PreparedObstacles | Iterable[ArrayLike] | None,
+    cooperative: ArrayLike | None,
+    hard_noncooperative: bool,
+) -> SolverInputs:
+    """:func:`validate_inputs`'s full checks and conversions, for any input."""
     if not isinstance(hard_noncooperative, (bool, np.bool_)):
         raise ValueError(f"hard_noncooperative must be a bool, got {hard_noncooperative!r}")
     pos = _state_array("positions", positions, None, MAX_COORDINATE, "m")
@@ -394,41 +595,63 @@ def _neighbor_cap(max_neighbors: int, n: int) -> int:
 def _run_kernel(
     inputs: SolverInputs, only_agent: int, out: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], int, NDArray[np.int64]]:
-    """Call the compiled kernel on ``inputs``, every argument by name (see :func:`_solve_all`)."""
+    """Call the compiled kernel on ``inputs`` (see :func:`_solve_all`).
+
+    The arguments go by position, in :func:`_solve_all`'s order, each named in a comment:
+    numba's dispatcher spends about 2 us matching 23 keyword arguments, a tenth of a 12-agent
+    call.
+    """
     obstacles = inputs.obstacles
     return _solve_all(
-        positions=inputs.positions,
-        velocities=inputs.velocities,
-        pref_velocities=inputs.pref_velocities,
-        radius=inputs.radius,
-        max_speed=inputs.max_speed,
-        share=inputs.share,
-        time_step=inputs.time_step,
-        neighbor_dist=inputs.neighbor_dist,
+        inputs.positions,  # positions
+        inputs.velocities,  # velocities
+        inputs.pref_velocities,  # pref_velocities
+        inputs.radius,  # radius
+        inputs.max_speed,  # max_speed
+        inputs.share,  # share
+        inputs.time_step,  # time_step
+        inputs.neighbor_dist,  # neighbor_dist
         # Also for SolverInputs built directly (the world's), not by validate_inputs.
-        max_neighbors=_neighbor_cap(inputs.max_neighbors, inputs.positions.shape[0]),
-        time_horizon=inputs.time_horizon,
-        time_horizon_obst=inputs.time_horizon_obst,
-        points=obstacles.points,
-        directions=obstacles.directions,
-        next_vertex=obstacles.next_vertex,
-        prev_vertex=obstacles.prev_vertex,
-        convex=obstacles.convex,
-        tree_vertex=obstacles.tree_vertex,
-        tree_left=obstacles.tree_left,
-        tree_right=obstacles.tree_right,
-        tree_bounds=obstacles.tree_bounds,
-        hard_noncooperative=bool(inputs.hard_noncooperative),
-        only_agent=only_agent,
-        out=out,
+        _neighbor_cap(inputs.max_neighbors, inputs.positions.shape[0]),  # max_neighbors
+        inputs.time_horizon,  # time_horizon
+        inputs.time_horizon_obst,  # time_horizon_obst
+        obstacles.points,  # points
+        obstacles.directions,  # directions
+        obstacles.next_vertex,  # next_vertex
+        obstacles.prev_vertex,  # prev_vertex
+        obstacles.convex,  # convex
+        obstacles.tree_vertex,  # tree_vertex
+        obstacles.tree_left,  # tree_left
+        obstacles.tree_right,  # tree_right
+        obstacles.tree_bounds,  # tree_bounds
+        bool(inputs.hard_noncooperative),  # hard_noncooperative
+        only_agent,  # only_agent
+        out,  # out
     )
 
 
+@compiled_leaf
+def _all_finite(values: np.ndarray) -> bool:
+    """Whether every entry of the (N, 2) array is finite."""
+    for i in range(values.shape[0]):
+        if not (math.isfinite(values[i, 0]) and math.isfinite(values[i, 1])):
+            return False
+    return True
+
+
 def solve(inputs: SolverInputs) -> NDArray[np.float64]:
-    """New velocities (N, 2) for already validated inputs; the hot path for callers that loop."""
+    """New velocities (N, 2) for already validated inputs; the hot path for callers that loop.
+
+    The pre-validated entry point: nothing is checked. ``inputs`` comes from
+    :func:`validate_inputs`, or is a :class:`SolverInputs` the caller built with the same
+    contract: (N, 2) and (N,) C-contiguous float64 arrays, every value inside the ranges of
+    :func:`orca_velocities`, ``share`` 0.5 (cooperative) or 1.0 per agent, and ``obstacles``
+    from :func:`~orca_env.core.obstacles.prepare_obstacles`. Outside that contract the result
+    is undefined.
+    """
     out = np.empty_like(inputs.positions)
     _run_kernel(inputs, only_agent=-1, out=out)
-    if not np.isfinite(out).all():  # pragma: no cover - guarded by the fallbacks above
+    if not _all_finite(out):  # pragma: no cover - guarded by the fallbacks above
         agent = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
         raise FloatingPointError(f"ORCA produced a non-finite velocity for agent {agent}")
     return out
@@ -512,21 +735,25 @@ def orca_velocities(
             or speed, a non-positive time included), or an invalid polygon; the message names
             the argument (``obstacles[k]`` for a polygon).
     """
-    inputs = validate_inputs(
+    # validate_inputs, one call shorter (this is the hot path of callers that loop).
+    args = (
         positions,
         velocities,
         pref_velocities,
-        radius=radius,
-        max_speed=max_speed,
-        time_step=time_step,
-        neighbor_dist=neighbor_dist,
-        max_neighbors=max_neighbors,
-        time_horizon=time_horizon,
-        time_horizon_obst=time_horizon_obst,
-        obstacles=obstacles,
-        cooperative=cooperative,
-        hard_noncooperative=hard_noncooperative,
+        radius,
+        max_speed,
+        time_step,
+        neighbor_dist,
+        max_neighbors,
+        time_horizon,
+        time_horizon_obst,
+        obstacles,
+        cooperative,
+        hard_noncooperative,
     )
+    inputs = _validate_plain(*args)
+    if inputs is None:
+        inputs = _validate_checked(*args)
     return solve(inputs)
 
 
