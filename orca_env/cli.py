@@ -44,6 +44,7 @@ from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.perf import (
     env_steps_per_second,
+    obstacle_prep_report,
     pyrvo_loop_steps_per_second,
     rows_as_dicts,
     run_perf,
@@ -169,6 +170,9 @@ def _figure_suffixes() -> tuple[str, ...]:
 
 
 def _cmd_perf(args: argparse.Namespace) -> int:
+    if args.obstacle_prep:
+        print(obstacle_prep_report())
+        return 0
     json_out = _output_file(args.json, "--json")
     use_pyrvo = not args.no_pyrvo
     if use_pyrvo:
@@ -620,6 +624,12 @@ def build_parser() -> argparse.ArgumentParser:
     perf.add_argument("--repeats", type=_POSITIVE, default=None, help="timed steps per case")
     perf.add_argument("--no-pyrvo", action="store_true", help="time orca_env only")
     perf.add_argument("--cold", action="store_true", help="also time a compile from scratch")
+    perf.add_argument(
+        "--obstacle-prep",
+        action="store_true",
+        help="instead: time obstacle preparation (large polygons, 10,000 segments) with RVO2's "
+        "tree and the fast one, and how often their answers differ",
+    )
     perf.add_argument("--json", type=str, default=None, help="write the figures to this file")
     perf.set_defaults(func=_cmd_perf)
 

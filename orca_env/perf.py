@@ -8,7 +8,7 @@ the ratio is ours / pyrvo. Start-up (imports plus loading the compiled code from
 cache) and a cold compile are measured in fresh subprocesses.
 
 Obstacle preparation (:func:`obstacle_prep_times`, :func:`tree_agreement`; run
-``python -m orca_env.perf --obstacle-prep``) is timed per tree build on one convex polygon and
+``orca-env perf --obstacle-prep``) is timed per tree build on one convex polygon and
 on random segments, with how often the fast tree's answers differ from RVO2's tree's.
 """
 

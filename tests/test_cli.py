@@ -238,3 +238,14 @@ def test_scene_flags_check_the_table_bounds(capsys: pytest.CaptureFixture[str]) 
         lines = error_lines(["bench", option.flag, bad], capsys)
         assert lines[-1].startswith(f"orca-env bench: error: argument {option.flag}: ")
         assert ("invalid choice" if option.choices else "must be") in lines[-1]
+
+
+def test_obstacle_prep_table_lists_both_tree_builds() -> None:
+    """What ``orca-env perf --obstacle-prep`` prints, on its smallest case."""
+    from orca_env.cli import build_parser
+    from orca_env.perf import format_obstacle_prep, obstacle_prep_times
+
+    assert build_parser().parse_args(["perf", "--obstacle-prep"]).obstacle_prep
+    table = format_obstacle_prep(obstacle_prep_times(cases=("polygon, 100 vertices",)))
+    assert "tree=rvo2 s" in table and "tree=fast s" in table
+    assert "| polygon, 100 vertices | 100 |" in table

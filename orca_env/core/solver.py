@@ -84,7 +84,7 @@ def _solve_all(
 
     The arguments are the fields of :class:`SolverInputs` (units at :func:`orca_velocities`),
     its obstacles given as the arrays of :class:`PreparedObstacles`; :func:`_run_kernel` passes
-    them all by name.
+    each from its named field.
 
     With ``hard_noncooperative`` the lines against non-cooperative neighbours (share 1) come
     right after the obstacle lines and linearProgram3 keeps them hard too (RVO2 relaxes them).
