@@ -102,9 +102,7 @@ class OrcaOraclePolicy:
         inputs = world.orca_inputs(pref, dynamic_share=1.0, dynamic_velocities=upcoming)
         radius = inputs.radius.copy()
         radius[:n] += self.margin
-        out = solve(
-            inputs._replace(radius=radius, hard_noncooperative=self.hard_noncooperative)
-        )
+        out = solve(inputs._replace(radius=radius, hard_noncooperative=self.hard_noncooperative))
         index = {name: i for i, name in enumerate(self.context.entity_names[:n])}
         commands = {}
         for agent in observations:

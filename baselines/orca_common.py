@@ -1,9 +1,10 @@
-"""What the measured-state ORCA policies share: one solver call per robot on its own estimates.
+"""What the measured-state ORCA policies share: ORCA per robot on its own estimates.
 
 Each robot runs ORCA on what *it* measured: its own (estimated) position and its last command
 as its velocity, the other visible entities' estimated positions and velocities, the known
 static map and the scene's ORCA parameters (``scene.orca``). The robot is placed first in the
-solver's arrays and only its own result is used. How positions and velocities are estimated
+solver's arrays and only its own result is used; every robot's view is solved in one
+compiled call per step (:func:`orca_commands`). How positions and velocities are estimated
 from the measurements is the subclass's business (:meth:`MeasuredOrcaPolicy._estimate`); so
 is the responsibility share against dynamic obstacles (``dynamic_share``: 0.5 is ORCA's
 reciprocity, 1.0 the paper's Eq. 5), and any margin added to the radii the solver sees
@@ -28,9 +29,69 @@ from baselines.helpers import measurements_of
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.constants import COOPERATIVE_SHARE, NONCOOPERATIVE_SHARE
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
-from orca_env.core.solver import SolverInputs, solve_agent
+from orca_env.core.solver import solve_views
 from orca_env.env.observations import KIND_DYNAMIC, KIND_PARKED, Measurement
 from orca_env.scenes.spec import OrcaParams
+
+
+def orca_commands(
+    robots: NDArray[np.int64],
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+    visible: NDArray[np.bool_],
+    radii: NDArray[np.float64],
+    kinds: NDArray[np.int64],
+    own_velocities: NDArray[np.float64],
+    pref_velocities: NDArray[np.float64],
+    max_speeds: NDArray[np.float64],
+    dynamic_share: float,
+    params: OrcaParams,
+    time_step: float,
+    obstacles: PreparedObstacles,
+    hard_noncooperative: bool = False,
+) -> NDArray[np.float64]:
+    """The (A, 2) velocities (m/s) ORCA picks for A robots, each from its own estimates.
+
+    One compiled call (:func:`orca_env.core.solver.solve_views`) for every robot; row ``a`` is
+    what :func:`orca_command` returns for robot ``robots[a]`` from row ``a`` of every argument.
+
+    Args:
+        robots: (A,) entity indices of the robots.
+        positions, velocities: (A, E, 2) each robot's estimated entity positions (m) and
+            velocities (m/s); its own velocity estimate is ignored.
+        visible: (A, E) bool, the entities each robot avoids (itself skipped).
+        radii: (A, E) m. kinds: (A, E) 0 robot, 1 dynamic obstacle, 2 parked robot.
+        own_velocities: (A, 2) m/s (the last commands). pref_velocities: (A, 2) m/s.
+        max_speeds: (A,) m/s. The rest: as in :func:`orca_command`.
+    """
+    robots = np.asarray(robots, dtype=np.int64)
+    views = np.arange(robots.size)
+    parked = kinds == KIND_PARKED
+    vel = np.array(velocities, dtype=np.float64)
+    vel[parked] = 0.0
+    vel[views, robots] = own_velocities
+    share = np.select(
+        [kinds == KIND_DYNAMIC, parked],
+        [float(dynamic_share), NONCOOPERATIVE_SHARE],
+        COOPERATIVE_SHARE,
+    )
+    return solve_views(
+        robots,
+        np.ascontiguousarray(positions, dtype=np.float64),
+        vel,
+        np.ascontiguousarray(pref_velocities, dtype=np.float64),
+        np.ascontiguousarray(radii, dtype=np.float64),
+        np.ascontiguousarray(max_speeds, dtype=np.float64),
+        share,
+        np.ascontiguousarray(visible, dtype=np.bool_),
+        time_step=float(time_step),
+        neighbor_dist=float(params.neighbor_dist),
+        max_neighbors=int(params.max_neighbors),
+        time_horizon=float(params.time_horizon),
+        time_horizon_obst=float(params.time_horizon_obst),
+        obstacles=obstacles,
+        hard_noncooperative=bool(hard_noncooperative),
+    )
 
 
 def orca_command(
@@ -51,6 +112,9 @@ def orca_command(
 ) -> NDArray[np.float64]:
     """The (2,) velocity (m/s) ORCA picks for entity ``robot`` from one robot's estimates.
 
+    The robot is placed first in the solver's arrays, then the entities it avoids in index
+    order, and only its own result is used (one view of :func:`orca_commands`).
+
     Args:
         robot: this robot's entity index.
         positions, velocities: (E, 2) estimated entity positions (m) and velocities (m/s);
@@ -65,36 +129,22 @@ def orca_command(
         hard_noncooperative: keep the lines against non-cooperative entities hard in
             linearProgram3 (see :func:`orca_env.orca_velocities`).
     """
-    avoid = visible.copy()
-    avoid[robot] = False
-    idx = np.concatenate(((robot,), np.flatnonzero(avoid)))
-    vel = velocities[idx]
-    parked = kinds[idx] == KIND_PARKED
-    vel[parked] = 0.0
-    vel[0] = own_velocity
-    pref = vel.copy()
-    pref[0] = pref_velocity
-    k = idx.size
-    inputs = SolverInputs(
-        positions=np.ascontiguousarray(positions[idx], dtype=np.float64),
-        velocities=np.ascontiguousarray(vel, dtype=np.float64),
-        pref_velocities=np.ascontiguousarray(pref, dtype=np.float64),
-        radius=np.ascontiguousarray(radii[idx], dtype=np.float64),
-        max_speed=np.full(k, float(max_speed)),
-        share=np.select(
-            [kinds[idx] == KIND_DYNAMIC, parked],
-            [float(dynamic_share), NONCOOPERATIVE_SHARE],
-            COOPERATIVE_SHARE,
-        ),
-        time_step=float(time_step),
-        neighbor_dist=float(params.neighbor_dist),
-        max_neighbors=int(params.max_neighbors),
-        time_horizon=float(params.time_horizon),
-        time_horizon_obst=float(params.time_horizon_obst),
-        obstacles=obstacles,
-        hard_noncooperative=bool(hard_noncooperative),
-    )
-    return solve_agent(inputs, 0)
+    return orca_commands(
+        np.array([robot]),
+        np.asarray(positions)[None],
+        np.asarray(velocities)[None],
+        np.asarray(visible)[None],
+        np.asarray(radii)[None],
+        np.asarray(kinds)[None],
+        np.asarray(own_velocity)[None],
+        np.asarray(pref_velocity)[None],
+        np.array([max_speed], dtype=np.float64),
+        dynamic_share,
+        params,
+        time_step,
+        obstacles,
+        hard_noncooperative,
+    )[0]
 
 
 class OrcaEstimates(NamedTuple):
@@ -234,33 +284,32 @@ class MeasuredOrcaPolicy:
         )
         if pref_shift is not None:
             pairs = [((a, m), p + pref_shift[a]) for (a, m), p in pairs if a in pref_shift]
-        params = self.context.scene.orca
-        e = estimates
-        pos, vel, mask, margins = e.positions, e.velocities, e.mask, e.margins
-        commands = {}
-        for (agent, m), pref in pairs:
-            i = m.robot
-            radii = np.array(m.radii, dtype=np.float64)
-            if margins is not None:
-                radii += margins[i]
-            radii[i] += self.margin
-            commands[agent] = orca_command(
-                i,
-                pos[i],
-                vel[i],
-                mask[i],
-                radii,
-                m.kinds,
-                np.asarray(m.command, dtype=np.float64),
-                pref,
-                m.max_speed,
-                self.dynamic_share,
-                params,
-                m.time_step,
-                self.obstacles,
-                self.hard_noncooperative,
-            )
-        return commands
+        solved = list(pairs)
+        if not solved:
+            return {}
+        measurements = [m for (_, m), _ in solved]
+        robots = np.array([m.robot for m in measurements], dtype=np.int64)
+        radii = np.array([m.radii for m in measurements], dtype=np.float64)
+        if estimates.margins is not None:
+            radii += estimates.margins[robots]
+        radii[np.arange(robots.size), robots] += self.margin
+        velocities = orca_commands(
+            robots,
+            estimates.positions[robots],
+            estimates.velocities[robots],
+            estimates.mask[robots],
+            radii,
+            np.array([m.kinds for m in measurements]),
+            np.array([m.command for m in measurements], dtype=np.float64),
+            np.array([pref for _, pref in solved], dtype=np.float64),
+            np.array([m.max_speed for m in measurements], dtype=np.float64),
+            self.dynamic_share,
+            self.context.scene.orca,
+            measurements[0].time_step,
+            self.obstacles,
+            self.hard_noncooperative,
+        )
+        return {agent: v.copy() for ((agent, _), _), v in zip(solved, velocities, strict=True)}
 
     def act(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]

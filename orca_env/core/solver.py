@@ -670,6 +670,172 @@ def solve_agent(inputs: SolverInputs, agent: int) -> NDArray[np.float64]:
     return out[agent].copy()
 
 
+@compiled
+def _solve_views(
+    agents: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    pref_velocities: np.ndarray,
+    radius: np.ndarray,
+    max_speed: np.ndarray,
+    share: np.ndarray,
+    visible: np.ndarray,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    points: np.ndarray,
+    directions: np.ndarray,
+    next_vertex: np.ndarray,
+    prev_vertex: np.ndarray,
+    convex: np.ndarray,
+    tree_vertex: np.ndarray,
+    tree_left: np.ndarray,
+    tree_right: np.ndarray,
+    tree_bounds: np.ndarray,
+    hard_noncooperative: bool,
+    out: np.ndarray,
+) -> None:
+    """Write each view's own new velocity into ``out`` (A, 2); see :func:`solve_views`.
+
+    View ``a`` is gathered into contiguous arrays (its agent first, then the visible entities in
+    index order) and solved by :func:`_solve_all` for its first agent only, as
+    :func:`solve_agent` solves it.
+    """
+    num_entities = visible.shape[1]
+    for a in range(agents.shape[0]):
+        own = agents[a]
+        members = np.empty(num_entities, dtype=np.int64)
+        members[0] = own
+        k = 1
+        for e in range(num_entities):
+            if e != own and visible[a, e]:
+                members[k] = e
+                k += 1
+        sub_positions = np.empty((k, 2), dtype=np.float64)
+        sub_velocities = np.empty((k, 2), dtype=np.float64)
+        sub_pref = np.empty((k, 2), dtype=np.float64)
+        sub_radius = np.empty(k, dtype=np.float64)
+        sub_share = np.empty(k, dtype=np.float64)
+        for t in range(k):
+            e = members[t]
+            sub_positions[t, 0] = positions[a, e, 0]
+            sub_positions[t, 1] = positions[a, e, 1]
+            sub_velocities[t, 0] = velocities[a, e, 0]
+            sub_velocities[t, 1] = velocities[a, e, 1]
+            sub_pref[t, 0] = velocities[a, e, 0]
+            sub_pref[t, 1] = velocities[a, e, 1]
+            sub_radius[t] = radius[a, e]
+            sub_share[t] = share[a, e]
+        sub_pref[0, 0] = pref_velocities[a, 0]
+        sub_pref[0, 1] = pref_velocities[a, 1]
+        sub_out = np.zeros((k, 2), dtype=np.float64)
+        _solve_all(
+            sub_positions,
+            sub_velocities,
+            sub_pref,
+            sub_radius,
+            np.full(k, max_speed[a]),
+            sub_share,
+            time_step,
+            neighbor_dist,
+            min(max_neighbors, max(k - 1, 0)),  # _neighbor_cap
+            time_horizon,
+            time_horizon_obst,
+            points,
+            directions,
+            next_vertex,
+            prev_vertex,
+            convex,
+            tree_vertex,
+            tree_left,
+            tree_right,
+            tree_bounds,
+            hard_noncooperative,
+            0,
+            sub_out,
+        )
+        out[a, 0] = sub_out[0, 0]
+        out[a, 1] = sub_out[0, 1]
+
+
+def solve_views(
+    agents: NDArray[np.int64],
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+    pref_velocities: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    share: NDArray[np.float64],
+    visible: NDArray[np.bool_],
+    *,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    obstacles: PreparedObstacles,
+    hard_noncooperative: bool = False,
+) -> NDArray[np.float64]:
+    """(A, 2) new velocities (m/s) of A agents, each solving its own view of E entities.
+
+    View ``a`` is agent ``agents[a]``'s estimate of every entity: the result row is what
+    :func:`solve_agent` returns for agent 0 of the :class:`SolverInputs` holding entity
+    ``agents[a]`` first, then the entities with ``visible[a]`` True in index order (the agent
+    itself skipped), with every row's ``max_speed[a]`` and the other entities' preferred
+    velocities equal to their velocities (a decentralised robot solving what it sees). All views
+    are solved in one compiled call, bit for bit as one :func:`solve_agent` call each.
+
+    The pre-validated entry point, like :func:`solve`: nothing is checked, the arrays must be
+    C-contiguous, of the dtypes and shapes below, with values inside the ranges of
+    :func:`orca_velocities`.
+
+    Args:
+        agents: (A,) int64, each view's own entity index.
+        positions: (A, E, 2) m. velocities: (A, E, 2) m/s, the lines are built from these
+            (``velocities[a, agents[a]]`` is the agent's own velocity).
+        pref_velocities: (A, 2) m/s, each view's own preferred velocity.
+        radius: (A, E) m. max_speed: (A,) m/s, each view's own speed limit.
+        share: (A, E) float64, 0.5 (cooperative) or 1.0 per entity, as in :class:`SolverInputs`.
+        visible: (A, E) bool, the entities each agent avoids.
+        time_step, neighbor_dist, max_neighbors, time_horizon, time_horizon_obst,
+            hard_noncooperative: as in :func:`orca_velocities`, shared by every view.
+        obstacles: from :func:`~orca_env.core.obstacles.prepare_obstacles`.
+    """
+    out = np.empty((agents.shape[0], 2))
+    _solve_views(
+        agents,
+        positions,
+        velocities,
+        pref_velocities,
+        radius,
+        max_speed,
+        share,
+        visible,
+        float(time_step),
+        float(neighbor_dist),
+        int(max_neighbors),
+        float(time_horizon),
+        float(time_horizon_obst),
+        obstacles.points,
+        obstacles.directions,
+        obstacles.next_vertex,
+        obstacles.prev_vertex,
+        obstacles.convex,
+        obstacles.tree_vertex,
+        obstacles.tree_left,
+        obstacles.tree_right,
+        obstacles.tree_bounds,
+        bool(hard_noncooperative),
+        out,
+    )
+    if not _all_finite(out):  # pragma: no cover - guarded by the fallbacks of the kernel
+        view = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+        raise FloatingPointError(f"ORCA produced a non-finite velocity for view {view}")
+    return out
+
+
 def orca_velocities(
     positions: ArrayLike,
     velocities: ArrayLike,

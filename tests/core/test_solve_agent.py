@@ -1,11 +1,13 @@
-"""``solve_agent``: one agent's velocity, bit-identical to the full solve's row."""
+"""``solve_agent``: one agent's velocity, bit-identical to the full solve's row; ``solve_views``:
+many agents' own views in one call, bit-identical to ``solve_agent`` on each."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from orca_env.core import solve, solve_agent, validate_inputs
+from orca_env.core import SolverInputs, prepare_obstacles, solve, solve_agent, validate_inputs
+from orca_env.core.solver import solve_views
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -32,3 +34,41 @@ def test_solve_agent_rejects_a_bad_index() -> None:
     )  # fmt: skip
     with pytest.raises(ValueError, match="agent must be in"):
         solve_agent(inputs, 2)
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("hard", [False, True])
+def test_solve_views_equals_solve_agent_on_each_view(seed: int, hard: bool) -> None:
+    """Each view's row is solve_agent's on its gathered inputs (own entity first), bit for bit."""
+    rng = np.random.default_rng(seed)
+    views, entities = int(rng.integers(1, 8)), int(rng.integers(1, 40))
+    agents = rng.integers(0, entities, views)
+    positions = rng.uniform(-6, 6, (views, entities, 2))
+    velocities = rng.uniform(-1, 1, (views, entities, 2))
+    prefs = rng.uniform(-1.5, 1.5, (views, 2))
+    radius = rng.uniform(0.1, 0.4, (views, entities))
+    max_speed = rng.uniform(0.5, 1.5, views)
+    share = np.where(rng.random((views, entities)) < 0.7, 0.5, 1.0)
+    visible = rng.random((views, entities)) < 0.8
+    params = dict(
+        time_step=0.1, neighbor_dist=4.0, max_neighbors=int(rng.integers(0, 12)),
+        time_horizon=2.0, time_horizon_obst=2.0, hard_noncooperative=hard,
+    )  # fmt: skip
+    obstacles = prepare_obstacles(
+        [[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)], [(-3.0, 2.0), (-1.0, 3.0)]]
+    )
+    out = solve_views(
+        agents, positions, velocities, prefs, radius, max_speed, share, visible,
+        obstacles=obstacles, **params,
+    )  # fmt: skip
+    for a, own in enumerate(agents):
+        others = [e for e in range(entities) if e != own and visible[a, e]]
+        idx = np.array([own, *others])
+        pref = velocities[a, idx].copy()
+        pref[0] = prefs[a]
+        inputs = SolverInputs(
+            positions=positions[a, idx], velocities=velocities[a, idx], pref_velocities=pref,
+            radius=radius[a, idx], max_speed=np.full(idx.size, max_speed[a]),
+            share=share[a, idx], obstacles=obstacles, **params,
+        )  # fmt: skip
+        assert np.array_equal(out[a], solve_agent(inputs, 0))
