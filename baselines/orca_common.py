@@ -70,10 +70,10 @@ def orca_commands(
     vel = np.array(velocities, dtype=np.float64)
     vel[parked] = 0.0
     vel[views, robots] = own_velocities
-    share = np.select(
-        [kinds == KIND_DYNAMIC, parked],
-        [float(dynamic_share), NONCOOPERATIVE_SHARE],
-        COOPERATIVE_SHARE,
+    share = np.where(
+        kinds == KIND_DYNAMIC,
+        float(dynamic_share),
+        np.where(parked, NONCOOPERATIVE_SHARE, COOPERATIVE_SHARE),
     )
     return solve_views(
         robots,
@@ -309,7 +309,7 @@ class MeasuredOrcaPolicy:
             self.obstacles,
             self.hard_noncooperative,
         )
-        return {agent: v.copy() for ((agent, _), _), v in zip(solved, velocities, strict=True)}
+        return dict(zip([agent for (agent, _), _ in solved], velocities, strict=True))
 
     def act(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]

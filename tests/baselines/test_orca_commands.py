@@ -73,10 +73,11 @@ def test_orca_commands_equal_one_solve_per_robot(
         robots, *args, dynamic_share, PARAMS, 0.05, OBSTACLES, hard_noncooperative=hard
     )
     for a, robot in enumerate(robots):
-        row = [x[a] for x in args]
-        expected = _one_view(int(robot), *row, dynamic_share, hard)  # type: ignore[arg-type]
+        view = (positions[a], velocities[a], visible[a], radii[a], kinds[a], own[a], pref[a])
+        speed = float(max_speeds[a])
+        expected = _one_view(int(robot), *view, speed, dynamic_share, hard)
         assert np.array_equal(out[a], expected)
         single = orca_command(
-            int(robot), *row[:-1], float(row[-1]), dynamic_share, PARAMS, 0.05, OBSTACLES, hard
+            int(robot), *view, speed, dynamic_share, PARAMS, 0.05, OBSTACLES, hard
         )
         assert np.array_equal(single, expected)

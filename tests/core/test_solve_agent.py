@@ -50,16 +50,14 @@ def test_solve_views_equals_solve_agent_on_each_view(seed: int, hard: bool) -> N
     max_speed = rng.uniform(0.5, 1.5, views)
     share = np.where(rng.random((views, entities)) < 0.7, 0.5, 1.0)
     visible = rng.random((views, entities)) < 0.8
-    params = dict(
-        time_step=0.1, neighbor_dist=4.0, max_neighbors=int(rng.integers(0, 12)),
-        time_horizon=2.0, time_horizon_obst=2.0, hard_noncooperative=hard,
-    )  # fmt: skip
+    max_neighbors = int(rng.integers(0, 12))
     obstacles = prepare_obstacles(
         [[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)], [(-3.0, 2.0), (-1.0, 3.0)]]
     )
     out = solve_views(
-        agents, positions, velocities, prefs, radius, max_speed, share, visible,
-        obstacles=obstacles, **params,
+        agents, positions, velocities, prefs, radius, max_speed, share, visible, time_step=0.1,
+        neighbor_dist=4.0, max_neighbors=max_neighbors, time_horizon=2.0, time_horizon_obst=2.0,
+        obstacles=obstacles, hard_noncooperative=hard,
     )  # fmt: skip
     for a, own in enumerate(agents):
         others = [e for e in range(entities) if e != own and visible[a, e]]
@@ -69,6 +67,7 @@ def test_solve_views_equals_solve_agent_on_each_view(seed: int, hard: bool) -> N
         inputs = SolverInputs(
             positions=positions[a, idx], velocities=velocities[a, idx], pref_velocities=pref,
             radius=radius[a, idx], max_speed=np.full(idx.size, max_speed[a]),
-            share=share[a, idx], obstacles=obstacles, **params,
+            share=share[a, idx], time_step=0.1, neighbor_dist=4.0, max_neighbors=max_neighbors,
+            time_horizon=2.0, time_horizon_obst=2.0, obstacles=obstacles, hard_noncooperative=hard,
         )  # fmt: skip
         assert np.array_equal(out[a], solve_agent(inputs, 0))
