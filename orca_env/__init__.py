@@ -1,17 +1,25 @@
 """orca-env: ORCA collision avoidance as a reproducible multi-agent benchmark.
 
 ``orca_velocities`` is the RVO2-exact solver; ``parallel_env(scene, **options)`` and
-``env(...)`` build the PettingZoo environments. Importing the package registers every built-in
-scene as ``orca_env/{scene}-v{version}`` in PettingZoo's registry (parallel and AEC) and, as a
-single-agent view, in Gymnasium's, and provides the PettingZoo-style modules
-``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v1``), generated from the scene
-files (:mod:`orca_env.env.registration`).
+``env(...)`` build the PettingZoo environments, ``vector_env(scene, num_envs, **options)`` E
+copies of a scene as one batched environment of (E, N, ...) arrays. Importing the package
+registers every built-in scene as ``orca_env/{scene}-v{version}`` in PettingZoo's registry
+(parallel and AEC) and, as a single-agent view, in Gymnasium's, and provides the
+PettingZoo-style modules ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v1``),
+generated from the scene files (:mod:`orca_env.env.registration`).
 """
 
 from types import ModuleType
 
 from orca_env.core import PreparedObstacles, orca_velocities, prepare_obstacles
-from orca_env.env import OrcaParallelEnv, SingleAgentOrcaEnv, env, parallel_env
+from orca_env.env import (
+    OrcaParallelEnv,
+    OrcaVectorEnv,
+    SingleAgentOrcaEnv,
+    env,
+    parallel_env,
+    vector_env,
+)
 from orca_env.env import registration as _registration
 from orca_env.scenes import list_scenes, load_scene
 
@@ -22,6 +30,7 @@ _registration.install_versioned_modules()
 
 __all__ = [
     "OrcaParallelEnv",
+    "OrcaVectorEnv",
     "PreparedObstacles",
     "SingleAgentOrcaEnv",
     "__version__",
@@ -31,6 +40,7 @@ __all__ = [
     "orca_velocities",
     "parallel_env",
     "prepare_obstacles",
+    "vector_env",
 ]
 
 

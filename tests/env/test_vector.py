@@ -1,0 +1,221 @@
+"""The batched environment: every copy is the single env bit for bit, autoreset, finished
+robots, seeds and action validation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+from numpy.typing import NDArray
+
+import orca_env
+from orca_env.env.metrics import EPISODE_METRICS_KEY
+from orca_env.env.vector import FINAL_INFO_KEY, FINAL_OBS_KEY, OrcaVectorEnv
+
+Actions = NDArray[np.float64]
+
+
+def _random_actions(env: OrcaVectorEnv, rng: np.random.Generator) -> Actions:
+    speed = float(env.single_action_space.high[0])
+    return rng.uniform(-1.5 * speed, 1.5 * speed, (env.num_envs, env.num_robots, 2))
+
+
+def _preferred_actions(env: OrcaVectorEnv, infos: list[dict[str, Any]]) -> Actions:
+    """Every active robot's preferred velocity (robots then finish at different steps); NaN in
+    the rows of inactive robots, which must be ignored."""
+    actions = np.full((env.num_envs, env.num_robots, 2), np.nan)
+    for k, copy_infos in enumerate(infos):
+        for j, agent in enumerate(env.possible_agents):
+            if env.active[k, j]:
+                actions[k, j] = copy_infos[agent]["measurement"].pref_velocity
+    return actions
+
+
+def _check_against_single_envs(
+    scene: str,
+    num_envs: int,
+    seed: int,
+    steps: int,
+    choose: Any,
+    **options: Any,
+) -> int:
+    """Step a vector env ``steps`` times with ``choose(env, infos)`` actions next to one single
+    env per copy (seeded as documented, reset when its episode ends, stepped with the same
+    actions of its acting robots); assert every array, flag, metric and inactive row. Returns
+    the number of episodes that ended."""
+    vec = orca_env.vector_env(scene, num_envs=num_envs, **options)
+    singles = [orca_env.parallel_env(scene, **options) for _ in range(num_envs)]
+    obs, infos = vec.reset(seed=seed)
+    episodes = [0] * num_envs
+    for k, single in enumerate(singles):
+        ref_obs, _ = single.reset(seed=seed + k)
+        np.testing.assert_array_equal(obs[k], np.stack(list(ref_obs.values())))
+    assert vec.episode_seeds == [seed + k for k in range(num_envs)]
+    ended = 0
+    for _ in range(steps):
+        actions = choose(vec, infos)
+        acting = [list(s.agents) for s in singles]
+        obs, rewards, terminations, truncations, infos = vec.step(actions)
+        assert obs.dtype == np.float32 and rewards.dtype == np.float64
+        assert terminations.dtype == truncations.dtype == np.bool_
+        for k, single in enumerate(singles):
+            rows = [single.agent_name_mapping[a] for a in acting[k]]
+            ref_obs, ref_rewards, ref_terms, ref_truncs, ref_infos = single.step(
+                {a: actions[k, single.agent_name_mapping[a]] for a in acting[k]}
+            )
+            boundary = not single.agents
+            step_obs = infos[k][FINAL_OBS_KEY] if boundary else obs[k]
+            inactive = np.setdiff1d(np.arange(vec.num_robots), rows)
+            for a, j in zip(acting[k], rows, strict=True):
+                np.testing.assert_array_equal(step_obs[j], ref_obs[a])
+                assert rewards[k, j] == ref_rewards[a]
+                assert terminations[k, j] == ref_terms[a]
+                assert truncations[k, j] == ref_truncs[a]
+            # Rows of robots that had finished before this step.
+            assert not step_obs[inactive].any()
+            assert not rewards[k, inactive].any()
+            assert not terminations[k, inactive].any() and not truncations[k, inactive].any()
+            if not boundary:
+                assert set(infos[k]) == set(ref_infos)
+                alive = [single.agent_name_mapping[a] for a in single.agents]
+                assert vec.active[k].tolist() == [j in alive for j in range(vec.num_robots)]
+                continue
+            ended += 1
+            np.testing.assert_equal(infos[k][EPISODE_METRICS_KEY], single.episode_metrics())
+            assert set(infos[k][FINAL_INFO_KEY]) == set(ref_infos)
+            episodes[k] += 1
+            next_seed = seed + k + episodes[k] * num_envs
+            assert vec.episode_seeds[k] == next_seed
+            ref_obs, _ = single.reset(seed=next_seed)
+            np.testing.assert_array_equal(obs[k], np.stack(list(ref_obs.values())))
+            assert vec.active[k].all()
+    return ended
+
+
+@pytest.mark.parametrize("scene", ["scene3", "random"])
+def test_copies_reproduce_the_single_env_with_random_actions(scene: str) -> None:
+    rng = np.random.default_rng(7)
+    cycles = 12
+    ended = _check_against_single_envs(
+        scene, 3, 20, 2 * cycles + 3, lambda env, _: _random_actions(env, rng), max_cycles=cycles
+    )
+    assert ended == 2 * 3  # two full episodes per copy, then the third one's first steps
+
+
+def test_finished_robots_and_early_episode_ends_match_the_single_env() -> None:
+    """Robots finish one by one (their later rows inactive, their NaN actions ignored), and
+    copies end their episodes at different steps."""
+    ended = _check_against_single_envs("random", 2, 3, 140, _preferred_actions)
+    assert ended >= 2
+
+
+def test_inactive_rows_are_zero_and_their_actions_ignored() -> None:
+    env = orca_env.vector_env("random", num_envs=2)
+    _, infos = env.reset(seed=3)
+    seen_inactive = seen_reset = 0
+    for _ in range(140):
+        before = env.active.copy()
+        actions = _preferred_actions(env, infos)
+        actions[~before] = 1e300  # ignored: would be a max-speed command if read
+        obs, rewards, terminations, truncations, infos = env.step(actions)
+        for k in range(env.num_envs):
+            idle = ~before[k]
+            if FINAL_OBS_KEY in infos[k]:
+                seen_reset += 1
+                assert not infos[k][FINAL_OBS_KEY][idle].any()
+                idle_obs = obs[k][idle]
+                assert idle_obs.any(axis=1).all()  # the new episode's first observations
+            else:
+                seen_inactive += int(idle.sum())
+                assert not obs[k][idle].any()
+            assert not rewards[k][idle].any()
+            assert not terminations[k][idle].any() and not truncations[k][idle].any()
+    assert seen_inactive > 0 and seen_reset >= 2
+
+
+def test_autoreset_mode_and_seed_sequence_are_reproducible() -> None:
+    assert OrcaVectorEnv.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+
+    def run() -> tuple[list[Any], list[list[int]]]:
+        env = orca_env.vector_env("scene3", num_envs=2, max_cycles=4)
+        out, seeds = [env.reset(seed=11)[0]], [list(env.episode_seeds)]
+        for _ in range(9):
+            out.append(env.step(np.zeros((2, 12, 2)))[0])
+            seeds.append(list(env.episode_seeds))
+        assert env.episode_counts.tolist() == [3, 3]
+        assert [env.episode_seed(k, 2) for k in range(2)] == [15, 16]
+        return out, seeds
+
+    first, second = run(), run()
+    assert first[1] == second[1]
+    assert first[1][3] == [11, 12] and first[1][4] == [13, 14] and first[1][8] == [15, 16]
+    for a, b in zip(first[0], second[0], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_reset_without_a_seed_draws_a_base_seed() -> None:
+    env = orca_env.vector_env("scene3", num_envs=2)
+    obs, _ = env.reset()
+    assert isinstance(env.base_seed, int) and env.episode_seeds[1] == env.base_seed + 1
+    single = orca_env.parallel_env("scene3")
+    ref, _ = single.reset(seed=env.base_seed + 1)
+    np.testing.assert_array_equal(obs[1], np.stack(list(ref.values())))
+
+
+def test_options_go_to_every_copy_and_shapes_follow() -> None:
+    env = orca_env.vector_env("scene2", num_envs=3, k_nearest=2, info_format="none")
+    obs, infos = env.reset(seed=0)
+    n, d = 8, env.envs[0].observation_space("robot_0").shape[0]
+    assert obs.shape == (3, n, d) == env.observation_space.shape
+    assert env.action_space.shape == (3, n, 2) and env.single_observation_space.shape == (d,)
+    assert all(e.k_nearest == 2 and e.info_format == "none" for e in env.envs)
+    assert infos == [{a: {} for a in env.possible_agents}] * 3
+    with pytest.raises(TypeError, match="unknown option"):
+        orca_env.vector_env("scene3", num_envs=2, not_an_option=1)
+
+
+@pytest.mark.parametrize("num_envs", [0, -1, 1.0, True, "2"])
+def test_num_envs_must_be_a_positive_int(num_envs: Any) -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        orca_env.vector_env("scene3", num_envs=num_envs)
+
+
+def test_step_before_reset_and_reset_options_are_refused() -> None:
+    env = orca_env.vector_env("scene3", num_envs=2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.zeros((2, 12, 2)))
+    with pytest.raises(ValueError, match="max_cycles"):
+        env.reset(seed=0, options={"max_cycles": 3})
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (np.zeros((2, 12)), r"actions must have shape \(2, 12, 2\)"),
+        (np.zeros((1, 12, 2)), r"actions must have shape \(2, 12, 2\)"),
+        (np.zeros((2, 12, 2), dtype=bool), "actions must be real numbers"),
+        (np.full((2, 12, 2), "a"), "actions must be real numbers"),
+        (np.zeros((2, 12, 2), dtype=complex), "actions must be real numbers"),
+        ([[0.0, 0.0]] * 3, "actions must have shape"),
+        (object(), "actions must be real numbers"),
+    ],
+)
+def test_malformed_actions_raise_naming_the_argument(actions: Any, message: str) -> None:
+    env = orca_env.vector_env("scene3", num_envs=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.step(actions)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action_names_copy_and_robot(bad: float) -> None:
+    env = orca_env.vector_env("scene3", num_envs=2)
+    env.reset(seed=0)
+    actions = np.zeros((2, 12, 2))
+    actions[1, 3, 0] = bad
+    with pytest.raises(ValueError, match=r"robot_3 of copy 1 \(actions\[1, 3\]\) is not finite"):
+        env.step(actions)
