@@ -315,6 +315,9 @@ class OrcaParallelEnv(ParallelEnv):
         self._started = False
         self.np_random, _ = seeding.np_random(None)
         self._renderer: Any = None
+        self._index_of: list[str] = []
+        self._index: list[int] = []
+        self._all_index = list(range(n))
         # Frames since reset and their ring buffers (T, N, 2) / (T, M, 2), see _record_frame.
         self._frames = 0
         self._frame_bound = 1
@@ -456,39 +459,46 @@ class OrcaParallelEnv(ParallelEnv):
             k_nearest=self.k_nearest,
             k_static=self.k_static,
         )
-        obs: dict[str, NDArray[np.float32]] = {}
-        infos: dict[str, dict[str, Any]] = {}
         info_format = self.info_format
-        measured, visible, commands = self._measured, self._visible, world.commands
-        speeds, sizes = self._speed_list, self._radius_list
-        # Fresh arrays per call: infos of different calls must not share memory.
+        index = self._agent_index(agents)
+        full = len(index) == n
+        obs = dict(zip(agents, obs_all if full else obs_all[index], strict=True))
+        if info_format == "none":
+            return obs, {agent: {} for agent in agents}
+        # Fresh arrays per call: infos of different calls must not share memory. Within one
+        # call the robots share ``kinds`` and ``radii``; every other array is a row view of
+        # an array made for this step.
         radii = radii.copy()
+        rows = zip(
+            index,
+            self._measured if full else self._measured[index],
+            self._visible if full else self._visible[index],
+            world.commands if full else world.commands[index],
+            pref if full else pref[index],
+            target if full else target[index],
+            self._speed_list if full else [self._speed_list[i] for i in index],
+            self._radius_list if full else [self._radius_list[i] for i in index],
+            strict=True,
+        )
         t, dt = world.time, scene.time_step
-        for agent in agents:
-            i = self.agent_name_mapping[agent]
-            obs[agent] = obs_all[i]
-            if info_format == "none":
-                infos[agent] = {}
-                continue
-            measurement = Measurement(
-                time=t,
-                robot=i,
-                num_robots=n,
-                positions=measured[i],
-                visible=visible[i],
-                kinds=kinds,
-                radii=radii,
-                command=commands[i],
-                pref_velocity=pref[i],
-                target=target[i],
-                max_speed=speeds[i],
-                radius=sizes[i],
-                time_step=dt,
-            )
-            infos[agent] = (
-                measurement.as_arrays() if info_format == "arrays" else {"measurement": measurement}
-            )
+        make = Measurement._make  # field order: time, robot, num_robots, positions, ...
+        measurements = [
+            make((t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt))
+            for i, pos, vis, cmd, pr, tg, speed, size in rows
+        ]
+        if info_format == "arrays":
+            infos = {a: m.as_arrays() for a, m in zip(agents, measurements, strict=True)}
+        else:
+            infos = {a: {"measurement": m} for a, m in zip(agents, measurements, strict=True)}
         return obs, infos
+
+    def _agent_index(self, agents: list[str]) -> list[int]:
+        """The robot indices of ``agents`` (a list of agent names, in order), cached for the
+        current list of live agents."""
+        if agents == self._index_of:
+            return self._index
+        self._index_of, self._index = list(agents), [self.agent_name_mapping[a] for a in agents]
+        return self._index
 
     def _commands(self, actions: dict[str, Any]) -> NDArray[np.float64]:
         """(N, 2) commands from the actions of the acting robots (zeros for the others)."""
@@ -497,20 +507,27 @@ class OrcaParallelEnv(ParallelEnv):
                 f"actions must be a dict agent -> action (one for each of env.agents), "
                 f"got {type(actions).__name__}"
             )
-        commands = np.zeros((self.scene.num_robots, 2))
         acting = self.agents
         try:
             values = [actions[a] for a in acting]
             # Only float or int arrays take the fast path; anything else is checked one by one.
-            fast = all(type(v) is np.ndarray and v.dtype.kind in "fiu" for v in values)
+            fast = len(actions) == len(acting) and all(
+                type(v) is np.ndarray and v.dtype.kind in "fiu" for v in values
+            )
             if fast:
                 stacked = np.array(values, dtype=np.float64)
                 fast = stacked.shape == (len(acting), 2) and bool(np.isfinite(stacked).all())
         except (KeyError, TypeError, ValueError):
             fast = False
-        if fast and len(actions) == len(acting):
-            commands[[self.agent_name_mapping[a] for a in acting]] = stacked
+        n = self.scene.num_robots
+        if fast:
+            index = self._agent_index(acting)
+            if len(index) == n and index == self._all_index:  # everyone acts, in order
+                return stacked
+            commands = np.zeros((n, 2))
+            commands[index] = stacked
             return commands
+        commands = np.zeros((n, 2))
         # Slow path: find what is wrong, or accept actions of robots that already finished.
         unknown = set(actions) - set(self.possible_agents)
         if unknown:
@@ -546,10 +563,18 @@ class OrcaParallelEnv(ParallelEnv):
         obs, infos = self._observe(acting)
 
         done, truncate = self.world.task_state.done, self.num_steps >= self.max_cycles
-        rewards = {a: float(reward[self.agent_name_mapping[a]]) for a in acting}
-        terminations = {a: bool(done[self.agent_name_mapping[a]]) for a in acting}
-        truncations = {a: truncate and not terminations[a] for a in acting}
-        self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
+        index = self._agent_index(acting)
+        reward_list, done_list = reward.tolist(), done.tolist()
+        if len(index) != len(reward_list):
+            reward_list = [reward_list[i] for i in index]
+            done_list = [done_list[i] for i in index]
+        rewards = dict(zip(acting, reward_list, strict=True))
+        terminations = dict(zip(acting, done_list, strict=True))
+        truncations = {a: truncate and not d for a, d in terminations.items()}
+        if truncate or any(done_list):
+            self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
+        else:
+            self.agents = list(acting)
         if not self.agents and self.info_format != "arrays":
             summary = self.episode_metrics()
             for a in acting:
