@@ -218,9 +218,13 @@ class EpisodeAccumulator:
     def __init__(self, num_robots: int, time_step: float) -> None:
         n = num_robots
         self.time_step = time_step
-        self.collisions = {k: np.zeros(n, dtype=np.int64) for k in CONTACT_KINDS}
-        self.collisions_1mm = {k: np.zeros(n, dtype=np.int64) for k in CONTACT_KINDS}
-        self.max_penetration = {k: np.zeros(n) for k in CONTACT_KINDS}
+        # (N, 3) sums, columns in CONTACT_KINDS order; the per-kind dicts hold column views.
+        self._events = np.zeros((n, len(CONTACT_KINDS)), dtype=np.int64)
+        self._deep_events = np.zeros_like(self._events)
+        self._penetration = np.zeros((n, len(CONTACT_KINDS)))
+        self.collisions = {k: self._events[:, c] for c, k in enumerate(CONTACT_KINDS)}
+        self.collisions_1mm = {k: self._deep_events[:, c] for c, k in enumerate(CONTACT_KINDS)}
+        self.max_penetration = {k: self._penetration[:, c] for c, k in enumerate(CONTACT_KINDS)}
         self.path_length = np.zeros(n)
         self.min_clearance = np.full(n, np.inf)
         self.danger_time = np.zeros(n)
@@ -234,14 +238,11 @@ class EpisodeAccumulator:
     ) -> None:
         """Add one step: its contact events and depths, the (N,) clearances after it (m), the
         (N,) distances moved (m) and which robots were on their task during it."""
-        for kind in CONTACT_KINDS:
-            self.collisions[kind] += contacts.events(kind)
-            self.collisions_1mm[kind] += contacts.deep_events(kind)
-            np.maximum(
-                self.max_penetration[kind],
-                contacts.penetration(kind),
-                out=self.max_penetration[kind],
-            )
+        events, deep = contacts.event_table()
+        self._events += events
+        self._deep_events += deep
+        # max(0, -gap) first, as ContactCounts.penetration does (0.0, never -0.0, when touching)
+        np.maximum(self._penetration, np.maximum(0.0, -contacts.gaps), out=self._penetration)
         self.path_length += moved * on_task
         self.min_clearance = np.minimum(self.min_clearance, clearance)
         self.danger_time += self.time_step * (clearance < DANGER_DISTANCE)

@@ -147,6 +147,13 @@ INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
 """Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
 
 
+def _row_norms(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(N,) Euclidean norms of the rows of (N, 2) ``vectors``: what ``np.linalg.norm(vectors,
+    axis=1)`` computes (the same sum of squares, bit for bit), without its argument checks."""
+    squares: NDArray[np.float64] = np.add.reduce(vectors * vectors, axis=1)
+    return np.sqrt(squares)
+
+
 class _TaskSnapshot(NamedTuple):
     """The true state a step's outcome is measured against: (N, 2) positions and targets, m,
     and (N,) task phases and swept angles, before the step."""
@@ -604,8 +611,8 @@ class OrcaParallelEnv(ParallelEnv):
         """What the step did to every robot: progress toward the target it had before the
         step (arc length while orbiting), contact events by kind, clearance, completion."""
         world, state = self.world, self.world.task_state
-        dist_before = np.linalg.norm(before.target - before.positions, axis=1)
-        dist_after = np.linalg.norm(before.target - world.positions, axis=1)
+        dist_before = _row_norms(before.target - before.positions)
+        dist_after = _row_norms(before.target - world.positions)
         progress = dist_before - dist_after
         orbiting = (before.phase == tasks.ORBIT) & (state.phase == tasks.ORBIT)
         arc = (state.swept - before.swept) * self.scene.task.orbit_ring

@@ -18,7 +18,7 @@ counted the same way with their own flags (one event from the moment the overlap
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,6 +72,9 @@ class ContactCounts:
         gaps: (N, 3) m, each robot's smallest gap to a robot, a static polygon, a dynamic
             obstacle (columns in ``CONTACT_KINDS`` order; negative when overlapping, inf when
             there is none of that kind).
+        events_by_kind, deep_events_by_kind: (N, 3) int, the event columns side by side (in
+            ``CONTACT_KINDS`` order; the per-kind fields are views of them), or None when the
+            counts were built from the per-kind fields alone (see :meth:`event_table`).
     """
 
     robot: NDArray[np.int64]
@@ -81,6 +84,18 @@ class ContactCounts:
     static_1mm: NDArray[np.int64]
     dynamic_1mm: NDArray[np.int64]
     gaps: NDArray[np.float64]
+    events_by_kind: NDArray[np.int64] | None = field(default=None, repr=False, compare=False)
+    deep_events_by_kind: NDArray[np.int64] | None = field(default=None, repr=False, compare=False)
+
+    def event_table(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(N, 3) contact events and (N, 3) deep contact events, columns in ``CONTACT_KINDS``
+        order."""
+        events, deep = self.events_by_kind, self.deep_events_by_kind
+        if events is None:
+            events = np.column_stack([self.events(k) for k in CONTACT_KINDS])
+        if deep is None:
+            deep = np.column_stack([self.deep_events(k) for k in CONTACT_KINDS])
+        return events, deep
 
     def events(self, kind: str) -> NDArray[np.int64]:
         """(N,) contacts with ``kind`` (one of ``CONTACT_KINDS``) started in the step."""
@@ -148,9 +163,15 @@ class CollisionTracker:
             self._deep_dynamic,
             DEEP_CONTACT_DEPTH,
         )
-        counts = ContactCounts(
-            **{kind: events[:, c] for c, kind in enumerate(CONTACT_KINDS)},
-            **{f"{kind}_1mm": deep[:, c] for c, kind in enumerate(CONTACT_KINDS)},
-            gaps=gaps,
+        counts = ContactCounts(  # columns in CONTACT_KINDS order: robot, static, dynamic
+            events[:, 0],
+            events[:, 1],
+            events[:, 2],
+            deep[:, 0],
+            deep[:, 1],
+            deep[:, 2],
+            gaps,
+            events,
+            deep,
         )
         return counts, clearance

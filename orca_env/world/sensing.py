@@ -34,9 +34,12 @@ def measure(
         Positions of invisible entities are zeros; ``visible`` says which ones they are.
     """
     e = true_positions.shape[0]
-    measured = np.broadcast_to(true_positions, (num_observers, e, 2)).copy()
     if noise_std > 0.0:
-        measured += rng.normal(0.0, noise_std, size=measured.shape)
+        # noise + position, one pass: the same draws and sums as position + noise.
+        measured = rng.normal(0.0, noise_std, size=(num_observers, e, 2))
+        measured += true_positions
+    else:
+        measured = np.broadcast_to(true_positions, (num_observers, e, 2)).copy()
     if np.isfinite(sensing_range):
         diff = true_positions[None, :, :] - true_positions[:num_observers, None, :]
         visible = np.einsum("ijk,ijk->ij", diff, diff) <= sensing_range**2
