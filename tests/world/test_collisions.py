@@ -51,13 +51,27 @@ def test_thresholds() -> None:
 
 
 def test_counts_have_one_field_per_contact_kind() -> None:
-    """ContactCounts follows CONTACT_KINDS: events, deep events, then the gaps."""
+    """ContactCounts follows CONTACT_KINDS: events, deep events, the gaps, then the (N, 3)
+    tables whose columns the per-kind fields are."""
     names = [f.name for f in dataclasses.fields(ContactCounts)]
-    assert names == [*CONTACT_KINDS, *(f"{k}_1mm" for k in CONTACT_KINDS), "gaps"]
+    assert names == [
+        *CONTACT_KINDS,
+        *(f"{k}_1mm" for k in CONTACT_KINDS),
+        "gaps",
+        "events_by_kind",
+        "deep_events_by_kind",
+    ]
     counts, _ = TwoDiscs().at(0.002)
-    for kind in CONTACT_KINDS:
+    events, deep = counts.event_table()
+    for c, kind in enumerate(CONTACT_KINDS):
         assert counts.events(kind) is getattr(counts, kind)
         assert counts.deep_events(kind) is getattr(counts, f"{kind}_1mm")
+        assert np.shares_memory(events[:, c], counts.events(kind))
+        assert events[:, c].tolist() == counts.events(kind).tolist()
+        assert deep[:, c].tolist() == counts.deep_events(kind).tolist()
+    by_fields = ContactCounts(*(getattr(counts, n) for n in names[:7]))
+    assert by_fields.events_by_kind is None
+    assert [t.tolist() for t in by_fields.event_table()] == [events.tolist(), deep.tolist()]
     assert counts.events("robot").tolist() == counts.deep_events("robot").tolist() == [1, 1]
 
 
