@@ -438,7 +438,8 @@ class OrcaParallelEnv(ParallelEnv):
     def current_kinds(self) -> NDArray[np.int64]:
         """(E,) this step's entity kinds: robots, parked robots, dynamic obstacles."""
         kinds = self.entity_kinds.copy()
-        kinds[: self.scene.num_robots][self.world.parked] = KIND_PARKED
+        if self.scene.finished_robots == "parked":
+            kinds[: self.scene.num_robots][self.world.task_state.done] = KIND_PARKED
         return kinds
 
     def _observe(self, agents: list[str]) -> tuple[dict, dict]:
@@ -488,11 +489,12 @@ class OrcaParallelEnv(ParallelEnv):
             strict=True,
         )
         t, dt = world.time, scene.time_step
-        make = Measurement._make  # field order: time, robot, num_robots, positions, ...
+        new = tuple.__new__  # Measurement._make without its length check; fields in order
         measurements = [
-            make((t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt))
+            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt))
             for i, pos, vis, cmd, pr, tg, speed, size in rows
         ]
+        infos: dict[str, dict[str, Any]]
         if info_format == "arrays":
             infos = {a: m.as_arrays() for a, m in zip(agents, measurements, strict=True)}
         else:

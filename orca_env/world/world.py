@@ -71,6 +71,10 @@ class World:
         self.goals = None if goals is None else np.asarray(goals, dtype=np.float64).copy()
         self.task_state = tasks.new_state(scene.task, self.starts)
         self.time = 0.0
+        # Per-entity constants of the solver inputs (robots first, then dynamic obstacles).
+        self._entity_radius = np.concatenate([self.radius, self.dynamic.radii])
+        self._entity_max_speed = np.concatenate([self.max_speed, self.dynamic.max_speeds])
+        self._share: dict[float, NDArray[np.float64]] = {}
 
     @property
     def num_robots(self) -> int:
@@ -142,14 +146,22 @@ class World:
         orca = self.scene.orca
         dyn_obst = self.dynamic
         dyn_vel = dyn_obst.velocities if dynamic_velocities is None else dynamic_velocities
-        robot_share = np.where(self.parked, float(dynamic_share), COOPERATIVE_SHARE)
+        dynamic_share = float(dynamic_share)
+        template = self._share.get(dynamic_share)
+        if template is None:  # robots cooperative, the obstacles (and parked robots) not
+            template = np.full(len(self._entity_radius), dynamic_share)
+            template[: self.num_robots] = COOPERATIVE_SHARE
+            self._share[dynamic_share] = template
+        share = template.copy()
+        if self.scene.finished_robots == "parked":
+            share[: self.num_robots][self.task_state.done] = dynamic_share
         return SolverInputs(
             positions=np.concatenate([self.positions, dyn_obst.positions]),
             velocities=np.concatenate([self.velocities, dyn_vel]),
             pref_velocities=np.concatenate([pref_velocities, dyn_vel]),
-            radius=np.concatenate([self.radius, dyn_obst.radii]),
-            max_speed=np.concatenate([self.max_speed, dyn_obst.max_speeds]),
-            share=np.concatenate([robot_share, np.full(len(dyn_obst), float(dynamic_share))]),
+            radius=self._entity_radius.copy(),
+            max_speed=self._entity_max_speed.copy(),
+            share=share,
             time_step=float(self.scene.time_step),
             neighbor_dist=float(orca.neighbor_dist),
             max_neighbors=int(orca.max_neighbors),
@@ -163,8 +175,11 @@ class World:
         scene = self.scene
         dt = scene.time_step
         done = self.task_state.done
-        commands = np.where(done[:, None], 0.0, dyn.clip_to_disc(commands, self.max_speed))
-        if scene.finished_robots == "rvo2" and done.any():
+        commands = dyn.clip_to_disc(commands, self.max_speed)
+        any_done = bool(done.any())
+        if any_done:
+            commands = np.where(done[:, None], 0.0, commands)
+        if scene.finished_robots == "rvo2" and any_done:
             # RVO2's agents keep running ORCA at their goals: zero preference, share 0.5.
             avoid = solve(self.orca_inputs(np.zeros_like(self.positions)))[: self.num_robots]
             commands[done] = avoid[done]
