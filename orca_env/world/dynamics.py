@@ -14,8 +14,12 @@ Three models, chosen per scene (``Scene.dynamics``) or option (``dynamics=``):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+
+from orca_env.core._jit import compiled_leaf
 
 
 def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
@@ -25,11 +29,43 @@ def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDA
     row is first divided by its largest |component|, so ``[1e300, 0]`` becomes
     ``[max_norm, 0]`` rather than zero. Ordinary vectors take the plain formula, bit for bit.
     """
+    if (
+        type(vectors) is np.ndarray
+        and vectors.dtype == np.float64
+        and vectors.ndim == 2
+        and vectors.shape[1] == 2
+    ):
+        limits = np.asarray(max_norm, dtype=np.float64).reshape(-1)
+        if limits.shape[0] in (1, vectors.shape[0]):
+            out = np.empty_like(vectors, order="C")
+            if _clip_rows(vectors, limits, out):
+                return out
+            return _clip_huge(vectors, max_norm)
     if np.abs(vectors).max(initial=0.0) > 1e150:
         return _clip_huge(vectors, max_norm)
     norm = np.sqrt((vectors * vectors).sum(axis=1))
     scale = np.minimum(1.0, max_norm / np.maximum(norm, 1e-300))
     return vectors * scale[:, None]
+
+
+@compiled_leaf
+def _clip_rows(vectors: np.ndarray, limits: np.ndarray, out: np.ndarray) -> bool:
+    """:func:`clip_to_disc`'s plain formula, row by row into ``out`` (the same operations, so
+    bit for bit); ``limits`` holds one max norm, or one per row. False, with ``out`` unfinished,
+    when a component exceeds 1e150 (the caller then takes :func:`_clip_huge`)."""
+    n = vectors.shape[0]
+    for i in range(n):
+        if abs(vectors[i, 0]) > 1e150 or abs(vectors[i, 1]) > 1e150:
+            return False
+    shared = limits.shape[0] == 1
+    for i in range(n):
+        x, y = vectors[i, 0], vectors[i, 1]
+        norm = math.sqrt(x * x + y * y)
+        limit = limits[0] if shared else limits[i]
+        scale = min(1.0, limit / max(norm, 1e-300))
+        out[i, 0] = x * scale
+        out[i, 1] = y * scale
+    return True
 
 
 def _clip_huge(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
