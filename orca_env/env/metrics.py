@@ -244,7 +244,7 @@ class EpisodeAccumulator:
         # max(0, -gap) first, as ContactCounts.penetration does (0.0, never -0.0, when touching)
         np.maximum(self._penetration, np.maximum(0.0, -contacts.gaps), out=self._penetration)
         self.path_length += moved * on_task
-        self.min_clearance = np.minimum(self.min_clearance, clearance)
+        np.minimum(self.min_clearance, clearance, out=self.min_clearance)
         self.danger_time += self.time_step * (clearance < DANGER_DISTANCE)
 
     def episode_metrics(

@@ -138,7 +138,7 @@ def build_observations(
     """
     n = measured.shape[0]
     h = history.shape[1]
-    own = measured[np.arange(n), np.arange(n)]
+    own = measured.diagonal(axis1=0, axis2=1).T  # (N, 2): observer i's entity i
     out = np.zeros((n, observation_size(k_nearest, k_static, h)))
     out[:, 0:2] = targets - own
     out[:, 2:4] = prefs

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import inspect
+import math
+import operator
 from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple
 
@@ -71,6 +73,8 @@ _API_PROBE_KEYS = frozenset({"options"})
 ``reset(seed=0, options={"options": 1})`` to check the signature."""
 
 _NOT_REAL = (bool, np.bool_, str, bytes, complex, np.complexfloating)
+_NDARRAY_ONLY = {np.ndarray}
+_DTYPE = operator.attrgetter("dtype")
 
 
 def check_action(agent: str, action: Any, what: str = "action") -> NDArray[np.float64]:
@@ -446,8 +450,7 @@ class OrcaParallelEnv(ParallelEnv):
         world, scene = self.world, self.scene
         n = scene.num_robots
         kinds = self.current_kinds()
-        idx = np.arange(n)
-        own = self._measured[idx, idx]
+        own = self._measured.diagonal(axis1=0, axis2=1).T  # (N, 2) measured own positions
         target, pref = tasks.targets_and_preferred(
             scene.task, world.task_state, own, world.max_speed, world.starts, world.goals
         )
@@ -518,14 +521,17 @@ class OrcaParallelEnv(ParallelEnv):
             )
         acting = self.agents
         try:
-            values = [actions[a] for a in acting]
+            values = list(map(actions.__getitem__, acting))
             # Only float or int arrays take the fast path; anything else is checked one by one.
-            fast = len(actions) == len(acting) and all(
-                type(v) is np.ndarray and v.dtype.kind in "fiu" for v in values
+            fast = (
+                len(actions) == len(acting)
+                and set(map(type, values)) == _NDARRAY_ONLY
+                and all(d.kind in "fiu" for d in set(map(_DTYPE, values)))
             )
             if fast:
                 stacked = np.array(values, dtype=np.float64)
-                fast = stacked.shape == (len(acting), 2) and bool(np.isfinite(stacked).all())
+                # A sum that overflows only sends finite actions down the slow path.
+                fast = stacked.shape == (len(acting), 2) and math.isfinite(stacked.sum())
         except (KeyError, TypeError, ValueError):
             fast = False
         n = self.scene.num_robots

@@ -9,6 +9,8 @@ exactly; a robot's own velocity is known only as its last command (odometry).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -40,7 +42,7 @@ def measure(
         measured += true_positions
     else:
         measured = np.broadcast_to(true_positions, (num_observers, e, 2)).copy()
-    if np.isfinite(sensing_range):
+    if math.isfinite(sensing_range):
         diff = true_positions[None, :, :] - true_positions[:num_observers, None, :]
         visible = np.einsum("ijk,ijk->ij", diff, diff) <= sensing_range**2
         measured[~visible] = 0.0
