@@ -16,6 +16,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from orca_env.core._jit import compiled_leaf
 from orca_env.env.metrics import (
     DANGER_DISTANCE,
     EPISODE_METRICS_KEY,
@@ -41,6 +42,7 @@ from orca_env.env.rewards import (
 from orca_env.scenes import load_scene, tasks
 from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
+from orca_env.scenes.tasks import ORBIT
 from orca_env.world import World
 from orca_env.world.collisions import CONTACT_KINDS
 from orca_env.world.sensing import measure
@@ -151,11 +153,37 @@ INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
 """Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
 
 
-def _row_norms(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(N,) Euclidean norms of the rows of (N, 2) ``vectors``: what ``np.linalg.norm(vectors,
-    axis=1)`` computes (the same sum of squares, bit for bit), without its argument checks."""
-    squares: NDArray[np.float64] = np.add.reduce(vectors * vectors, axis=1)
-    return np.sqrt(squares)
+@compiled_leaf
+def _progress_and_travel(
+    target: np.ndarray,
+    before: np.ndarray,
+    after: np.ndarray,
+    phase_before: np.ndarray,
+    phase_after: np.ndarray,
+    swept_before: np.ndarray,
+    swept_after: np.ndarray,
+    orbit_ring: float,
+    done: np.ndarray,
+    finished: np.ndarray,
+    progress: np.ndarray,
+    moved: np.ndarray,
+    on_task: np.ndarray,
+) -> None:
+    """Per robot, into ``progress``, ``moved``, ``on_task`` (N,): the distance to the (N, 2)
+    ``target`` before minus after the step (m; the swept angle times ``orbit_ring`` where the
+    robot orbited before and after), the distance moved (m), and whether it was on its task
+    (not done, or finished in this step). Row norms as numpy forms them (x*x + y*y, then the
+    square root), so the results are numpy's bit for bit."""
+    for i in range(target.shape[0]):
+        dx, dy = target[i, 0] - before[i, 0], target[i, 1] - before[i, 1]
+        ex, ey = target[i, 0] - after[i, 0], target[i, 1] - after[i, 1]
+        if phase_before[i] == ORBIT and phase_after[i] == ORBIT:
+            progress[i] = (swept_after[i] - swept_before[i]) * orbit_ring
+        else:
+            progress[i] = math.sqrt(dx * dx + dy * dy) - math.sqrt(ex * ex + ey * ey)
+        sx, sy = after[i, 0] - before[i, 0], after[i, 1] - before[i, 1]
+        moved[i] = math.sqrt(sx * sx + sy * sy)
+        on_task[i] = (not done[i]) or finished[i]
 
 
 class _TaskSnapshot(NamedTuple):
@@ -569,10 +597,10 @@ class OrcaParallelEnv(ParallelEnv):
         result = self.world.step(commands, self.np_random)
         self.num_steps += 1
         self._sense()
-        outcome = self._outcome(before, result)
+        outcome, moved, on_task = self._outcome_and_travel(before, result)
         reward = step_rewards(outcome)
         self.last_step = outcome
-        self._metrics.update(result.contacts, result.clearance, *self._travel(before, result))
+        self._metrics.update(result.contacts, result.clearance, moved, on_task)
         self._record_frame()
         acting = self.agents
         obs, infos = self._observe(acting)
@@ -615,26 +643,32 @@ class OrcaParallelEnv(ParallelEnv):
         self._previous, self._previous_visible = self._measured, self._visible
         self._measured, self._visible = self._measure()
 
-    def _outcome(self, before: _TaskSnapshot, result: StepResult) -> StepOutcome:
-        """What the step did to every robot: progress toward the target it had before the
-        step (arc length while orbiting), contact events by kind, clearance, completion."""
-        world, state = self.world, self.world.task_state
-        dist_before = _row_norms(before.target - before.positions)
-        dist_after = _row_norms(before.target - world.positions)
-        progress = dist_before - dist_after
-        orbiting = (before.phase == tasks.ORBIT) & (state.phase == tasks.ORBIT)
-        arc = (state.swept - before.swept) * self.scene.task.orbit_ring
-        progress = np.where(orbiting, arc, progress)
-        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
-        return StepOutcome(progress, contacts, result.clearance, result.finished)
-
-    def _travel(
+    def _outcome_and_travel(
         self, before: _TaskSnapshot, result: StepResult
-    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """(N,) m each robot moved in the step, and (N,) whether it was on its task then."""
-        step = self.world.positions - before.positions
-        moved = np.sqrt(np.einsum("ij,ij->i", step, step))
-        return moved, ~self.world.task_state.done | result.finished
+    ) -> tuple[StepOutcome, NDArray[np.float64], NDArray[np.bool_]]:
+        """What the step did to every robot: progress toward the target it had before the
+        step (arc length while orbiting), contact events by kind, clearance, completion; and
+        (N,) m each robot moved, (N,) whether it was on its task during the step."""
+        world, state = self.world, self.world.task_state
+        n = self.scene.num_robots
+        progress, moved, on_task = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
+        _progress_and_travel(
+            before.target,
+            before.positions,
+            world.positions,
+            before.phase,
+            state.phase,
+            before.swept,
+            state.swept,
+            float(self.scene.task.orbit_ring),
+            state.done,
+            result.finished,
+            progress,
+            moved,
+            on_task,
+        )
+        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
+        return StepOutcome(progress, contacts, result.clearance, result.finished), moved, on_task
 
     def check_can_step(self) -> None:
         """RuntimeError unless an episode is running (reset() was called and it has not ended)."""
