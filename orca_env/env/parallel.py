@@ -613,7 +613,11 @@ class OrcaParallelEnv(ParallelEnv):
             done_list = [done_list[i] for i in index]
         rewards = dict(zip(acting, reward_list, strict=True))
         terminations = dict(zip(acting, done_list, strict=True))
-        truncations = {a: truncate and not d for a, d in terminations.items()}
+        truncations = (
+            {a: not d for a, d in terminations.items()}
+            if truncate
+            else dict.fromkeys(acting, False)
+        )
         if truncate or any(done_list):
             self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
         else:

@@ -47,5 +47,6 @@ def measure(
         visible = np.einsum("ijk,ijk->ij", diff, diff) <= sensing_range**2
         measured[~visible] = 0.0
     else:
-        visible = np.ones((num_observers, e), dtype=bool)
+        visible = np.empty((num_observers, e), dtype=bool)
+        visible.fill(True)
     return measured, visible
