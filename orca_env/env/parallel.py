@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import inspect
+import math
+import operator
 from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple
 
@@ -14,6 +16,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from orca_env.core._jit import compiled_leaf
 from orca_env.env.metrics import (
     DANGER_DISTANCE,
     EPISODE_METRICS_KEY,
@@ -39,6 +42,7 @@ from orca_env.env.rewards import (
 from orca_env.scenes import load_scene, tasks
 from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
+from orca_env.scenes.tasks import ORBIT
 from orca_env.world import World
 from orca_env.world.collisions import CONTACT_KINDS
 from orca_env.world.sensing import measure
@@ -71,6 +75,8 @@ _API_PROBE_KEYS = frozenset({"options"})
 ``reset(seed=0, options={"options": 1})`` to check the signature."""
 
 _NOT_REAL = (bool, np.bool_, str, bytes, complex, np.complexfloating)
+_NDARRAY_ONLY = {np.ndarray}
+_DTYPE = operator.attrgetter("dtype")
 
 
 def check_action(agent: str, action: Any, what: str = "action") -> NDArray[np.float64]:
@@ -145,6 +151,39 @@ def check_reset_options(options: Any) -> None:
 
 INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
 """Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
+
+
+@compiled_leaf
+def _progress_and_travel(
+    target: np.ndarray,
+    before: np.ndarray,
+    after: np.ndarray,
+    phase_before: np.ndarray,
+    phase_after: np.ndarray,
+    swept_before: np.ndarray,
+    swept_after: np.ndarray,
+    orbit_ring: float,
+    done: np.ndarray,
+    finished: np.ndarray,
+    progress: np.ndarray,
+    moved: np.ndarray,
+    on_task: np.ndarray,
+) -> None:
+    """Per robot, into ``progress``, ``moved``, ``on_task`` (N,): the distance to the (N, 2)
+    ``target`` before minus after the step (m; the swept angle times ``orbit_ring`` where the
+    robot orbited before and after), the distance moved (m), and whether it was on its task
+    (not done, or finished in this step). Row norms as numpy forms them (x*x + y*y, then the
+    square root), so the results are numpy's bit for bit."""
+    for i in range(target.shape[0]):
+        dx, dy = target[i, 0] - before[i, 0], target[i, 1] - before[i, 1]
+        ex, ey = target[i, 0] - after[i, 0], target[i, 1] - after[i, 1]
+        if phase_before[i] == ORBIT and phase_after[i] == ORBIT:
+            progress[i] = (swept_after[i] - swept_before[i]) * orbit_ring
+        else:
+            progress[i] = math.sqrt(dx * dx + dy * dy) - math.sqrt(ex * ex + ey * ey)
+        sx, sy = after[i, 0] - before[i, 0], after[i, 1] - before[i, 1]
+        moved[i] = math.sqrt(sx * sx + sy * sy)
+        on_task[i] = (not done[i]) or finished[i]
 
 
 class _TaskSnapshot(NamedTuple):
@@ -315,6 +354,9 @@ class OrcaParallelEnv(ParallelEnv):
         self._started = False
         self.np_random, _ = seeding.np_random(None)
         self._renderer: Any = None
+        self._index_of: list[str] = []
+        self._index: list[int] = []
+        self._all_index = list(range(n))
         # Frames since reset and their ring buffers (T, N, 2) / (T, M, 2), see _record_frame.
         self._frames = 0
         self._frame_bound = 1
@@ -428,15 +470,15 @@ class OrcaParallelEnv(ParallelEnv):
     def current_kinds(self) -> NDArray[np.int64]:
         """(E,) this step's entity kinds: robots, parked robots, dynamic obstacles."""
         kinds = self.entity_kinds.copy()
-        kinds[: self.scene.num_robots][self.world.parked] = KIND_PARKED
+        if self.scene.finished_robots == "parked":
+            kinds[: self.scene.num_robots][self.world.task_state.done] = KIND_PARKED
         return kinds
 
     def _observe(self, agents: list[str]) -> tuple[dict, dict]:
         world, scene = self.world, self.scene
         n = scene.num_robots
         kinds = self.current_kinds()
-        idx = np.arange(n)
-        own = self._measured[idx, idx]
+        own = self._measured.diagonal(axis1=0, axis2=1).T  # (N, 2) measured own positions
         target, pref = tasks.targets_and_preferred(
             scene.task, world.task_state, own, world.max_speed, world.starts, world.goals
         )
@@ -456,39 +498,47 @@ class OrcaParallelEnv(ParallelEnv):
             k_nearest=self.k_nearest,
             k_static=self.k_static,
         )
-        obs: dict[str, NDArray[np.float32]] = {}
-        infos: dict[str, dict[str, Any]] = {}
         info_format = self.info_format
-        measured, visible, commands = self._measured, self._visible, world.commands
-        speeds, sizes = self._speed_list, self._radius_list
-        # Fresh arrays per call: infos of different calls must not share memory.
+        index = self._agent_index(agents)
+        full = len(index) == n
+        obs = dict(zip(agents, obs_all if full else obs_all[index], strict=True))
+        if info_format == "none":
+            return obs, {agent: {} for agent in agents}
+        # Fresh arrays per call: infos of different calls must not share memory. Within one
+        # call the robots share ``kinds`` and ``radii``; every other array is a row view of
+        # an array made for this step.
         radii = radii.copy()
+        rows = zip(
+            index,
+            self._measured if full else self._measured[index],
+            self._visible if full else self._visible[index],
+            world.commands if full else world.commands[index],
+            pref if full else pref[index],
+            target if full else target[index],
+            self._speed_list if full else [self._speed_list[i] for i in index],
+            self._radius_list if full else [self._radius_list[i] for i in index],
+            strict=True,
+        )
         t, dt = world.time, scene.time_step
-        for agent in agents:
-            i = self.agent_name_mapping[agent]
-            obs[agent] = obs_all[i]
-            if info_format == "none":
-                infos[agent] = {}
-                continue
-            measurement = Measurement(
-                time=t,
-                robot=i,
-                num_robots=n,
-                positions=measured[i],
-                visible=visible[i],
-                kinds=kinds,
-                radii=radii,
-                command=commands[i],
-                pref_velocity=pref[i],
-                target=target[i],
-                max_speed=speeds[i],
-                radius=sizes[i],
-                time_step=dt,
-            )
-            infos[agent] = (
-                measurement.as_arrays() if info_format == "arrays" else {"measurement": measurement}
-            )
+        new = tuple.__new__  # Measurement._make without its length check; fields in order
+        measurements = [
+            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt))
+            for i, pos, vis, cmd, pr, tg, speed, size in rows
+        ]
+        infos: dict[str, dict[str, Any]]
+        if info_format == "arrays":
+            infos = {a: m.as_arrays() for a, m in zip(agents, measurements, strict=True)}
+        else:
+            infos = {a: {"measurement": m} for a, m in zip(agents, measurements, strict=True)}
         return obs, infos
+
+    def _agent_index(self, agents: list[str]) -> list[int]:
+        """The robot indices of ``agents`` (a list of agent names, in order), cached for the
+        current list of live agents."""
+        if agents == self._index_of:
+            return self._index
+        self._index_of, self._index = list(agents), [self.agent_name_mapping[a] for a in agents]
+        return self._index
 
     def _commands(self, actions: dict[str, Any]) -> NDArray[np.float64]:
         """(N, 2) commands from the actions of the acting robots (zeros for the others)."""
@@ -497,20 +547,30 @@ class OrcaParallelEnv(ParallelEnv):
                 f"actions must be a dict agent -> action (one for each of env.agents), "
                 f"got {type(actions).__name__}"
             )
-        commands = np.zeros((self.scene.num_robots, 2))
         acting = self.agents
         try:
-            values = [actions[a] for a in acting]
+            values = list(map(actions.__getitem__, acting))
             # Only float or int arrays take the fast path; anything else is checked one by one.
-            fast = all(type(v) is np.ndarray and v.dtype.kind in "fiu" for v in values)
+            fast = (
+                len(actions) == len(acting)
+                and set(map(type, values)) == _NDARRAY_ONLY
+                and all(d.kind in "fiu" for d in set(map(_DTYPE, values)))
+            )
             if fast:
                 stacked = np.array(values, dtype=np.float64)
-                fast = stacked.shape == (len(acting), 2) and bool(np.isfinite(stacked).all())
+                # A sum that overflows only sends finite actions down the slow path.
+                fast = stacked.shape == (len(acting), 2) and math.isfinite(stacked.sum())
         except (KeyError, TypeError, ValueError):
             fast = False
-        if fast and len(actions) == len(acting):
-            commands[[self.agent_name_mapping[a] for a in acting]] = stacked
+        n = self.scene.num_robots
+        if fast:
+            index = self._agent_index(acting)
+            if len(index) == n and index == self._all_index:  # everyone acts, in order
+                return stacked
+            commands = np.zeros((n, 2))
+            commands[index] = stacked
             return commands
+        commands = np.zeros((n, 2))
         # Slow path: find what is wrong, or accept actions of robots that already finished.
         unknown = set(actions) - set(self.possible_agents)
         if unknown:
@@ -537,19 +597,31 @@ class OrcaParallelEnv(ParallelEnv):
         result = self.world.step(commands, self.np_random)
         self.num_steps += 1
         self._sense()
-        outcome = self._outcome(before, result)
+        outcome, moved, on_task = self._outcome_and_travel(before, result)
         reward = step_rewards(outcome)
         self.last_step = outcome
-        self._metrics.update(result.contacts, result.clearance, *self._travel(before, result))
+        self._metrics.update(result.contacts, result.clearance, moved, on_task)
         self._record_frame()
         acting = self.agents
         obs, infos = self._observe(acting)
 
         done, truncate = self.world.task_state.done, self.num_steps >= self.max_cycles
-        rewards = {a: float(reward[self.agent_name_mapping[a]]) for a in acting}
-        terminations = {a: bool(done[self.agent_name_mapping[a]]) for a in acting}
-        truncations = {a: truncate and not terminations[a] for a in acting}
-        self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
+        index = self._agent_index(acting)
+        reward_list, done_list = reward.tolist(), done.tolist()
+        if len(index) != len(reward_list):
+            reward_list = [reward_list[i] for i in index]
+            done_list = [done_list[i] for i in index]
+        rewards = dict(zip(acting, reward_list, strict=True))
+        terminations = dict(zip(acting, done_list, strict=True))
+        truncations = (
+            {a: not d for a, d in terminations.items()}
+            if truncate
+            else dict.fromkeys(acting, False)
+        )
+        if truncate or any(done_list):
+            self.agents = [a for a in acting if not (terminations[a] or truncations[a])]
+        else:
+            self.agents = list(acting)
         if not self.agents and self.info_format != "arrays":
             summary = self.episode_metrics()
             for a in acting:
@@ -575,26 +647,32 @@ class OrcaParallelEnv(ParallelEnv):
         self._previous, self._previous_visible = self._measured, self._visible
         self._measured, self._visible = self._measure()
 
-    def _outcome(self, before: _TaskSnapshot, result: StepResult) -> StepOutcome:
-        """What the step did to every robot: progress toward the target it had before the
-        step (arc length while orbiting), contact events by kind, clearance, completion."""
-        world, state = self.world, self.world.task_state
-        dist_before = np.linalg.norm(before.target - before.positions, axis=1)
-        dist_after = np.linalg.norm(before.target - world.positions, axis=1)
-        progress = dist_before - dist_after
-        orbiting = (before.phase == tasks.ORBIT) & (state.phase == tasks.ORBIT)
-        arc = (state.swept - before.swept) * self.scene.task.orbit_ring
-        progress = np.where(orbiting, arc, progress)
-        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
-        return StepOutcome(progress, contacts, result.clearance, result.finished)
-
-    def _travel(
+    def _outcome_and_travel(
         self, before: _TaskSnapshot, result: StepResult
-    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """(N,) m each robot moved in the step, and (N,) whether it was on its task then."""
-        step = self.world.positions - before.positions
-        moved = np.sqrt(np.einsum("ij,ij->i", step, step))
-        return moved, ~self.world.task_state.done | result.finished
+    ) -> tuple[StepOutcome, NDArray[np.float64], NDArray[np.bool_]]:
+        """What the step did to every robot: progress toward the target it had before the
+        step (arc length while orbiting), contact events by kind, clearance, completion; and
+        (N,) m each robot moved, (N,) whether it was on its task during the step."""
+        world, state = self.world, self.world.task_state
+        n = self.scene.num_robots
+        progress, moved, on_task = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
+        _progress_and_travel(
+            before.target,
+            before.positions,
+            world.positions,
+            before.phase,
+            state.phase,
+            before.swept,
+            state.swept,
+            float(self.scene.task.orbit_ring),
+            state.done,
+            result.finished,
+            progress,
+            moved,
+            on_task,
+        )
+        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
+        return StepOutcome(progress, contacts, result.clearance, result.finished), moved, on_task
 
     def check_can_step(self) -> None:
         """RuntimeError unless an episode is running (reset() was called and it has not ended)."""

@@ -9,6 +9,8 @@ exactly; a robot's own velocity is known only as its last command (odometry).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,13 +36,17 @@ def measure(
         Positions of invisible entities are zeros; ``visible`` says which ones they are.
     """
     e = true_positions.shape[0]
-    measured = np.broadcast_to(true_positions, (num_observers, e, 2)).copy()
     if noise_std > 0.0:
-        measured += rng.normal(0.0, noise_std, size=measured.shape)
-    if np.isfinite(sensing_range):
+        # noise + position, one pass: the same draws and sums as position + noise.
+        measured = rng.normal(0.0, noise_std, size=(num_observers, e, 2))
+        measured += true_positions
+    else:
+        measured = np.broadcast_to(true_positions, (num_observers, e, 2)).copy()
+    if math.isfinite(sensing_range):
         diff = true_positions[None, :, :] - true_positions[:num_observers, None, :]
         visible = np.einsum("ijk,ijk->ij", diff, diff) <= sensing_range**2
         measured[~visible] = 0.0
     else:
-        visible = np.ones((num_observers, e), dtype=bool)
+        visible = np.empty((num_observers, e), dtype=bool)
+        visible.fill(True)
     return measured, visible
