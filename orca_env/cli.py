@@ -45,10 +45,12 @@ from orca_env.env.single_agent import orca_on_true_state
 from orca_env.perf import (
     env_steps_per_second,
     obstacle_prep_report,
+    policy_steps_per_second,
     pyrvo_loop_steps_per_second,
     rows_as_dicts,
     run_perf,
     startup_seconds,
+    vector_steps_per_second,
 )
 from orca_env.plotting import plot_trajectories
 from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, run_example
@@ -234,13 +236,24 @@ def _cmd_example(args: argparse.Namespace) -> int:
 
 
 def _cmd_perf_env(args: argparse.Namespace) -> int:
-    _check_names([args.scene], [])
+    _check_names([args.scene], args.policy or [])
     figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
+    extra = [
+        (
+            f"{args.scene} parallel env driven by {spec} (the bench's rollout)",
+            policy_steps_per_second(args.scene, spec, steps=args.steps, seed=args.seed),
+        )
+        for spec in args.policy or []
+    ]
+    for copies in args.num_envs or []:
+        label = f"{args.scene} vector_env, {copies} copies (zero commands)"
+        steps = max(1, args.steps // copies)
+        extra.append((label, vector_steps_per_second(args.scene, copies, steps, args.seed)))
     try:
         loop: float | None = pyrvo_loop_steps_per_second(int(figures["robots"]), steps=args.steps)
     except ImportError:
         loop = None
-    print(reporting.format_perf_env(args.scene, figures, loop))
+    print(reporting.format_perf_env(args.scene, figures, loop, extra))
     return 0
 
 
@@ -636,6 +649,19 @@ def build_parser() -> argparse.ArgumentParser:
     perf_env = sub.add_parser("perf-env", help="environment robot-steps per second")
     perf_env.add_argument("--scene", default="scene3")
     perf_env.add_argument("--steps", type=_POSITIVE, default=3000, help="steps timed (>= 1)")
+    perf_env.add_argument(
+        "--policy",
+        nargs="+",
+        default=None,
+        help="also time the env driven by these policy specs through the bench's rollout",
+    )
+    perf_env.add_argument(
+        "--num-envs",
+        type=_POSITIVE,
+        nargs="+",
+        default=None,
+        help="also time vector_env with these copy counts (--steps // E batched steps each)",
+    )
     _seed_argument(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)
 

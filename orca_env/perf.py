@@ -27,10 +27,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.registry import make_policy
 from orca_env.core.obstacles import prepare_obstacles
 from orca_env.core.solver import AgentParams, orca_velocities
 from orca_env.env.parallel import parallel_env
+from orca_env.env.policy import context_of
 from orca_env.env.single_agent import orca_on_true_state
+from orca_env.env.vector import vector_env
 from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
 from orca_env.reporting import format_perf, perf_growth
 
@@ -242,6 +245,50 @@ def env_steps_per_second(
 
     run(True)  # warm-up: compile or load the solver
     return {"robots": n, "with_orca": run(True), "env_only": run(False)}
+
+
+def policy_steps_per_second(
+    scene: str = "scene3", policy: str = "orca", steps: int = 3000, seed: int = 0
+) -> float:
+    """Robot-steps per second of the parallel env driven by the policy of spec ``policy`` in the
+    bench's rollout loop (the policy's ``act``, then ``env.step``); episodes are reset when they
+    end, and a first short run warms up the compiled code."""
+    env = parallel_env(scene)
+    controller = make_policy(policy)
+
+    def run(count: int) -> float:
+        observations, infos = env.reset(seed=seed)
+        controller.reset(context_of(env, controller), seed=seed)
+        robot_steps = 0
+        start = time.perf_counter()
+        for _ in range(count):
+            if not env.agents:
+                observations, infos = env.reset()
+                controller.reset(context_of(env, controller))
+            actions = controller.act(observations, infos)
+            robot_steps += len(actions)
+            observations, _, _, _, infos = env.step(actions)
+        return robot_steps / (time.perf_counter() - start)
+
+    run(min(steps, 50))
+    return run(steps)
+
+
+def vector_steps_per_second(
+    scene: str = "scene3", num_envs: int = 64, steps: int = 300, seed: int = 0
+) -> float:
+    """Robot-steps per second of ``vector_env(scene, num_envs)`` with zero commands (robot-steps:
+    the robots acting in each step, summed; copies reset themselves)."""
+    env = vector_env(scene, num_envs)
+    env.reset(seed=seed)
+    zero = np.zeros((num_envs, env.active.shape[1], 2))
+    env.step(zero)  # warm-up
+    robot_steps = 0
+    start = time.perf_counter()
+    for _ in range(steps):
+        robot_steps += int(env.active.sum())
+        env.step(zero)
+    return robot_steps / (time.perf_counter() - start)
 
 
 def pyrvo_loop_steps_per_second(num_agents: int = 12, steps: int = 3000) -> float:

@@ -181,25 +181,34 @@ def perf_growth(
     return out
 
 
-def format_perf_env(scene: str, figures: Mapping[str, float], pyrvo_loop: float | None) -> str:
+def format_perf_env(
+    scene: str,
+    figures: Mapping[str, float],
+    pyrvo_loop: float | None,
+    extra: Sequence[tuple[str, float]] = (),
+) -> str:
     """A markdown table of environment throughput: ``figures`` as
-    :func:`orca_env.perf.env_steps_per_second` gives them, ``pyrvo_loop`` the agent-steps per
-    second of a bare loop around pyrvo (None: pyrvo is not installed)."""
+    :func:`orca_env.perf.env_steps_per_second` gives them, ``extra`` further (label,
+    robot-steps/s) rows, ``pyrvo_loop`` the agent-steps per second of a bare loop around pyrvo
+    (R; None: pyrvo is not installed), and each figure's ratio to R."""
     robots = figures["robots"]
-    loop = (
-        "| bare Python loop around pyrvo | pyrvo not installed |"
+    rows = [
+        (f"{scene} parallel env, {robots} robots, ORCA for every robot", figures["with_orca"]),
+        (f"{scene} parallel env alone (zero commands)", figures["env_only"]),
+        *extra,
+    ]
+
+    def ratio(value: float) -> str:
+        return "-" if pyrvo_loop is None else f"{value / pyrvo_loop:.2f}"
+
+    lines = [_header([("what", "<"), ("robot-steps per second", ">"), ("x R", ">")])]
+    lines += [f"| {label} | {value:,.0f} | {ratio(value)} |" for label, value in rows]
+    lines.append(
+        "| R: bare Python loop around pyrvo | pyrvo not installed | - |"
         if pyrvo_loop is None
-        else f"| bare Python loop around pyrvo, {robots} agents | {pyrvo_loop:,.0f} |"
+        else f"| R: bare Python loop around pyrvo, {robots} agents | {pyrvo_loop:,.0f} | 1.00 |"
     )
-    return "\n".join(
-        [
-            _header([("what", "<"), ("robot-steps per second", ">")]),
-            f"| {scene} parallel env, {robots} robots, ORCA for every robot "
-            f"| {figures['with_orca']:,.0f} |",
-            f"| {scene} parallel env alone (zero commands) | {figures['env_only']:,.0f} |",
-            loop,
-        ]
-    )
+    return "\n".join(lines)
 
 
 EXAMPLE_RUNS_HEADER = _header(

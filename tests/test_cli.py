@@ -249,3 +249,14 @@ def test_obstacle_prep_table_lists_both_tree_builds() -> None:
     table = format_obstacle_prep(obstacle_prep_times(cases=("polygon, 100 vertices",)))
     assert "tree=rvo2 s" in table and "tree=fast s" in table
     assert "| polygon, 100 vertices | 100 |" in table
+
+
+def test_perf_env_prints_each_figure_against_r(capsys: pytest.CaptureFixture[str]) -> None:
+    """``perf-env --policy --num-envs`` adds a row per policy and per copy count, with x R."""
+    args = ["perf-env", "--scene", "scene1", "--steps", "20", "--policy", "greedy"]
+    assert main([*args, "--num-envs", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "| what | robot-steps per second | x R |" in out
+    assert "driven by greedy (the bench's rollout)" in out
+    assert "vector_env, 2 copies (zero commands)" in out
+    assert "| R: bare Python loop around pyrvo, 12 agents |" in out
