@@ -465,12 +465,3 @@ def obstacle_prep_report() -> str:
         f"{agreement['reordered_largest_difference']:.3g} m/s"
     )
     return "\n".join(lines)
-
-
-if __name__ == "__main__":
-    import argparse
-
-    parser = argparse.ArgumentParser(description="obstacle preparation timings")
-    parser.add_argument("--obstacle-prep", action="store_true", required=True)
-    parser.parse_args()
-    print(obstacle_prep_report())
