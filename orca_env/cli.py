@@ -296,8 +296,9 @@ def _dest(option: SceneOption) -> str:
     return option.flag.removeprefix("--").replace("-", "_")
 
 
-def _scene_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The scene options given on the command line, by keyword (unset ones are left out)."""
+def scene_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The scene options given on the command line, by keyword (unset ones are left out): for
+    any parser :func:`add_scene_options` filled (the training scripts' too)."""
     given = {o.name: getattr(args, _dest(o)) for o in SCENE_OPTION_TABLE}
     return {name: value for name, value in given.items() if value is not None}
 
@@ -315,7 +316,7 @@ def _scene_option_type(option: SceneOption) -> Callable[[str], int | float]:
     )
 
 
-def _add_scene_options(parser: argparse.ArgumentParser) -> None:
+def add_scene_options(parser: argparse.ArgumentParser) -> None:
     """One flag per row of :data:`orca_env.scenes.options.SCENE_OPTION_TABLE`, default None."""
     for option in SCENE_OPTION_TABLE:
         if option.choices:
@@ -382,7 +383,7 @@ REPRODUCE_FIGURES = ("orca", "orca_kf")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    options = _scene_options(args)
+    options = scene_options(args)
     _check_names([args.scene], [args.policy], options)
     _output_file(args.gif, "--gif", SUFFIXES)
     if args.plot is not None:
@@ -407,7 +408,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     scenes = args.scenes or list(PAPER_SCENES)
     policies = args.policies or policy_names()
-    options = _scene_options(args)
+    options = scene_options(args)
     _check_backend(args)
     _check_names(scenes, policies, options)
     json_out = _output_file(args.json, "--json")
@@ -542,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--plot", default=None, help="write the trajectory figure here (.png, .pdf, .svg, ...)"
     )
-    _add_scene_options(run)
+    add_scene_options(run)
     run.set_defaults(func=_cmd_run)
 
     bench_cmd = sub.add_parser("bench", help="every scene x policy pair over N episodes")
@@ -573,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_backend_options(bench_cmd)
-    _add_scene_options(bench_cmd)
+    add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
 
     reproduce = sub.add_parser(

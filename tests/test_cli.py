@@ -219,15 +219,15 @@ def test_help_documents_debug_and_that_model_files_run_code(
 
 
 def test_scene_flags_come_from_the_option_table() -> None:
-    from orca_env.cli import _scene_options
+    from orca_env.cli import scene_options
     from orca_env.scenes.options import SCENE_OPTION_TABLE
 
     given = {o.name: o.choices[-1] if o.choices else "2" for o in SCENE_OPTION_TABLE}
     for command in (["run", "scene1", "--policy", "orca"], ["bench"]):
         argv = [*command, *(x for o in SCENE_OPTION_TABLE for x in (o.flag, given[o.name]))]
-        options = _scene_options(build_parser().parse_args(argv))
+        options = scene_options(build_parser().parse_args(argv))
         assert options == {o.name: o.check(o.kind(given[o.name])) for o in SCENE_OPTION_TABLE}
-        assert _scene_options(build_parser().parse_args(command)) == {}
+        assert scene_options(build_parser().parse_args(command)) == {}
 
 
 def test_scene_flags_check_the_table_bounds(capsys: pytest.CaptureFixture[str]) -> None:

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from orca_env.bench import bench, episode_seed, format_markdown
+from orca_env.cli import add_scene_options, scene_options
 from training.residual_env import BASES, MODES, ResidualConfig, ResidualParallelEnv
 
 EVAL_BASELINES = BASES
@@ -87,10 +88,6 @@ def build_parser() -> argparse.ArgumentParser:
         f"(default {ResidualConfig.max_correction:g})",
     )
     parser.add_argument("--envs", type=int, default=4, help="parallel environments (default 4)")
-    parser.add_argument("--noise", type=float, default=None, help="position noise std, m")
-    parser.add_argument(
-        "--max-cycles", type=int, default=None, help="episode length in steps (default: scene's)"
-    )
     parser.add_argument("--out", default="runs/residual", help="output folder")
     parser.add_argument(
         "--checkpoint-every", type=int, default=250_000, help="robot-steps between checkpoints"
@@ -119,6 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--n-steps", type=int, default=128, help="PPO rollout steps per robot slot (default 128)"
     )
+    add_scene_options(parser)
     return parser
 
 
@@ -380,11 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     torch.set_num_threads(1)
     config = ResidualConfig(base=args.base, mode=args.mode, max_correction=args.max_correction)
-    options: dict[str, Any] = {}
-    if args.noise is not None:
-        options["noise_std"] = args.noise
-    if args.max_cycles is not None:
-        options["max_cycles"] = args.max_cycles
+    options: dict[str, Any] = scene_options(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     eval_seeds = {episode_seed(args.eval_seed, k) for k in range(args.eval_episodes)}

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 import orca_env
+from orca_env.cli import add_scene_options, scene_options
 from training.residual_env import MODES, ResidualConfig, ResidualParallelEnv
 
 ENV_NAME = "orca_env_rllib"
@@ -273,11 +274,6 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument("--out", default="runs/rllib", help="output folder (default runs/rllib)")
     parser.add_argument("--seed", type=int, default=0, help="RLlib's seed (default 0)")
-    parser.add_argument("--num-robots", type=int, default=None, help="default: the scene's")
-    parser.add_argument(
-        "--max-cycles", type=int, default=None, help="episode length in steps (default: scene's)"
-    )
-    parser.add_argument("--noise", type=float, default=None, help="position noise std, m")
     parser.add_argument(
         "--residual", action="store_true", help="learn a residual on --base (training.residual)"
     )
@@ -296,20 +292,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--minibatch-size", type=int, default=1024, help="default 1024")
     parser.add_argument("--epochs", type=int, default=5, help="SGD epochs per iteration")
     parser.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
+    add_scene_options(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    options = {
-        key: value
-        for key, value in (
-            ("num_robots", args.num_robots),
-            ("max_cycles", args.max_cycles),
-            ("noise_std", args.noise),
-        )
-        if value is not None
-    }
+    options = scene_options(args)
     residual = (
         ResidualConfig(base=args.base, mode=args.mode, max_correction=args.max_correction)
         if args.residual
