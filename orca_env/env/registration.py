@@ -27,14 +27,19 @@ import gymnasium
 import pettingzoo
 
 from orca_env.scenes import list_scenes, load_scene
+from orca_env.scenes.spec import Scene
 
 PACKAGE = "orca_env"
 _VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
 
 
+def _scene_id(scene: Scene) -> str:
+    return f"orca_env/{scene.id}-v{scene.version}"
+
+
 def scene_ids() -> dict[str, str]:
     """Built-in scene name -> registered id."""
-    return {name: f"orca_env/{name}-v{load_scene(name).version}" for name in list_scenes()}
+    return {name: _scene_id(load_scene(name)) for name in list_scenes()}
 
 
 def versioned_module_names() -> dict[str, str]:
@@ -44,7 +49,9 @@ def versioned_module_names() -> dict[str, str]:
 
 def register_all() -> None:
     """Register every built-in scene (parallel, AEC and single-agent); safe to call again."""
-    for name, env_id in scene_ids().items():
+    for name in list_scenes():
+        scene = load_scene(name)
+        env_id = _scene_id(scene)
         if env_id not in pettingzoo.parallel_registry:
             pettingzoo.register(
                 "parallel", env_id, "orca_env.env.parallel:parallel_env", kwargs={"scene": name}
@@ -58,7 +65,7 @@ def register_all() -> None:
                 env_id,
                 entry_point="orca_env.env.single_agent:SingleAgentOrcaEnv",
                 kwargs={"scene": name},
-                max_episode_steps=load_scene(name).max_cycles,
+                max_episode_steps=scene.max_cycles,
             )
 
 
