@@ -123,9 +123,13 @@ class OrcaVectorEnv:
         observations, infos = env.reset(seed=seed)
         rows = [self._row[a] for a in observations]
         obs[k, rows] = np.stack(list(observations.values()))
-        self.active[k] = False
-        self.active[k, [self._row[a] for a in env.agents]] = True
+        self._mark_active(k)
         return infos
+
+    def _mark_active(self, k: int) -> None:
+        """``active[k]``: True for the robots copy k still has in its ``agents``."""
+        self.active[k] = False
+        self.active[k, [self._row[a] for a in self.envs[k].agents]] = True
 
     def reset(
         self, seed: int | None = None, options: dict | None = None
@@ -225,9 +229,8 @@ class OrcaVectorEnv:
             rewards[k, rows] = np.fromiter((step_rewards[a] for a in acting), np.float64, count)
             terminations[k, rows] = np.fromiter((terms[a] for a in acting), np.bool_, count)
             truncations[k, rows] = np.fromiter((truncs[a] for a in acting), np.bool_, count)
-            self.active[k] = False
+            self._mark_active(k)
             if env.agents:
-                self.active[k, [row[a] for a in env.agents]] = True
                 infos.append(step_infos)
                 continue
             final_obs = obs[k].copy()
