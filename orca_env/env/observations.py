@@ -108,6 +108,86 @@ _SCALAR_DTYPES: dict[str, type[np.generic]] = {
 """The dtype of each scalar field of :class:`Measurement` in :meth:`Measurement.as_arrays`."""
 
 
+class BatchMeasurement(NamedTuple):
+    """What every robot of E copies measured this step, as stacked arrays: the batched env's
+    form of :class:`Measurement` (``OrcaVectorEnv.measurements``), for policies that act for
+    every robot of every copy at once.
+
+    Row ``[k, i]`` is robot i of copy k: its :class:`Measurement` is :meth:`measurement`
+    ``(k, i)``, field for field. Entity indices are those of one copy (robots first, then
+    dynamic obstacles).
+
+    Attributes:
+        time: (E,) s since each copy's reset.
+        positions: (E, N, Ent, 2) measured positions, m (zeros where not visible).
+        visible: (E, N, Ent) bool.
+        kinds: (E, Ent) int64, each copy's entity kinds (0 robot, 1 dynamic, 2 parked).
+        radii: (Ent,) m.
+        command: (E, N, 2) m/s, each robot's last command (odometry).
+        pref_velocity: (E, N, 2) m/s.
+        target: (E, N, 2) m.
+        max_speed: (N,) m/s.
+        radius: (N,) m.
+        time_step: s.
+    """
+
+    time: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    visible: NDArray[np.bool_]
+    kinds: NDArray[np.int64]
+    radii: NDArray[np.float64]
+    command: NDArray[np.float64]
+    pref_velocity: NDArray[np.float64]
+    target: NDArray[np.float64]
+    max_speed: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    time_step: float
+
+    @property
+    def num_robots(self) -> int:
+        """N, robots per copy."""
+        return int(self.positions.shape[1])
+
+    def measurement(self, copy: int, robot: int) -> Measurement:
+        """Robot ``robot`` of copy ``copy`` as a :class:`Measurement` (views of these arrays)."""
+        return Measurement(
+            time=float(self.time[copy]),
+            robot=int(robot),
+            num_robots=self.num_robots,
+            positions=self.positions[copy, robot],
+            visible=self.visible[copy, robot],
+            kinds=self.kinds[copy],
+            radii=self.radii,
+            command=self.command[copy, robot],
+            pref_velocity=self.pref_velocity[copy, robot],
+            target=self.target[copy, robot],
+            max_speed=float(self.max_speed[robot]),
+            radius=float(self.radius[robot]),
+            time_step=float(self.time_step),
+        )
+
+    @classmethod
+    def stack(cls, copies: list[list[Measurement]]) -> BatchMeasurement:
+        """The batch of E copies' measurements, ``copies[k][i]`` robot i of copy k (every copy
+        lists all N robots in index order; fields copied)."""
+        first = copies[0][0]
+        return cls(
+            time=np.array([c[0].time for c in copies], dtype=np.float64),
+            positions=np.array([[m.positions for m in c] for c in copies], dtype=np.float64),
+            visible=np.array([[m.visible for m in c] for c in copies], dtype=np.bool_),
+            kinds=np.array([c[0].kinds for c in copies], dtype=np.int64),
+            radii=np.array(first.radii, dtype=np.float64),
+            command=np.array([[m.command for m in c] for c in copies], dtype=np.float64),
+            pref_velocity=np.array(
+                [[m.pref_velocity for m in c] for c in copies], dtype=np.float64
+            ),
+            target=np.array([[m.target for m in c] for c in copies], dtype=np.float64),
+            max_speed=np.array([m.max_speed for m in copies[0]], dtype=np.float64),
+            radius=np.array([m.radius for m in copies[0]], dtype=np.float64),
+            time_step=float(first.time_step),
+        )
+
+
 def build_observations(
     *,
     measured: NDArray[np.float64],
