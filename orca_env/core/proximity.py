@@ -222,3 +222,84 @@ def fill_neighbor_observations(
             out[i, base] = cx - ox
             out[i, base + 1] = cy - oy
             out[i, base + 2] = 1.0
+
+
+@compiled
+def update_contacts_batch(
+    robot_pos: np.ndarray,
+    robot_radius: np.ndarray,
+    dyn_pos: np.ndarray,
+    dyn_radius: np.ndarray,
+    static_signed: np.ndarray,
+    in_robot: np.ndarray,
+    in_static: np.ndarray,
+    in_dynamic: np.ndarray,
+    tolerance: float,
+    deep_robot: np.ndarray,
+    deep_static: np.ndarray,
+    deep_dynamic: np.ndarray,
+    deep_tolerance: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`update_contacts` for E copies of a scene at once: every state argument and result
+    gains a leading copy axis ((E, N, 2) positions, (E, N, N) flags, (E, N, 3) events, (E, N)
+    clearance); the radii are shared. Copy k's rows are :func:`update_contacts` of copy k."""
+    copies, n = robot_pos.shape[0], robot_pos.shape[1]
+    events = np.empty((copies, n, 3), dtype=np.int64)
+    deep_events = np.empty((copies, n, 3), dtype=np.int64)
+    gaps = np.empty((copies, n, 3))
+    clearance = np.empty((copies, n))
+    for k in range(copies):
+        ev, deep, gap, clear = update_contacts(
+            robot_pos[k],
+            robot_radius,
+            dyn_pos[k],
+            dyn_radius,
+            static_signed[k],
+            in_robot[k],
+            in_static[k],
+            in_dynamic[k],
+            tolerance,
+            deep_robot[k],
+            deep_static[k],
+            deep_dynamic[k],
+            deep_tolerance,
+        )
+        events[k], deep_events[k], gaps[k], clearance[k] = ev, deep, gap, clear
+    return events, deep_events, gaps, clearance
+
+
+@compiled
+def fill_neighbor_observations_batch(
+    measured: np.ndarray,
+    previous: np.ndarray,
+    visible: np.ndarray,
+    previous_visible: np.ndarray,
+    kinds: np.ndarray,
+    radii: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    k_nearest: int,
+    k_static: int,
+    entity_offset: int,
+    static_offset: int,
+    out: np.ndarray,
+) -> None:
+    """:func:`fill_neighbor_observations` for E copies: ``measured``, ``previous`` (E, N, Ent,
+    2), ``visible``, ``previous_visible`` (E, N, Ent), ``kinds`` (E, Ent), ``out`` (E, N, D);
+    the radii and the static edges are shared."""
+    for k in range(measured.shape[0]):
+        fill_neighbor_observations(
+            measured[k],
+            previous[k],
+            visible[k],
+            previous_visible[k],
+            kinds[k],
+            radii,
+            edge_start,
+            edge_end,
+            k_nearest,
+            k_static,
+            entity_offset,
+            static_offset,
+            out[k],
+        )

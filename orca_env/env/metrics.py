@@ -229,6 +229,30 @@ class EpisodeAccumulator:
         self.min_clearance = np.full(n, np.inf)
         self.danger_time = np.zeros(n)
 
+    def rows(self, start: int, stop: int) -> EpisodeAccumulator:
+        """The accumulator of robots ``start:stop`` only, sharing these sums (views): the
+        episode of one copy when the rows stack the robots of several (the batched env)."""
+        view = object.__new__(EpisodeAccumulator)
+        view.time_step = self.time_step
+        view._events = self._events[start:stop]
+        view._deep_events = self._deep_events[start:stop]
+        view._penetration = self._penetration[start:stop]
+        view.collisions = {k: view._events[:, c] for c, k in enumerate(CONTACT_KINDS)}
+        view.collisions_1mm = {k: view._deep_events[:, c] for c, k in enumerate(CONTACT_KINDS)}
+        view.max_penetration = {k: view._penetration[:, c] for c, k in enumerate(CONTACT_KINDS)}
+        view.path_length = self.path_length[start:stop]
+        view.min_clearance = self.min_clearance[start:stop]
+        view.danger_time = self.danger_time[start:stop]
+        return view
+
+    def clear(self) -> None:
+        """Back to the sums of an episode with no step yet (in place: views see it)."""
+        for sums in (self._events, self._deep_events, self._penetration):
+            sums[...] = 0
+        self.path_length[...] = 0.0
+        self.min_clearance[...] = np.inf
+        self.danger_time[...] = 0.0
+
     def update(
         self,
         contacts: ContactCounts,

@@ -16,7 +16,6 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from orca_env.core._jit import compiled_leaf
 from orca_env.env.metrics import (
     DANGER_DISTANCE,
     EPISODE_METRICS_KEY,
@@ -37,12 +36,12 @@ from orca_env.env.rewards import (
     REWARD_DONE,
     REWARD_PROGRESS,
     StepOutcome,
+    progress_and_travel,
     step_rewards,
 )
 from orca_env.scenes import load_scene, tasks
 from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
-from orca_env.scenes.tasks import ORBIT
 from orca_env.world import World
 from orca_env.world.collisions import CONTACT_KINDS
 from orca_env.world.sensing import measure
@@ -151,39 +150,6 @@ def check_reset_options(options: Any) -> None:
 
 INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
 """Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
-
-
-@compiled_leaf
-def _progress_and_travel(
-    target: np.ndarray,
-    before: np.ndarray,
-    after: np.ndarray,
-    phase_before: np.ndarray,
-    phase_after: np.ndarray,
-    swept_before: np.ndarray,
-    swept_after: np.ndarray,
-    orbit_ring: float,
-    done: np.ndarray,
-    finished: np.ndarray,
-    progress: np.ndarray,
-    moved: np.ndarray,
-    on_task: np.ndarray,
-) -> None:
-    """Per robot, into ``progress``, ``moved``, ``on_task`` (N,): the distance to the (N, 2)
-    ``target`` before minus after the step (m; the swept angle times ``orbit_ring`` where the
-    robot orbited before and after), the distance moved (m), and whether it was on its task
-    (not done, or finished in this step). Row norms as numpy forms them (x*x + y*y, then the
-    square root), so the results are numpy's bit for bit."""
-    for i in range(target.shape[0]):
-        dx, dy = target[i, 0] - before[i, 0], target[i, 1] - before[i, 1]
-        ex, ey = target[i, 0] - after[i, 0], target[i, 1] - after[i, 1]
-        if phase_before[i] == ORBIT and phase_after[i] == ORBIT:
-            progress[i] = (swept_after[i] - swept_before[i]) * orbit_ring
-        else:
-            progress[i] = math.sqrt(dx * dx + dy * dy) - math.sqrt(ex * ex + ey * ey)
-        sx, sy = after[i, 0] - before[i, 0], after[i, 1] - before[i, 1]
-        moved[i] = math.sqrt(sx * sx + sy * sy)
-        on_task[i] = (not done[i]) or finished[i]
 
 
 class _TaskSnapshot(NamedTuple):
@@ -656,7 +622,7 @@ class OrcaParallelEnv(ParallelEnv):
         world, state = self.world, self.world.task_state
         n = self.scene.num_robots
         progress, moved, on_task = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
-        _progress_and_travel(
+        progress_and_travel(
             before.target,
             before.positions,
             world.positions,

@@ -8,11 +8,14 @@ computed from the true state, the :class:`StepOutcome` the env keeps as ``env.la
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core._jit import compiled_leaf
+from orca_env.scenes.tasks import ORBIT
 from orca_env.world.collisions import CONTACT_KINDS
 
 REWARD_PROGRESS = 1.0
@@ -48,3 +51,36 @@ def step_rewards(outcome: StepOutcome) -> NDArray[np.float64]:
         reward -= penalty * outcome.contacts[kind]
     reward += REWARD_DONE * outcome.finished
     return reward
+
+
+@compiled_leaf
+def progress_and_travel(
+    target: np.ndarray,
+    before: np.ndarray,
+    after: np.ndarray,
+    phase_before: np.ndarray,
+    phase_after: np.ndarray,
+    swept_before: np.ndarray,
+    swept_after: np.ndarray,
+    orbit_ring: float,
+    done: np.ndarray,
+    finished: np.ndarray,
+    progress: np.ndarray,
+    moved: np.ndarray,
+    on_task: np.ndarray,
+) -> None:
+    """Per robot, into ``progress``, ``moved``, ``on_task`` (N,): the distance to the (N, 2)
+    ``target`` before minus after the step (m; the swept angle times ``orbit_ring`` where the
+    robot orbited before and after), the distance moved (m), and whether it was on its task
+    (not done, or finished in this step). Row norms as numpy forms them (x*x + y*y, then the
+    square root), so the results are numpy's bit for bit."""
+    for i in range(target.shape[0]):
+        dx, dy = target[i, 0] - before[i, 0], target[i, 1] - before[i, 1]
+        ex, ey = target[i, 0] - after[i, 0], target[i, 1] - after[i, 1]
+        if phase_before[i] == ORBIT and phase_after[i] == ORBIT:
+            progress[i] = (swept_after[i] - swept_before[i]) * orbit_ring
+        else:
+            progress[i] = math.sqrt(dx * dx + dy * dy) - math.sqrt(ex * ex + ey * ey)
+        sx, sy = after[i, 0] - before[i, 0], after[i, 1] - before[i, 1]
+        moved[i] = math.sqrt(sx * sx + sy * sy)
+        on_task[i] = (not done[i]) or finished[i]

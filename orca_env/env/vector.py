@@ -24,22 +24,34 @@ The semantics (docs/environment.md, "The batched environment"):
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
-from orca_env.env.metrics import EPISODE_METRICS_KEY
+from orca_env.core.proximity import fill_neighbor_observations_batch
+from orca_env.env.metrics import EPISODE_METRICS_KEY, EpisodeAccumulator, optimal_path_lengths
+from orca_env.env.observations import (
+    ENTITY_FIELDS,
+    KIND_PARKED,
+    BatchMeasurement,
+    Measurement,
+)
 from orca_env.env.parallel import (
     OrcaParallelEnv,
     check_action,
     check_reset_options,
     check_seed,
-    parallel_env,
 )
+from orca_env.env.rewards import StepOutcome, progress_and_travel, step_rewards
+from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
+from orca_env.world.batch import BatchedWorld
+from orca_env.world.collisions import CONTACT_KINDS
 
 __all__ = ["FINAL_INFO_KEY", "FINAL_OBS_KEY", "OrcaVectorEnv", "vector_env"]
 
@@ -59,15 +71,20 @@ class OrcaVectorEnv:
         num_envs: E, the number of copies.
         num_robots: N, robots per copy (every copy has the scene's robots).
         possible_agents: the N agent names; row j of every array is ``possible_agents[j]``.
-        envs: the E copies (:class:`OrcaParallelEnv`), for their metrics, trajectories and
-            rendering; stepping or resetting them directly breaks the batch's bookkeeping.
+        scene: the scene every copy runs (options applied).
+        world: the copies' true state (:class:`~orca_env.world.batch.BatchedWorld`), for
+            policies allowed the true state (the oracle); do not change it.
         single_observation_space, single_action_space: one robot's spaces (the single env's).
         observation_space, action_space: the batch's, shapes (E, N, D) and (E, N, 2).
         active: (E, N) bool, the robots that act on the next step (in their copy's ``agents``).
+        num_steps: (E,) int64, steps of each copy's running episode.
         base_seed: ``s`` of the last ``reset`` (drawn when it was None); None before it.
         episode_counts: (E,) int64, episodes started by each copy since the last ``reset``
             (1 right after it).
         episode_seeds: E Python ints, the seed of each copy's running episode.
+        last_step: the last step's :class:`~orca_env.env.rewards.StepOutcome`, (E, N) arrays
+            (None after ``reset``), for wrappers that shape their own reward.
+        k_nearest, k_static, history, info_format: the single env's options.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
@@ -79,26 +96,39 @@ class OrcaVectorEnv:
             or num_envs < 1
         ):
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
-        self.num_envs = int(num_envs)
-        self.envs: list[OrcaParallelEnv] = [
-            parallel_env(scene, **options) for _ in range(self.num_envs)
-        ]
-        first = self.envs[0]
-        self.possible_agents: list[str] = list(first.possible_agents)
-        self.num_robots = len(self.possible_agents)
-        self._row = first.agent_name_mapping
-        self.single_observation_space = first.observation_space(self.possible_agents[0])
-        self.single_action_space = first.action_space(self.possible_agents[0])
+        if options.get("render_mode") is not None:
+            raise ValueError(
+                "render_mode: the batched env does not render; render one copy's episode with "
+                "parallel_env(scene, render_mode=...) reset with its seed (episode_seed)"
+            )
+        template = OrcaParallelEnv(scene, **options)  # every option checked as the single env
+        self.num_envs = e = int(num_envs)
+        self.scene = template.scene
+        self.k_nearest, self.k_static = template.k_nearest, template.k_static
+        self.history, self.info_format = template.history, template.info_format
+        self.max_cycles = template.max_cycles
+        self.render_mode = None
+        self.world = BatchedWorld(self.scene, e)
+        self.possible_agents: list[str] = list(template.possible_agents)
+        self.num_robots = n = len(self.possible_agents)
+        self.single_observation_space = template.observation_space(self.possible_agents[0])
+        self.single_action_space = template.action_space(self.possible_agents[0])
         self.obs_dim = int(self.single_observation_space.shape[0])
-        e, n = self.num_envs, self.num_robots
-        s = float(first.scene.max_speed)
+        s = float(self.scene.max_speed)
         self.observation_space = spaces.Box(-np.inf, np.inf, (e, n, self.obs_dim), np.float32)
         self.action_space = spaces.Box(-s, s, (e, n, 2), np.float32)
+        self._entity_kinds = template.entity_kinds
+        self._radii = np.concatenate([self.world.radius, self.world.dynamic_radii])
+        self._speed_list = self.world.max_speed.tolist()
+        self._radius_list = self.world.radius.tolist()
+        self._rows = np.arange(n)
         self.active = np.zeros((e, n), dtype=bool)
+        self.num_steps = np.zeros(e, dtype=np.int64)
         self.base_seed: int | None = None
         self.episode_counts = np.zeros(e, dtype=np.int64)
         self.episode_seeds: list[int] = [0] * e
-        self.render_mode = first.render_mode
+        self.last_step: StepOutcome | None = None
+        self._rngs: list[np.random.Generator] = [np.random.default_rng(0)] * e
 
     # -- episodes ---------------------------------------------------------------------------
 
@@ -113,23 +143,19 @@ class OrcaVectorEnv:
             raise RuntimeError("episode_seed() before reset(): there is no base seed yet")
         return self.base_seed + int(copy) + int(episode) * self.num_envs
 
-    def _start_episode(self, k: int, obs: NDArray[np.float32]) -> dict[str, dict[str, Any]]:
-        """Reset copy k with its next episode's seed; write its first observations into
-        ``obs[k]``; its reset infos."""
+    def _start_episode(self, k: int) -> None:
+        """Reset copy k's world, clock, rows and sums with its next episode's seed (its
+        measurement and observation are the caller's)."""
         seed = self.episode_seed(k, int(self.episode_counts[k]))
         self.episode_counts[k] += 1
         self.episode_seeds[k] = seed
-        env = self.envs[k]
-        observations, infos = env.reset(seed=seed)
-        rows = [self._row[a] for a in observations]
-        obs[k, rows] = np.stack(list(observations.values()))
-        self._mark_active(k)
-        return infos
-
-    def _mark_active(self, k: int) -> None:
-        """``active[k]``: True for the robots copy k still has in its ``agents``."""
-        self.active[k] = False
-        self.active[k, [self._row[a] for a in self.envs[k].agents]] = True
+        self._rngs[k], _ = seeding.np_random(seed)
+        self.world.reset_copy(k, self._rngs[k])
+        self.num_steps[k] = 0
+        self.active[k] = True
+        self._history[k] = 0.0
+        rows = self.world.rows(k)
+        self._metrics.rows(rows.start, rows.stop).clear()
 
     def reset(
         self, seed: int | None = None, options: dict | None = None
@@ -151,9 +177,21 @@ class OrcaVectorEnv:
             checked = int(np.random.default_rng().integers(2**62))
         self.base_seed = checked
         self.episode_counts[:] = 0
-        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
-        infos = [self._start_episode(k, obs) for k in range(self.num_envs)]
-        return obs, infos
+        e, n = self.num_envs, self.num_robots
+        self._history = np.zeros((e, n, self.history, 2))
+        self._metrics = EpisodeAccumulator(e * n, self.scene.time_step)
+        self.last_step = None
+        for k in range(e):
+            self._start_episode(k)
+        copies = np.arange(e)
+        self._measured, self._visible = self._measure(copies)
+        self._previous, self._previous_visible = self._measured, self._visible
+        self._kinds = np.empty((e, len(self._radii)), dtype=np.int64)
+        self._target, self._pref = np.empty((e, n, 2)), np.empty((e, n, 2))
+        obs = self._observe(copies)
+        return obs, [self._copy_infos(k, self.active[k]) for k in range(e)]
+
+    # -- one step ---------------------------------------------------------------------------
 
     def _check_actions(self, actions: Any) -> NDArray[np.float64]:
         """``actions`` as an (E, N, 2) float64 array; ValueError naming the argument (and the
@@ -177,10 +215,13 @@ class OrcaVectorEnv:
                 f"actions must have shape {expected} (copies, robots, 2), got {arr.shape}"
             )
         arr = arr.astype(np.float64, copy=False)
-        bad = ~np.isfinite(arr).all(axis=2) & self.active
-        if bad.any():
-            k, j = (int(x) for x in np.argwhere(bad)[0])
-            check_action(f"{self.possible_agents[j]} of copy {k} (actions[{k}, {j}])", arr[k, j])
+        if not math.isfinite(arr.sum()):  # a sum that overflows only sends finite ones here
+            bad = ~np.isfinite(arr).all(axis=2) & self.active
+            if bad.any():
+                k, j = (int(x) for x in np.argwhere(bad)[0])
+                check_action(
+                    f"{self.possible_agents[j]} of copy {k} (actions[{k}, {j}])", arr[k, j]
+                )
         return arr
 
     def step(
@@ -208,44 +249,263 @@ class OrcaVectorEnv:
         """
         if self.base_seed is None:
             raise RuntimeError("step() before reset(): reset() was never called")
-        commands = self._check_actions(actions)
+        acting = self.active
+        commands = np.where(acting[:, :, None], self._check_actions(actions), 0.0)
+        world, scene = self.world, self.scene
         e, n = self.num_envs, self.num_robots
-        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
-        rewards = np.zeros((e, n))
-        terminations = np.zeros((e, n), dtype=bool)
-        truncations = np.zeros((e, n), dtype=bool)
-        infos: list[dict[str, Any]] = []
-        row = self._row
-        for k, env in enumerate(self.envs):
-            acting = env.agents
-            rows: list[int] | slice = [row[a] for a in acting]
-            if len(acting) == n:
-                rows = slice(None)  # every robot acts: cheaper than fancy indexing
-            step_obs, step_rewards, terms, truncs, step_infos = env.step(
-                dict(zip(acting, commands[k, rows], strict=True))
-            )
-            obs[k, rows] = np.stack([step_obs[a] for a in acting])
-            count = len(acting)
-            rewards[k, rows] = np.fromiter((step_rewards[a] for a in acting), np.float64, count)
-            terminations[k, rows] = np.fromiter((terms[a] for a in acting), np.bool_, count)
-            truncations[k, rows] = np.fromiter((truncs[a] for a in acting), np.bool_, count)
-            self._mark_active(k)
-            if env.agents:
-                infos.append(step_infos)
-                continue
-            final_obs = obs[k].copy()
-            metrics = env.episode_metrics()
-            reset_infos: dict[str, Any] = self._start_episode(k, obs)
-            reset_infos[FINAL_OBS_KEY] = final_obs
-            reset_infos[FINAL_INFO_KEY] = step_infos
-            reset_infos[EPISODE_METRICS_KEY] = metrics
-            infos.append(reset_infos)
+        state = world.task_state
+        before = world.positions.reshape(e * n, 2)
+        target = tasks.targets(scene.task, state, before, world.starts_rows, world.goals_rows)
+        phase, swept = state.phase.copy(), state.swept.copy()
+        result = world.step(commands, self._rngs)
+        self.num_steps += 1
+        if self.history:
+            self._history[:, :, 1:] = self._history[:, :, :-1].copy()
+            self._history[:, :, 0] = world.commands
+        self._previous, self._previous_visible = self._measured, self._visible
+        everyone = np.arange(e)
+        self._measured, self._visible = self._measure(everyone)
+        progress, moved, on_task = np.empty(e * n), np.empty(e * n), np.empty(e * n, bool)
+        progress_and_travel(
+            target,
+            before,
+            world.positions.reshape(e * n, 2),
+            phase,
+            state.phase,
+            swept,
+            state.swept,
+            float(scene.task.orbit_ring),
+            state.done,
+            result.finished,
+            progress,
+            moved,
+            on_task,
+        )
+        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
+        reward = step_rewards(StepOutcome(progress, contacts, result.clearance, result.finished))
+        self.last_step = StepOutcome(
+            progress.reshape(e, n),
+            {kind: c.reshape(e, n) for kind, c in contacts.items()},
+            result.clearance.reshape(e, n),
+            result.finished.reshape(e, n),
+        )
+        self._metrics.update(result.contacts, result.clearance, moved, on_task)
+        obs = self._observe(everyone)
+        done = state.done.reshape(e, n)
+        rewards = np.where(acting, reward.reshape(e, n), 0.0)
+        terminations = done & acting
+        truncations = (self.num_steps >= self.max_cycles)[:, None] & ~done & acting
+        obs[~acting] = 0.0
+        self.active = acting & ~terminations & ~truncations
+        infos = [self._copy_infos(k, acting[k]) for k in range(e)]
+        ended = np.flatnonzero(~self.active.any(axis=1))
+        if ended.size:
+            self._autoreset(ended, obs, infos)
         return obs, rewards, terminations, truncations, infos
 
+    def _autoreset(
+        self, ended: NDArray[np.int64], obs: NDArray[np.float32], infos: list[dict[str, Any]]
+    ) -> None:
+        """Reset the copies ``ended`` (their episodes ended in this step): their rows of
+        ``obs`` become the new episodes' first, their ``infos`` the reset infos plus the final
+        observation, infos and metrics."""
+        # Infos handed out hold views of this step's arrays: the resets write into copies.
+        self._measured, self._visible = self._measured.copy(), self._visible.copy()
+        self._previous = self._previous.copy()
+        self._previous_visible = self._previous_visible.copy()
+        self._kinds, self._target, self._pref = (
+            self._kinds.copy(),
+            self._target.copy(),
+            self._pref.copy(),
+        )
+        finals = []
+        for k in ended.tolist():
+            metrics = self.episode_metrics(k)
+            if self.info_format != "arrays":
+                for info in infos[k].values():
+                    info[EPISODE_METRICS_KEY] = metrics
+            finals.append((k, obs[k].copy(), metrics))
+            self._start_episode(k)
+        measured, visible = self._measure(ended)
+        self._measured[ended], self._visible[ended] = measured, visible
+        self._previous[ended], self._previous_visible[ended] = measured, visible
+        obs[ended] = self._observe(ended)
+        for k, final_obs, metrics in finals:
+            reset_infos: dict[str, Any] = self._copy_infos(k, self.active[k])
+            reset_infos[FINAL_OBS_KEY] = final_obs
+            reset_infos[FINAL_INFO_KEY] = infos[k]
+            reset_infos[EPISODE_METRICS_KEY] = metrics
+            infos[k] = reset_infos
+
+    # -- sensing and observations -----------------------------------------------------------
+
+    def _measure(self, copies: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(C, N, Ent, 2) measured positions and (C, N, Ent) visibility of the copies
+        ``copies`` (:func:`orca_env.world.sensing.measure`, copy k drawing from its own
+        generator: the same numbers and sums)."""
+        true = self.world.entity_positions()
+        if copies.size != self.num_envs:
+            true = true[copies]
+        n, scene = self.num_robots, self.scene
+        c, ent = true.shape[0], true.shape[1]
+        if scene.noise_std > 0.0:
+            measured = np.empty((c, n, ent, 2))
+            rngs, std = self._rngs, scene.noise_std
+            for j, k in enumerate(copies.tolist()):
+                measured[j] = rngs[k].normal(0.0, std, size=(n, ent, 2))
+            measured += true[:, None]
+        else:
+            measured = np.broadcast_to(true[:, None], (c, n, ent, 2)).copy()
+        if math.isfinite(scene.sensing_range):
+            diff = true[:, None, :, :] - true[:, :n, None, :]
+            visible = np.einsum("eijk,eijk->eij", diff, diff) <= scene.sensing_range**2
+            measured[~visible] = 0.0
+        else:
+            visible = np.ones((c, n, ent), dtype=bool)
+        return measured, visible
+
+    def _observe(self, copies: NDArray[np.int64]) -> NDArray[np.float32]:
+        """(C, N, D) observations of every robot of the copies ``copies`` from the current
+        measurements (:func:`~orca_env.env.observations.build_observations`, the same
+        operations); their kinds, targets and preferred velocities are kept for the infos."""
+        world, scene = self.world, self.scene
+        n, rows = self.num_robots, self._rows
+        whole = copies.size == self.num_envs
+        pick = (lambda a: a) if whole else (lambda a: a[copies])
+        measured, visible = pick(self._measured), pick(self._visible)
+        previous, previous_visible = pick(self._previous), pick(self._previous_visible)
+        c = measured.shape[0]
+        state = world.task_state
+        starts, goals = world.starts, world.goals
+        if not whole:
+            index = (copies[:, None] * n + rows).reshape(-1)
+            state = tasks.TaskState(*(getattr(state, f)[index] for f in _TASK_FIELDS))
+            starts, goals = starts[copies], None if goals is None else goals[copies]
+        own = measured[:, rows, rows]  # (C, N, 2): robot i's measurement of itself
+        target, pref = tasks.targets_and_preferred(
+            scene.task,
+            state,
+            own.reshape(c * n, 2),
+            np.tile(world.max_speed, c),
+            starts.reshape(c * n, 2),
+            None if goals is None else goals.reshape(c * n, 2),
+        )
+        target, pref = target.reshape(c, n, 2), pref.reshape(c, n, 2)
+        kinds = np.tile(self._entity_kinds, (c, 1))
+        if scene.finished_robots == "parked":
+            kinds[:, :n][state.done.reshape(c, n)] = KIND_PARKED
+        h = self.history
+        out = np.zeros((c, n, self.obs_dim))
+        out[:, :, 0:2] = target - own
+        out[:, :, 2:4] = pref
+        out[:, :, 4 : 4 + 2 * h] = pick(self._history).reshape(c, n, -1)
+        out[:, :, 4 + 2 * h] = world.max_speed
+        out[:, :, 5 + 2 * h] = self._radii[:n]
+        entity_offset = 6 + 2 * h
+        static = world.static_map
+        fill_neighbor_observations_batch(
+            measured,
+            previous,
+            visible,
+            previous_visible,
+            kinds,
+            self._radii,
+            static.starts,
+            static.ends,
+            self.k_nearest,
+            self.k_static,
+            entity_offset,
+            entity_offset + ENTITY_FIELDS * self.k_nearest,
+            out,
+        )
+        if whole:
+            self._kinds, self._target, self._pref = kinds, target, pref
+        else:
+            self._kinds[copies], self._target[copies], self._pref[copies] = kinds, target, pref
+        return out.astype(np.float32)
+
+    def _copy_infos(self, k: int, acting: NDArray[np.bool_]) -> dict[str, Any]:
+        """Copy k's infos (agent -> info dict) for its ``acting`` (N,) robots, in the single
+        env's ``info_format``."""
+        agents = self.possible_agents
+        index = np.flatnonzero(acting).tolist()
+        if self.info_format == "none":
+            return {agents[i]: {} for i in index}
+        n, world = self.num_robots, self.world
+        t, dt = float(world.time[k]), float(self.scene.time_step)
+        kinds, radii = self._kinds[k], self._radii.copy()
+        full = len(index) == n
+        rows = zip(
+            index,
+            self._measured[k] if full else self._measured[k, index],
+            self._visible[k] if full else self._visible[k, index],
+            world.commands[k] if full else world.commands[k, index],
+            self._pref[k] if full else self._pref[k, index],
+            self._target[k] if full else self._target[k, index],
+            strict=True,
+        )
+        speeds, sizes = self._speed_list, self._radius_list
+        new = tuple.__new__  # Measurement._make without its length check; fields in order
+        measurements = [
+            new(
+                Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speeds[i], sizes[i], dt)
+            )
+            for i, pos, vis, cmd, pr, tg in rows
+        ]
+        if self.info_format == "arrays":
+            return {agents[m.robot]: m.as_arrays() for m in measurements}
+        return {agents[m.robot]: {"measurement": m} for m in measurements}
+
+    @property
+    def measurements(self) -> BatchMeasurement:
+        """Every robot's measurement of the current step (after ``reset`` / ``step``, autoresets
+        included) as stacked arrays (:class:`~orca_env.env.observations.BatchMeasurement`);
+        rows of inactive robots hold their last measurement. Views of the env's arrays: read,
+        do not change.
+
+        Raises:
+            RuntimeError: before the first ``reset()``.
+        """
+        if self.base_seed is None:
+            raise RuntimeError("measurements before reset(): there is no step yet")
+        world = self.world
+        return BatchMeasurement(
+            time=world.time.copy(),
+            positions=self._measured,
+            visible=self._visible,
+            kinds=self._kinds,
+            radii=self._radii,
+            command=world.commands,
+            pref_velocity=self._pref,
+            target=self._target,
+            max_speed=world.max_speed,
+            radius=world.radius,
+            time_step=float(self.scene.time_step),
+        )
+
+    def episode_metrics(self, copy: int) -> dict[str, Any]:
+        """The metrics of copy ``copy``'s running episode so far (the single env's
+        :meth:`~orca_env.env.parallel.OrcaParallelEnv.episode_metrics`).
+
+        Raises:
+            RuntimeError: before the first ``reset()``.
+        """
+        if self.base_seed is None:
+            raise RuntimeError("episode_metrics() before reset(): there is no episode yet")
+        world = self.world
+        rows = world.rows(copy)
+        state = tasks.TaskState(*(getattr(world.task_state, f)[rows] for f in _TASK_FIELDS))
+        goals = None if world.goals is None else world.goals[copy]
+        optimal = optimal_path_lengths(self.scene.task, world.starts[copy], goals)
+        sums = self._metrics.rows(rows.start, rows.stop)
+        return sums.episode_metrics(state, float(world.time[copy]), optimal)
+
     def close(self) -> None:
-        """Close every copy."""
-        for env in self.envs:
-            env.close()
+        """Nothing to release (the batched env holds no renderer or process)."""
+
+
+_TASK_FIELDS = ("phase", "swept", "last_angle", "done", "done_time")
+"""The fields of :class:`~orca_env.scenes.tasks.TaskState`, in order."""
 
 
 def vector_env(scene: str | Scene = "scene3", num_envs: int = 1, **options: Any) -> OrcaVectorEnv:

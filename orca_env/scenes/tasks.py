@@ -58,11 +58,16 @@ def _done_phase(task: TaskSpec) -> int:
 def _arrays(
     task: TaskSpec, starts: NDArray[np.float64], goals: NDArray[np.float64] | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """(center, goals, waypoints) as float64 arrays of fixed rank for the compiled kernels."""
+    """(center, goals, waypoints) as float64 arrays of fixed rank for the compiled kernels.
+
+    ``starts`` may stack several copies of the scene's robots (E * N rows, the batched env):
+    the task's per-robot waypoints then repeat for every copy."""
     n = starts.shape[0]
     g = starts if goals is None else np.asarray(goals, dtype=np.float64)
     wp = task.waypoints
     waypoints = np.zeros((n, 1, 2)) if wp is None else np.asarray(wp, dtype=np.float64)
+    if waypoints.shape[0] != n:
+        waypoints = np.tile(waypoints, (n // waypoints.shape[0], 1, 1))
     return np.asarray(task.center, dtype=np.float64), g, waypoints
 
 
@@ -235,9 +240,10 @@ def advance(
     true_positions: NDArray[np.float64],
     starts: NDArray[np.float64],
     goals: NDArray[np.float64] | None,
-    time: float,
+    time: float | NDArray[np.float64],
 ) -> NDArray[np.bool_]:
-    """Update phases from the true positions at ``time`` (s); returns who finished just now."""
+    """Update phases from the true positions at ``time`` (s; or (N,), each robot's clock);
+    returns who finished just now."""
     before = state.done.copy()
     center, g, waypoints = _arrays(task, starts, goals)
     done_phase = _done_phase(task)
@@ -258,5 +264,5 @@ def advance(
     )
     state.done = state.phase >= done_phase
     finished = state.done & ~before
-    state.done_time[finished] = time
+    state.done_time[finished] = time[finished] if isinstance(time, np.ndarray) else time
     return finished

@@ -115,23 +115,42 @@ class ContactCounts:
 class CollisionTracker:
     """Remembers which pairs are in (deep) contact, to count only the starts of contacts."""
 
-    def __init__(self, num_robots: int, num_static: int, num_dynamic: int) -> None:
-        self._robot = np.zeros((num_robots, num_robots), dtype=bool)
-        self._static = np.zeros((num_robots, num_static), dtype=bool)
-        self._dynamic = np.zeros((num_robots, num_dynamic), dtype=bool)
-        self._deep_robot = np.zeros_like(self._robot)
-        self._deep_static = np.zeros_like(self._static)
-        self._deep_dynamic = np.zeros_like(self._dynamic)
-
-    def reset(self) -> None:
-        for contact in (
+    def __init__(
+        self,
+        num_robots: int,
+        num_static: int,
+        num_dynamic: int,
+        flags: tuple[NDArray[np.bool_], ...] | None = None,
+    ) -> None:
+        """``flags``: the six arrays to keep the contact flags in (:attr:`flags` order), e.g.
+        views of a batch's stacked arrays; new zeros when None."""
+        if flags is None:
+            shapes = [(num_robots, c) for c in (num_robots, num_static, num_dynamic)] * 2
+            flags = tuple(np.zeros(shape, dtype=bool) for shape in shapes)
+        (
             self._robot,
             self._static,
             self._dynamic,
             self._deep_robot,
             self._deep_static,
             self._deep_dynamic,
-        ):
+        ) = flags
+
+    @property
+    def flags(self) -> tuple[NDArray[np.bool_], ...]:
+        """The contact flags: (N, N) robot, (N, K) static, (N, M) dynamic pairs in contact,
+        then the same three for deep contacts (updated in place)."""
+        return (
+            self._robot,
+            self._static,
+            self._dynamic,
+            self._deep_robot,
+            self._deep_static,
+            self._deep_dynamic,
+        )
+
+    def reset(self) -> None:
+        for contact in self.flags:
             contact[...] = False
 
     def update(

@@ -3,6 +3,7 @@ robots, seeds and action validation."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from numpy.typing import NDArray
 
 import orca_env
 from orca_env.env.metrics import EPISODE_METRICS_KEY
+from orca_env.env.observations import BatchMeasurement
 from orca_env.env.vector import FINAL_INFO_KEY, FINAL_OBS_KEY, OrcaVectorEnv
 
 Actions = NDArray[np.float64]
@@ -167,10 +169,10 @@ def test_reset_without_a_seed_draws_a_base_seed() -> None:
 def test_options_go_to_every_copy_and_shapes_follow() -> None:
     env = orca_env.vector_env("scene2", num_envs=3, k_nearest=2, info_format="none")
     obs, infos = env.reset(seed=0)
-    n, d = 8, env.envs[0].observation_space("robot_0").shape[0]
+    n, d = 8, orca_env.parallel_env("scene2", k_nearest=2).observation_space("robot_0").shape[0]
     assert obs.shape == (3, n, d) == env.observation_space.shape
     assert env.action_space.shape == (3, n, 2) and env.single_observation_space.shape == (d,)
-    assert all(e.k_nearest == 2 and e.info_format == "none" for e in env.envs)
+    assert env.k_nearest == 2 and env.info_format == "none"
     assert infos == [{a: {} for a in env.possible_agents}] * 3
     with pytest.raises(TypeError, match="unknown option"):
         orca_env.vector_env("scene3", num_envs=2, not_an_option=1)
@@ -219,3 +221,79 @@ def test_non_finite_action_names_copy_and_robot(bad: float) -> None:
     actions[1, 3, 0] = bad
     with pytest.raises(ValueError, match=r"robot_3 of copy 1 \(actions\[1, 3\]\) is not finite"):
         env.step(actions)
+
+
+@pytest.mark.parametrize(
+    ("scene", "options"),
+    [
+        ("scene3", {"dynamics": "unicycle"}),
+        ("scene3", {"dynamics": "holonomic_accel", "sensing_range": 2.5}),
+        ("scene3_erratic", {"noise_std": 0.0}),
+        ("circle", {"finished_robots": "rvo2"}),
+        ("crossing", {"finished_robots": "cooperative", "info_format": "arrays"}),
+        ("scene1", {"history": 0, "k_static": 0, "info_format": "none"}),
+    ],
+)
+def test_every_model_and_option_reproduces_the_single_env(
+    scene: str, options: dict[str, Any]
+) -> None:
+    """The batched step against the single env for each dynamics model, a sensing range, no
+    noise, each way of finishing and each info format (robots driven by their preferred
+    velocities, so they finish and park or keep avoiding)."""
+    rng = np.random.default_rng(3)
+
+    def choose(env: OrcaVectorEnv, _: Any) -> Actions:
+        pref = env.measurements.pref_velocity
+        return pref + rng.normal(0.0, 0.05, pref.shape)
+
+    _check_against_single_envs(scene, 2, 5, 60, choose, max_cycles=50, **options)
+
+
+def test_waypoint_tasks_reproduce_the_single_env() -> None:
+    """Per-robot waypoints repeat for every copy."""
+    base = orca_env.scenes.load_scene("circle", num_robots=4)
+    starts = np.asarray(base.starts)
+    waypoints = np.stack([starts * 0.5, -starts], axis=1)
+    scene = dataclasses.replace(
+        base, task=dataclasses.replace(base.task, kind="waypoints", waypoints=waypoints)
+    )
+    vec = orca_env.vector_env(scene, num_envs=3)
+    single = orca_env.parallel_env(scene)
+    obs, _ = vec.reset(seed=1)
+    ref, _ = single.reset(seed=3)
+    np.testing.assert_array_equal(obs[2], np.stack(list(ref.values())))
+    for _ in range(150):
+        actions = vec.measurements.pref_velocity.copy()
+        acting = list(single.agents)
+        obs, rewards, *_ = vec.step(actions)
+        ref, ref_rewards, *_ = single.step({a: actions[2, int(a[6:])] for a in acting})
+        for a in acting:
+            np.testing.assert_array_equal(obs[2, int(a[6:])], ref[a])
+            assert rewards[2, int(a[6:])] == ref_rewards[a]
+        if not single.agents:
+            break
+    assert vec.world.task_state.phase.max() >= 1
+
+
+def test_measurements_are_the_infos_as_arrays() -> None:
+    env = orca_env.vector_env("scene3", num_envs=2)
+    _, infos = env.reset(seed=0)
+    for _ in range(3):
+        batch = env.measurements
+        for k in range(2):
+            for j, agent in enumerate(env.possible_agents):
+                expected = infos[k][agent]["measurement"]
+                got = batch.measurement(k, j)
+                for name, value in zip(expected._fields, expected, strict=True):
+                    np.testing.assert_array_equal(getattr(got, name), value, err_msg=name)
+        stacked = BatchMeasurement.stack(
+            [[infos[k][a]["measurement"] for a in env.possible_agents] for k in range(2)]
+        )
+        for name, value in zip(batch._fields, batch, strict=True):
+            np.testing.assert_array_equal(getattr(stacked, name), value, err_msg=name)
+        _, _, _, _, infos = env.step(batch.pref_velocity)
+
+
+def test_render_mode_is_refused_with_a_way_out() -> None:
+    with pytest.raises(ValueError, match=r"render_mode.*parallel_env"):
+        orca_env.vector_env("scene3", num_envs=2, render_mode="rgb_array")
