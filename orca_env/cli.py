@@ -246,9 +246,11 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
         for spec in args.policy or []
     ]
     for copies in args.num_envs or []:
-        label = f"{args.scene} vector_env, {copies} copies (zero commands)"
-        steps = max(1, args.steps // copies)
-        extra.append((label, vector_steps_per_second(args.scene, copies, steps, args.seed)))
+        steps = max(100, args.steps // copies)
+        for drive, what in (("orca", "ORCA on the true state"), ("zero", "zero commands")):
+            label = f"{args.scene} vector_env, {copies} copies, {what}"
+            rate = vector_steps_per_second(args.scene, copies, steps, args.seed, drive)
+            extra.append((label, rate))
     try:
         loop: float | None = pyrvo_loop_steps_per_second(int(figures["robots"]), steps=args.steps)
     except ImportError:
@@ -661,7 +663,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_POSITIVE,
         nargs="+",
         default=None,
-        help="also time vector_env with these copy counts (--steps // E batched steps each)",
+        help="also time vector_env with these copy counts, with ORCA on the true state and with "
+        "zero commands (--steps // E batched steps each, at least 100)",
     )
     _seed_argument(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)

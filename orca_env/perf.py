@@ -33,7 +33,7 @@ from orca_env.core.solver import AgentParams, orca_velocities
 from orca_env.env.parallel import parallel_env
 from orca_env.env.policy import context_of
 from orca_env.env.single_agent import orca_on_true_state
-from orca_env.env.vector import vector_env
+from orca_env.env.vector import orca_on_true_state_batch, vector_env
 from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
 from orca_env.reporting import format_perf, perf_growth
 
@@ -274,20 +274,41 @@ def policy_steps_per_second(
     return run(steps)
 
 
+VECTOR_DRIVES = ("zero", "orca")
+"""How :func:`vector_steps_per_second` drives the robots: zero commands, or ORCA on the true
+state for every robot of every copy (one solver call per step)."""
+
+
 def vector_steps_per_second(
-    scene: str = "scene3", num_envs: int = 64, steps: int = 300, seed: int = 0
+    scene: str = "scene3",
+    num_envs: int = 64,
+    steps: int = 300,
+    seed: int = 0,
+    drive: str = "zero",
 ) -> float:
-    """Robot-steps per second of ``vector_env(scene, num_envs)`` with zero commands (robot-steps:
-    the robots acting in each step, summed; copies reset themselves)."""
-    env = vector_env(scene, num_envs)
+    """Robot-steps per second of ``vector_env(scene, num_envs, info_format="none")`` driven by
+    ``drive`` (:data:`VECTOR_DRIVES`: ``"orca"`` is
+    :func:`~orca_env.env.vector.orca_on_true_state_batch`, the batched form of the single env's
+    ORCA row). Robot-steps are the robots acting in each step, summed; copies reset themselves.
+
+    Raises:
+        ValueError: an unknown ``drive``.
+    """
+    if drive not in VECTOR_DRIVES:
+        raise ValueError(f"drive must be one of {list(VECTOR_DRIVES)}, got {drive!r}")
+    env = vector_env(scene, num_envs, info_format="none")
     env.reset(seed=seed)
-    zero = np.zeros((num_envs, env.active.shape[1], 2))
-    env.step(zero)  # warm-up
+    zero = np.zeros((num_envs, env.num_robots, 2))
+
+    def commands() -> NDArray[np.float64]:
+        return orca_on_true_state_batch(env) if drive == "orca" else zero
+
+    env.step(commands())  # warm-up
     robot_steps = 0
     start = time.perf_counter()
     for _ in range(steps):
         robot_steps += int(env.active.sum())
-        env.step(zero)
+        env.step(commands())
     return robot_steps / (time.perf_counter() - start)
 
 

@@ -12,6 +12,7 @@ from orca_env.core.solver import (
     orca_velocities,
     solve,
     solve_agent,
+    solve_groups,
     solve_views,
     validate_inputs,
 )
@@ -24,6 +25,7 @@ __all__ = [
     "prepare_obstacles",
     "solve",
     "solve_agent",
+    "solve_groups",
     "solve_views",
     "validate_inputs",
     "validate_polygon",

@@ -671,6 +671,100 @@ def solve_agent(inputs: SolverInputs, agent: int) -> NDArray[np.float64]:
 
 
 @compiled
+def _solve_groups(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    pref_velocities: np.ndarray,
+    radius: np.ndarray,
+    max_speed: np.ndarray,
+    share: np.ndarray,
+    time_step: float,
+    neighbor_dist: float,
+    max_neighbors: int,
+    time_horizon: float,
+    time_horizon_obst: float,
+    points: np.ndarray,
+    directions: np.ndarray,
+    next_vertex: np.ndarray,
+    prev_vertex: np.ndarray,
+    convex: np.ndarray,
+    tree_vertex: np.ndarray,
+    tree_left: np.ndarray,
+    tree_right: np.ndarray,
+    tree_bounds: np.ndarray,
+    hard_noncooperative: bool,
+    out: np.ndarray,
+) -> None:
+    """Write group g's new velocities into ``out[g]`` (G, n, 2): :func:`_solve_all` on each
+    group's rows of the (G, n, ...) arrays; see :func:`solve_groups`."""
+    for g in range(positions.shape[0]):
+        _solve_all(
+            positions[g],
+            velocities[g],
+            pref_velocities[g],
+            radius[g],
+            max_speed[g],
+            share[g],
+            time_step,
+            neighbor_dist,
+            max_neighbors,
+            time_horizon,
+            time_horizon_obst,
+            points,
+            directions,
+            next_vertex,
+            prev_vertex,
+            convex,
+            tree_vertex,
+            tree_left,
+            tree_right,
+            tree_bounds,
+            hard_noncooperative,
+            -1,
+            out[g],
+        )
+
+
+def solve_groups(inputs: SolverInputs) -> NDArray[np.float64]:
+    """(G, n, 2) new velocities of G independent groups of n agents in one compiled call: row
+    g is ``solve`` of group g, bit for bit (E copies of a scene solved at once).
+
+    The pre-validated entry point, like :func:`solve`: ``inputs`` holds (G, n, 2) and (G, n)
+    C-contiguous float64 arrays (the groups stacked), the scalars and obstacles shared by
+    every group, all inside :func:`solve`'s contract; nothing is checked.
+    """
+    out = np.empty_like(inputs.positions)
+    obstacles = inputs.obstacles
+    _solve_groups(
+        inputs.positions,
+        inputs.velocities,
+        inputs.pref_velocities,
+        inputs.radius,
+        inputs.max_speed,
+        inputs.share,
+        inputs.time_step,
+        inputs.neighbor_dist,
+        _neighbor_cap(inputs.max_neighbors, inputs.positions.shape[1]),
+        inputs.time_horizon,
+        inputs.time_horizon_obst,
+        obstacles.points,
+        obstacles.directions,
+        obstacles.next_vertex,
+        obstacles.prev_vertex,
+        obstacles.convex,
+        obstacles.tree_vertex,
+        obstacles.tree_left,
+        obstacles.tree_right,
+        obstacles.tree_bounds,
+        bool(inputs.hard_noncooperative),
+        out,
+    )
+    if not _all_finite(out.reshape(-1, 2)):  # pragma: no cover - as in solve
+        raise FloatingPointError("ORCA produced a non-finite velocity")
+    return out
+
+
+@compiled
 def _solve_views(
     agents: np.ndarray,
     positions: np.ndarray,

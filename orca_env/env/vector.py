@@ -34,6 +34,7 @@ from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
 from orca_env.core.proximity import fill_neighbor_observations_batch
+from orca_env.core.solver import solve_groups
 from orca_env.env.metrics import EPISODE_METRICS_KEY, EpisodeAccumulator, optimal_path_lengths
 from orca_env.env.observations import (
     ENTITY_FIELDS,
@@ -53,7 +54,13 @@ from orca_env.scenes.spec import Scene
 from orca_env.world.batch import BatchedWorld
 from orca_env.world.collisions import CONTACT_KINDS
 
-__all__ = ["FINAL_INFO_KEY", "FINAL_OBS_KEY", "OrcaVectorEnv", "vector_env"]
+__all__ = [
+    "FINAL_INFO_KEY",
+    "FINAL_OBS_KEY",
+    "OrcaVectorEnv",
+    "orca_on_true_state_batch",
+    "vector_env",
+]
 
 FINAL_OBS_KEY = "final_obs"
 """``infos[k]`` key, at copy k's autoreset: (N, D) float32 observations of the ending step (the
@@ -506,6 +513,23 @@ class OrcaVectorEnv:
 
 _TASK_FIELDS = ("phase", "swept", "last_angle", "done", "done_time")
 """The fields of :class:`~orca_env.scenes.tasks.TaskState`, in order."""
+
+
+def orca_on_true_state_batch(env: OrcaVectorEnv) -> NDArray[np.float64]:
+    """(E, N, 2) plain-ORCA commands for every robot of every copy from the true state, in one
+    solver call (:func:`~orca_env.core.solver.solve_groups`); copy k's rows are
+    :func:`~orca_env.env.single_agent.orca_on_true_state` of copy k, bit for bit."""
+    world, scene = env.world, env.scene
+    e, n = env.num_envs, env.num_robots
+    pref = tasks.preferred_velocities(
+        scene.task,
+        world.task_state,
+        world.positions.reshape(e * n, 2),
+        np.tile(world.max_speed, e),
+        world.starts_rows,
+        world.goals_rows,
+    )
+    return solve_groups(world.orca_inputs(pref.reshape(e, n, 2)))[:, :n]
 
 
 def vector_env(scene: str | Scene = "scene3", num_envs: int = 1, **options: Any) -> OrcaVectorEnv:

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.constants import COOPERATIVE_SHARE
 from orca_env.core.proximity import update_contacts_batch
-from orca_env.core.solver import solve
+from orca_env.core.solver import SolverInputs, solve
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
 from orca_env.world import dynamics as dyn
@@ -149,6 +150,36 @@ class BatchedWorld:
     def entity_positions(self) -> NDArray[np.float64]:
         """(E, N + M, 2) true positions, each copy's robots first, then its obstacles."""
         return np.concatenate([self.positions, self.dynamic_positions], axis=1)
+
+    def orca_inputs(
+        self, pref_velocities: NDArray[np.float64], dynamic_share: float = COOPERATIVE_SHARE
+    ) -> SolverInputs:
+        """Solver inputs of every copy for ORCA on the true state, stacked (E, N + M, ...) for
+        :func:`~orca_env.core.solver.solve_groups`: copy k's rows are
+        :meth:`World.orca_inputs` of copy k with ``pref_velocities[k]`` ((E, N, 2) m/s)."""
+        e, n = self.num_copies, self.num_robots
+        scene, orca = self.scene, self.scene.orca
+        first = self.copies[0]
+        m = len(first.dynamic)
+        share = np.full((e, n + m), float(dynamic_share))
+        share[:, :n] = COOPERATIVE_SHARE
+        if scene.finished_robots == "parked":
+            share[:, :n][self.task_state.done.reshape(e, n)] = float(dynamic_share)
+        dyn_vel = self.dynamic_velocities
+        return SolverInputs(
+            positions=np.concatenate([self.positions, self.dynamic_positions], axis=1),
+            velocities=np.concatenate([self.velocities, dyn_vel], axis=1),
+            pref_velocities=np.concatenate([pref_velocities, dyn_vel], axis=1),
+            radius=np.tile(np.concatenate([self.radius, self.dynamic_radii]), (e, 1)),
+            max_speed=np.tile(np.concatenate([self.max_speed, first.dynamic.max_speeds]), (e, 1)),
+            share=share,
+            time_step=float(scene.time_step),
+            neighbor_dist=float(orca.neighbor_dist),
+            max_neighbors=int(orca.max_neighbors),
+            time_horizon=float(orca.time_horizon),
+            time_horizon_obst=float(orca.time_horizon_obst),
+            obstacles=first.prepared_obstacles,
+        )
 
     def step(
         self, commands: NDArray[np.float64], rngs: list[np.random.Generator]
