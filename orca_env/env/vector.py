@@ -25,6 +25,7 @@ The semantics (docs/environment.md, "The batched environment"):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -91,12 +92,28 @@ class OrcaVectorEnv:
         episode_seeds: E Python ints, the seed of each copy's running episode.
         last_step: the last step's :class:`~orca_env.env.rewards.StepOutcome`, (E, N) arrays
             (None after ``reset``), for wrappers that shape their own reward.
+        ended: (C,) int64, the copies whose episodes ended (and were reset) in the last step.
+        final_measurements: their measurements at the end of those episodes (a
+            :class:`~orca_env.env.observations.BatchMeasurement` of C copies, in ``ended``
+            order), None when no copy ended: for policies that act on a final step too.
+        seed_schedule: None (seeds as in the module docstring), or a function giving the seed
+            of the c-th episode started since ``reset`` (c = 0, 1, ... counted over the copies
+            in the order they start: ``reset`` starts copies 0 to E - 1, autoresets go in copy
+            order), which then replaces the seed sequence (``reset``'s seed is not used).
+        episodes_started: episodes started since the last ``reset`` (over all copies).
         k_nearest, k_static, history, info_format: the single env's options.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, scene: str | Scene = "scene3", num_envs: int = 1, **options: Any) -> None:
+    def __init__(
+        self,
+        scene: str | Scene = "scene3",
+        num_envs: int = 1,
+        *,
+        seed_schedule: Callable[[int], int] | None = None,
+        **options: Any,
+    ) -> None:
         if (
             not isinstance(num_envs, (int, np.integer))
             or isinstance(num_envs, (bool, np.bool_))
@@ -135,6 +152,10 @@ class OrcaVectorEnv:
         self.episode_counts = np.zeros(e, dtype=np.int64)
         self.episode_seeds: list[int] = [0] * e
         self.last_step: StepOutcome | None = None
+        self.ended = np.zeros(0, dtype=np.int64)
+        self.final_measurements: BatchMeasurement | None = None
+        self.seed_schedule = seed_schedule
+        self.episodes_started = 0
         self._rngs: list[np.random.Generator] = [np.random.default_rng(0)] * e
 
     # -- episodes ---------------------------------------------------------------------------
@@ -153,7 +174,11 @@ class OrcaVectorEnv:
     def _start_episode(self, k: int) -> None:
         """Reset copy k's world, clock, rows and sums with its next episode's seed (its
         measurement and observation are the caller's)."""
-        seed = self.episode_seed(k, int(self.episode_counts[k]))
+        if self.seed_schedule is None:
+            seed = self.episode_seed(k, int(self.episode_counts[k]))
+        else:
+            seed = int(self.seed_schedule(self.episodes_started))
+        self.episodes_started += 1
         self.episode_counts[k] += 1
         self.episode_seeds[k] = seed
         self._rngs[k], _ = seeding.np_random(seed)
@@ -184,6 +209,8 @@ class OrcaVectorEnv:
             checked = int(np.random.default_rng().integers(2**62))
         self.base_seed = checked
         self.episode_counts[:] = 0
+        self.episodes_started = 0
+        self.ended, self.final_measurements = np.zeros(0, dtype=np.int64), None
         e, n = self.num_envs, self.num_robots
         self._history = np.zeros((e, n, self.history, 2))
         self._metrics = EpisodeAccumulator(e * n, self.scene.time_step)
@@ -306,7 +333,9 @@ class OrcaVectorEnv:
         self.active = acting & ~terminations & ~truncations
         infos = [self._copy_infos(k, acting[k]) for k in range(e)]
         ended = np.flatnonzero(~self.active.any(axis=1))
+        self.ended, self.final_measurements = ended, None
         if ended.size:
+            self.final_measurements = self._batch_measurement(ended)
             self._autoreset(ended, obs, infos)
         return obs, rewards, terminations, truncations, infos
 
@@ -475,16 +504,24 @@ class OrcaVectorEnv:
         """
         if self.base_seed is None:
             raise RuntimeError("measurements before reset(): there is no step yet")
+        return self._batch_measurement(None)
+
+    def _batch_measurement(self, copies: NDArray[np.int64] | None) -> BatchMeasurement:
+        """The current measurements of every copy (views), or of ``copies`` (copies)."""
         world = self.world
+
+        def pick(a: NDArray[Any]) -> NDArray[Any]:
+            return a if copies is None else a[copies]
+
         return BatchMeasurement(
-            time=world.time.copy(),
-            positions=self._measured,
-            visible=self._visible,
-            kinds=self._kinds,
+            time=world.time.copy() if copies is None else world.time[copies],
+            positions=pick(self._measured),
+            visible=pick(self._visible),
+            kinds=pick(self._kinds),
             radii=self._radii,
-            command=world.commands,
-            pref_velocity=self._pref,
-            target=self._target,
+            command=pick(world.commands),
+            pref_velocity=pick(self._pref),
+            target=pick(self._target),
             max_speed=world.max_speed,
             radius=world.radius,
             time_step=float(self.scene.time_step),
@@ -532,7 +569,13 @@ def orca_on_true_state_batch(env: OrcaVectorEnv) -> NDArray[np.float64]:
     return solve_groups(world.orca_inputs(pref.reshape(e, n, 2)))[:, :n]
 
 
-def vector_env(scene: str | Scene = "scene3", num_envs: int = 1, **options: Any) -> OrcaVectorEnv:
+def vector_env(
+    scene: str | Scene = "scene3",
+    num_envs: int = 1,
+    *,
+    seed_schedule: Callable[[int], int] | None = None,
+    **options: Any,
+) -> OrcaVectorEnv:
     """``num_envs`` copies of ``scene`` (a name, TOML path or Scene) as one batched env; every
     option of :func:`~orca_env.env.parallel.parallel_env` is accepted and given to each copy.
     See :class:`OrcaVectorEnv`.
@@ -541,4 +584,4 @@ def vector_env(scene: str | Scene = "scene3", num_envs: int = 1, **options: Any)
         ValueError: ``num_envs`` not an int >= 1; TypeError / ValueError: a bad option (the
             single env's messages).
     """
-    return OrcaVectorEnv(scene, num_envs, **options)
+    return OrcaVectorEnv(scene, num_envs, seed_schedule=seed_schedule, **options)

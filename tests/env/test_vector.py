@@ -297,3 +297,43 @@ def test_measurements_are_the_infos_as_arrays() -> None:
 def test_render_mode_is_refused_with_a_way_out() -> None:
     with pytest.raises(ValueError, match=r"render_mode.*parallel_env"):
         orca_env.vector_env("scene3", num_envs=2, render_mode="rgb_array")
+
+
+def test_a_seed_schedule_replaces_the_seed_sequence() -> None:
+    schedule = [100, 7, 55, 3, 12, 9]
+    env = orca_env.vector_env(
+        "scene3", num_envs=2, max_cycles=3, seed_schedule=schedule.__getitem__
+    )
+    obs, _ = env.reset(seed=0)
+    assert env.episode_seeds == [100, 7] and env.episodes_started == 2
+    ref, _ = orca_env.parallel_env("scene3", max_cycles=3).reset(seed=7)
+    np.testing.assert_array_equal(obs[1], np.stack(list(ref.values())))
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros((2, 12, 2)))
+    assert env.episode_seeds == [55, 3] and env.ended.tolist() == [0, 1]
+    ref, _ = orca_env.parallel_env("scene3", max_cycles=3).reset(seed=55)
+    np.testing.assert_array_equal(obs[0], np.stack(list(ref.values())))
+
+
+def test_final_measurements_are_those_of_the_ending_step() -> None:
+    env = orca_env.vector_env("scene3", num_envs=3, max_cycles=4)
+    single = orca_env.parallel_env("scene3", max_cycles=4)
+    env.reset(seed=0)
+    _, ref_infos = single.reset(seed=2)
+    for step in range(4):
+        actions = env.measurements.pref_velocity.copy()
+        _, _, _, _, infos = env.step(actions)
+        _, _, _, _, ref_infos = single.step(
+            {a: actions[2, j] for j, a in enumerate(single.possible_agents)}
+        )
+        if step < 3:
+            assert env.final_measurements is None and env.ended.size == 0
+    final = env.final_measurements
+    assert final is not None and env.ended.tolist() == [0, 1, 2]
+    for j, agent in enumerate(single.possible_agents):
+        expected = ref_infos[agent]["measurement"]
+        got = final.measurement(2, j)
+        for name, value in zip(expected._fields, expected, strict=True):
+            np.testing.assert_array_equal(getattr(got, name), value, err_msg=name)
+        final_info = infos[2][FINAL_INFO_KEY][agent]["measurement"]
+        np.testing.assert_array_equal(final_info.positions, expected.positions)
