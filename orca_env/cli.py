@@ -43,6 +43,7 @@ from orca_env.env.recording import SUFFIXES, record_episode
 from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.perf import (
+    VMAS_INSTALL,
     env_steps_per_second,
     obstacle_prep_report,
     policy_steps_per_second,
@@ -51,6 +52,7 @@ from orca_env.perf import (
     run_perf,
     startup_seconds,
     vector_steps_per_second,
+    vmas_steps_per_second,
 )
 from orca_env.plotting import plot_trajectories
 from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, run_example
@@ -251,6 +253,14 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
             label = f"{args.scene} vector_env, {copies} copies, {what}"
             rate = vector_steps_per_second(args.scene, copies, steps, args.seed, drive)
             extra.append((label, rate))
+    for copies in args.vmas or []:
+        label = f"VMAS navigation, 12 agents, {copies} envs (torch CPU, 1 thread, zero actions)"
+        try:
+            extra.append(
+                (label, vmas_steps_per_second(copies, steps=max(20, args.steps // copies)))
+            )
+        except ImportError as error:
+            raise SystemExit(f"orca-env perf-env: {error}") from None
     try:
         loop: float | None = pyrvo_loop_steps_per_second(int(figures["robots"]), steps=args.steps)
     except ImportError:
@@ -665,6 +675,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="also time vector_env with these copy counts, with ORCA on the true state and with "
         "zero commands (--steps // E batched steps each, at least 100)",
+    )
+    perf_env.add_argument(
+        "--vmas",
+        type=_POSITIVE,
+        nargs="+",
+        default=None,
+        help="also time VMAS's navigation scenario (12 agents) with these env counts, side by "
+        f"side (needs VMAS, not a dependency: {VMAS_INSTALL})",
     )
     _seed_argument(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)

@@ -312,6 +312,45 @@ def vector_steps_per_second(
     return robot_steps / (time.perf_counter() - start)
 
 
+VMAS_INSTALL = "pip install vmas==1.5.2 gym==0.26.2 six"
+"""What ``perf-env --vmas`` needs (VMAS is a peer measured side by side, not a dependency)."""
+
+
+def vmas_steps_per_second(num_envs: int = 1024, num_agents: int = 12, steps: int = 20) -> float:
+    """Agent-steps per second of VMAS's ``navigation`` scenario (``num_agents`` agents,
+    ``num_envs`` batched environments, torch on the CPU with one thread, zero actions): the
+    peer the batched env is compared with.
+
+    Raises:
+        ImportError: VMAS is not installed (the message says how: :data:`VMAS_INSTALL`).
+    """
+    try:
+        import torch
+        import vmas
+    except ImportError as error:
+        raise ImportError(f"perf-env --vmas needs VMAS and torch: {VMAS_INSTALL}") from error
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        env = vmas.make_env(
+            "navigation",
+            num_envs=num_envs,
+            device="cpu",
+            continuous_actions=True,
+            n_agents=num_agents,
+        )
+        env.reset()
+        actions = [torch.zeros(num_envs, 2) for _ in range(num_agents)]
+        for _ in range(3):  # warm-up
+            env.step(actions)
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions)
+        return num_envs * num_agents * steps / (time.perf_counter() - start)
+    finally:
+        torch.set_num_threads(threads)
+
+
 def pyrvo_loop_steps_per_second(num_agents: int = 12, steps: int = 3000) -> float:
     """Agent-steps per second of a bare Python loop around pyrvo (set preferences, do_step)."""
     angle = np.arange(num_agents) * 2 * math.pi / num_agents

@@ -258,5 +258,13 @@ def test_perf_env_prints_each_figure_against_r(capsys: pytest.CaptureFixture[str
     out = capsys.readouterr().out
     assert "| what | robot-steps per second | x R |" in out
     assert "driven by greedy (the bench's rollout)" in out
-    assert "vector_env, 2 copies (zero commands)" in out
+    assert "vector_env, 2 copies, ORCA on the true state" in out
+    assert "vector_env, 2 copies, zero commands" in out
     assert "| R: bare Python loop around pyrvo, 12 agents |" in out
+
+
+def test_perf_env_vmas_without_vmas_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    """VMAS is measured side by side but is not a dependency."""
+    monkeypatch.setitem(sys.modules, "vmas", None)  # import vmas raises ImportError
+    with pytest.raises(SystemExit, match="pip install vmas"):
+        main(["perf-env", "--scene", "scene1", "--steps", "5", "--vmas", "2"])
