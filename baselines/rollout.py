@@ -1,10 +1,17 @@
-"""Run one episode of a policy in a parallel environment."""
+"""Run episodes of a policy: one in a parallel environment, or many in a batched one."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import Any
 
-from orca_env.env.policy import Policy, context_of
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.env.metrics import EPISODE_METRICS_KEY
+from orca_env.env.policy import Policy, PolicyContext, context_of
+from orca_env.env.vector import OrcaVectorEnv, vector_env
+from orca_env.scenes.spec import Scene
 
 
 def run_episode(
@@ -25,3 +32,97 @@ def run_episode(
         observations, _, _, _, infos = env.step(actions)
         steps += 1
     return {**env.episode_metrics(), "steps": steps}
+
+
+class PerCopyPolicies:
+    """Drives every copy of a batched env with its own policy object (any policy).
+
+    Copy k's policy sees what the single env would hand it: the observations and infos of its
+    acting robots, its context, and the true state of its own copy only when it declares
+    ``needs_true_state`` (a :class:`~orca_env.world.World` whose arrays are refreshed to the
+    copy's before every call). Needs the env's ``"measurement"`` infos.
+    """
+
+    def __init__(self, make: Callable[[], Policy], env: OrcaVectorEnv) -> None:
+        self.env = env
+        self.policies = [make() for _ in range(env.num_envs)]
+        self._contexts: list[PolicyContext] = []
+        for k, policy in enumerate(self.policies):
+            world = env.world.copy_world(k) if policy.needs_true_state else None
+            self._contexts.append(
+                PolicyContext(
+                    scene=env.scene,
+                    entity_names=env.entity_names,
+                    num_robots=env.num_robots,
+                    world=world,
+                )
+            )
+
+    def reset_copy(self, k: int, seed: int) -> None:
+        """Start copy k's new episode (its policy reset with ``seed``)."""
+        if self.policies[k].needs_true_state:
+            self.env.world.copy_world(k)
+        self.policies[k].reset(self._contexts[k], seed=seed)
+
+    def act(
+        self, observations: NDArray[np.float32], infos: list[dict[str, Any]]
+    ) -> NDArray[np.float64]:
+        """(E, N, 2) commands: each active copy's policy on its acting robots (zeros else)."""
+        env = self.env
+        commands = np.zeros((env.num_envs, env.num_robots, 2))
+        agents = env.possible_agents
+        for k in np.flatnonzero(env.active.any(axis=1)).tolist():
+            policy = self.policies[k]
+            if policy.needs_true_state:
+                env.world.copy_world(k)
+            rows = np.flatnonzero(env.active[k]).tolist()
+            acting = {agents[j]: observations[k, j] for j in rows}
+            actions = policy.act(acting, infos[k])
+            for j in rows:
+                commands[k, j] = actions[agents[j]]
+        return commands
+
+
+def run_episodes(
+    scene: str | Scene,
+    make_policy: Callable[[], Policy],
+    seeds: Sequence[int],
+    num_envs: int = 64,
+    **options: Any,
+) -> list[dict[str, Any]]:
+    """The episodes of ``seeds`` in a batched env of up to ``num_envs`` copies, each policy as
+    :func:`run_episode` runs it (``make_policy()`` builds one per copy); returns, in ``seeds``
+    order, what :func:`run_episode` returns for each seed, bit for bit (the batched env is the
+    single env copy by copy).
+
+    Copies take the next episode of ``seeds`` when theirs ends and idle when none is left.
+    ``options`` are the env's (``info_format`` must stay ``"measurement"``).
+    """
+    if not seeds:
+        return []
+    seeds = [int(s) for s in seeds]
+    total = len(seeds)
+
+    def schedule(c: int) -> int | None:
+        return seeds[c] if c < total else None
+
+    env = vector_env(scene, min(num_envs, total), seed_schedule=schedule, **options)
+    driver = PerCopyPolicies(make_policy, env)
+    observations, infos = env.reset()
+    running = list(range(env.num_envs))  # the episode index each copy plays
+    for k in range(env.num_envs):
+        driver.reset_copy(k, seeds[running[k]])
+    steps = np.zeros(env.num_envs, dtype=np.int64)
+    results: list[dict[str, Any]] = [{} for _ in seeds]
+    while env.active.any():
+        started = env.episodes_started
+        commands = driver.act(observations, infos)
+        steps += env.active.any(axis=1)
+        observations, _, _, _, infos = env.step(commands)
+        for j, k in enumerate(env.ended.tolist()):
+            results[running[k]] = {**infos[k][EPISODE_METRICS_KEY], "steps": int(steps[k])}
+            steps[k] = 0
+            if not env.idle[k]:
+                running[k] = started + j
+                driver.reset_copy(k, seeds[running[k]])
+    return results

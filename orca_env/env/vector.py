@@ -79,6 +79,7 @@ class OrcaVectorEnv:
         num_envs: E, the number of copies.
         num_robots: N, robots per copy (every copy has the scene's robots).
         possible_agents: the N agent names; row j of every array is ``possible_agents[j]``.
+        entity_names: the names of one copy's measured entities (the single env's).
         scene: the scene every copy runs (options applied).
         world: the copies' true state (:class:`~orca_env.world.batch.BatchedWorld`), for
             policies allowed the true state (the oracle); do not change it.
@@ -99,7 +100,11 @@ class OrcaVectorEnv:
         seed_schedule: None (seeds as in the module docstring), or a function giving the seed
             of the c-th episode started since ``reset`` (c = 0, 1, ... counted over the copies
             in the order they start: ``reset`` starts copies 0 to E - 1, autoresets go in copy
-            order), which then replaces the seed sequence (``reset``'s seed is not used).
+            order), which then replaces the seed sequence (``reset``'s seed is not used). When it
+            gives None, the copy starting an episode stays idle instead (``idle``): all its rows
+            inactive, its infos empty, never reset again until the next ``reset`` (a fixed list of
+            episodes spread over the copies).
+        idle: (E,) bool, the copies the seed schedule gave no further episode.
         episodes_started: episodes started since the last ``reset`` (over all copies).
         k_nearest, k_static, history, info_format: the single env's options.
     """
@@ -111,7 +116,7 @@ class OrcaVectorEnv:
         scene: str | Scene = "scene3",
         num_envs: int = 1,
         *,
-        seed_schedule: Callable[[int], int] | None = None,
+        seed_schedule: Callable[[int], int | None] | None = None,
         **options: Any,
     ) -> None:
         if (
@@ -141,6 +146,7 @@ class OrcaVectorEnv:
         s = float(self.scene.max_speed)
         self.observation_space = spaces.Box(-np.inf, np.inf, (e, n, self.obs_dim), np.float32)
         self.action_space = spaces.Box(-s, s, (e, n, 2), np.float32)
+        self.entity_names: tuple[str, ...] = tuple(template.entity_names)
         self._entity_kinds = template.entity_kinds
         self._radii = np.concatenate([self.world.radius, self.world.dynamic_radii])
         self._speed_list = self.world.max_speed.tolist()
@@ -156,6 +162,7 @@ class OrcaVectorEnv:
         self.final_measurements: BatchMeasurement | None = None
         self.seed_schedule = seed_schedule
         self.episodes_started = 0
+        self.idle = np.zeros(e, dtype=bool)
         self._rngs: list[np.random.Generator] = [np.random.default_rng(0)] * e
 
     # -- episodes ---------------------------------------------------------------------------
@@ -171,13 +178,18 @@ class OrcaVectorEnv:
             raise RuntimeError("episode_seed() before reset(): there is no base seed yet")
         return self.base_seed + int(copy) + int(episode) * self.num_envs
 
-    def _start_episode(self, k: int) -> None:
+    def _start_episode(self, k: int) -> bool:
         """Reset copy k's world, clock, rows and sums with its next episode's seed (its
-        measurement and observation are the caller's)."""
+        measurement and observation are the caller's); False, with the copy idle, when the
+        seed schedule has no further episode."""
         if self.seed_schedule is None:
             seed = self.episode_seed(k, int(self.episode_counts[k]))
         else:
-            seed = int(self.seed_schedule(self.episodes_started))
+            scheduled = self.seed_schedule(self.episodes_started)
+            if scheduled is None:
+                self.idle[k], self.active[k] = True, False
+                return False
+            seed = int(scheduled)
         self.episodes_started += 1
         self.episode_counts[k] += 1
         self.episode_seeds[k] = seed
@@ -188,6 +200,7 @@ class OrcaVectorEnv:
         self._history[k] = 0.0
         rows = self.world.rows(k)
         self._metrics.rows(rows.start, rows.stop).clear()
+        return True
 
     def reset(
         self, seed: int | None = None, options: dict | None = None
@@ -210,19 +223,21 @@ class OrcaVectorEnv:
         self.base_seed = checked
         self.episode_counts[:] = 0
         self.episodes_started = 0
+        self.idle[:] = False
         self.ended, self.final_measurements = np.zeros(0, dtype=np.int64), None
         e, n = self.num_envs, self.num_robots
         self._history = np.zeros((e, n, self.history, 2))
         self._metrics = EpisodeAccumulator(e * n, self.scene.time_step)
         self.last_step = None
         for k in range(e):
-            self._start_episode(k)
+            self._start_episode(k)  # a copy the schedule gives no episode is idle
         copies = np.arange(e)
         self._measured, self._visible = self._measure(copies)
         self._previous, self._previous_visible = self._measured, self._visible
         self._kinds = np.empty((e, len(self._radii)), dtype=np.int64)
         self._target, self._pref = np.empty((e, n, 2)), np.empty((e, n, 2))
         obs = self._observe(copies)
+        obs[self.idle] = 0.0
         return obs, [self._copy_infos(k, self.active[k]) for k in range(e)]
 
     # -- one step ---------------------------------------------------------------------------
@@ -332,7 +347,7 @@ class OrcaVectorEnv:
         obs[~acting] = 0.0
         self.active = acting & ~terminations & ~truncations
         infos = [self._copy_infos(k, acting[k]) for k in range(e)]
-        ended = np.flatnonzero(~self.active.any(axis=1))
+        ended = np.flatnonzero(~self.active.any(axis=1) & ~self.idle)
         self.ended, self.final_measurements = ended, None
         if ended.size:
             self.final_measurements = self._batch_measurement(ended)
@@ -361,11 +376,14 @@ class OrcaVectorEnv:
                 for info in infos[k].values():
                     info[EPISODE_METRICS_KEY] = metrics
             finals.append((k, obs[k].copy(), metrics))
-            self._start_episode(k)
-        measured, visible = self._measure(ended)
-        self._measured[ended], self._visible[ended] = measured, visible
-        self._previous[ended], self._previous_visible[ended] = measured, visible
-        obs[ended] = self._observe(ended)
+            if not self._start_episode(k):
+                obs[k] = 0.0  # idle from now on: no new episode
+        started = ended[~self.idle[ended]]
+        if started.size:
+            measured, visible = self._measure(started)
+            self._measured[started], self._visible[started] = measured, visible
+            self._previous[started], self._previous_visible[started] = measured, visible
+            obs[started] = self._observe(started)
         for k, final_obs, metrics in finals:
             reset_infos: dict[str, Any] = self._copy_infos(k, self.active[k])
             reset_infos[FINAL_OBS_KEY] = final_obs
@@ -573,7 +591,7 @@ def vector_env(
     scene: str | Scene = "scene3",
     num_envs: int = 1,
     *,
-    seed_schedule: Callable[[int], int] | None = None,
+    seed_schedule: Callable[[int], int | None] | None = None,
     **options: Any,
 ) -> OrcaVectorEnv:
     """``num_envs`` copies of ``scene`` (a name, TOML path or Scene) as one batched env; every

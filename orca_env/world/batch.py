@@ -11,6 +11,7 @@ in), and RVO2-style finished robots (``finished_robots = "rvo2"``), which solve 
 
 from __future__ import annotations
 
+import copy as copy_module
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +87,7 @@ class BatchedWorld:
             world.tracker = CollisionTracker(n, k, m, tuple(f[c] for f in self._flags))
         self.task_state = tasks.new_state(scene.task, np.zeros((e * n, 2)))
         self.time = np.zeros(e)
+        self._views: dict[int, World] = {}
 
     @property
     def num_robots(self) -> int:
@@ -117,9 +119,13 @@ class BatchedWorld:
         self.time[copy] = 0.0
 
     def copy_world(self, copy: int) -> World:
-        """Copy ``copy``'s :class:`World`, its state set to (views of) this batch's: for what
-        reads one world's true state (``World.orca_inputs``, the oracle). Do not step it."""
-        world, rows = self.copies[copy], self.rows(copy)
+        """A :class:`World` of copy ``copy`` whose state is (views of) this batch's now: for
+        what reads one world's true state (``World.orca_inputs``, the oracle). The same object
+        for a copy every call, refreshed by each call (the batch's arrays are new every step);
+        do not step or reset it."""
+        world, rows = self._views.get(copy), self.rows(copy)
+        if world is None:  # shares the copy's obstacles and maps, not its robot arrays
+            world = self._views[copy] = copy_module.copy(self.copies[copy])
         world.positions = self.positions[copy]
         world.velocities = self.velocities[copy]
         world.commands = self.commands[copy]
