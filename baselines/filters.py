@@ -3,11 +3,16 @@
 A track is one robot's estimate of one entity (itself included); a policy keeps N x E of them
 and steps them all once per environment step. Every tracker has the same interface:
 
-* ``reset()`` forgets every track;
+* ``reset()`` forgets every track, ``reset(tracks)`` those of a slice (one copy's, in a batch
+  of E environment copies);
 * ``step(z, mask)`` takes this step's (T, 2) measured positions (m) and a (T,) bool ``mask``
   (measured this step). A track measured for the first time, or again after a step without a
   measurement, starts afresh from ``z``; a track not measured is dropped (its estimate is then
   meaningless until it is measured again). Rows where ``mask`` is False are ignored in ``z``.
+
+Each ``step`` is one compiled loop over the tracks (numba, no ``fastmath``: the operations of
+the numpy form, in its order, so the results are the same bits), elementwise per track: a
+track's result depends only on its own row, however many tracks are stepped together.
 
 Three trackers:
 
@@ -28,10 +33,13 @@ Three trackers:
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 MIN_MEASUREMENT_VAR = 1e-12
 """m²: floor of the measurement variance, so that exact (noise-free) sensing divides by > 0."""
+ALL_TRACKS = slice(None)
+"""The default of every tracker's ``reset``: forget every track."""
 
 
 def _check_step(
@@ -62,22 +70,19 @@ class FiniteDifference:
         self.positions = np.zeros((self.num_tracks, 2))
         self.active = np.zeros(self.num_tracks, dtype=bool)
 
-    def reset(self) -> None:
-        """Forget every track."""
-        self.positions[...] = 0.0
-        self.active[...] = False
+    def reset(self, tracks: slice = ALL_TRACKS) -> None:
+        """Forget the tracks of the slice ``tracks`` (default: every track)."""
+        self.positions[tracks] = 0.0
+        self.active[tracks] = False
 
     def step(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """Take this step's measurements; see the class docstring for what comes back."""
         z, mask = _check_step(z, mask, self.num_tracks)
-        fresh = mask & ~self.active
-        cont = mask & self.active
         vel = np.zeros((self.num_tracks, 2))
-        vel[cont] = (z[cont] - self.positions[cont]) / self.dt
-        self.positions[mask] = z[mask]
-        self.active = mask.copy()
+        fresh = np.zeros(self.num_tracks, dtype=bool)
+        _finite_difference_step(z, mask, self.dt, self.positions, self.active, vel, fresh)
         return self.positions.copy(), vel, fresh
 
 
@@ -119,11 +124,11 @@ class PositionKalman:
         """True when this is Eq. 8 as printed (no process noise)."""
         return not self.process_var.any()
 
-    def reset(self) -> None:
-        """Forget every track."""
-        self.estimates[...] = 0.0
-        self.variance[...] = 0.0
-        self.active[...] = False
+    def reset(self, tracks: slice = ALL_TRACKS) -> None:
+        """Forget the tracks of the slice ``tracks`` (default: every track)."""
+        self.estimates[tracks] = 0.0
+        self.variance[tracks] = 0.0
+        self.active[tracks] = False
 
     def step(
         self,
@@ -139,18 +144,23 @@ class PositionKalman:
         error.
         """
         z, mask = _check_step(z, mask, self.num_tracks)
-        fresh = mask & ~self.active
-        cont = mask & self.active
-        r = self.measurement_var
-        p = self.variance[cont] + self.process_var[cont]
-        gain = p / (p + r)
-        if displacement is not None:
-            self.estimates[cont] += np.asarray(displacement, dtype=np.float64)[cont]
-        self.estimates[cont] += gain[:, None] * (z[cont] - self.estimates[cont])
-        self.variance[cont] = (1.0 - gain) * p
-        self.estimates[fresh] = z[fresh]
-        self.variance[fresh] = r
-        self.active = mask.copy()
+        moved = displacement is not None
+        d = np.ascontiguousarray(displacement if moved else _NO_DISPLACEMENT, dtype=np.float64)
+        if moved and d.shape != (self.num_tracks, 2):
+            raise ValueError(f"expected displacement ({self.num_tracks}, 2), got {d.shape}")
+        fresh = np.zeros(self.num_tracks, dtype=bool)
+        _position_kalman_step(
+            z,
+            mask,
+            d,
+            moved,
+            self.measurement_var,
+            self.process_var,
+            self.estimates,
+            self.variance,
+            self.active,
+            fresh,
+        )
         return self.estimates.copy(), fresh
 
 
@@ -209,42 +219,139 @@ class ConstantVelocityKalman:
         """(T,) m, the per-axis standard deviation of each position estimate (0 if no track)."""
         return np.sqrt(np.maximum(self.covariance[:, 0, 0], 0.0))
 
-    def reset(self) -> None:
-        """Forget every track."""
-        self.positions[...] = 0.0
-        self.velocities[...] = 0.0
-        self.covariance[...] = 0.0
-        self.active[...] = False
+    def reset(self, tracks: slice = ALL_TRACKS) -> None:
+        """Forget the tracks of the slice ``tracks`` (default: every track)."""
+        self.positions[tracks] = 0.0
+        self.velocities[tracks] = 0.0
+        self.covariance[tracks] = 0.0
+        self.active[tracks] = False
 
     def step(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """Predict and update every measured track with ``z``; start new ones at rest."""
         z, mask = _check_step(z, mask, self.num_tracks)
-        fresh = mask & ~self.active
-        cont = mask & self.active
-        dt, r, unit = self.dt, self.measurement_var, self.unit_process_cov
-        q = self.accel_std[cont] ** 2
-        c = self.covariance[cont]
-        a, b, v = c[:, 0, 0], c[:, 0, 1], c[:, 1, 1]
-        # Predict: P <- F P F^T + Q with F = [[1, dt], [0, 1]].
-        a = a + 2.0 * dt * b + dt * dt * v + q * unit[0, 0]
-        b = b + dt * v + q * unit[0, 1]
-        v = v + q * unit[1, 1]
-        pos = self.positions[cont] + dt * self.velocities[cont]
-        vel = self.velocities[cont]
-        # Update with H = [1, 0].
-        s = a + r
-        k_pos, k_vel = a / s, b / s
-        innovation = z[cont] - pos
-        pos = pos + k_pos[:, None] * innovation
-        vel = vel + k_vel[:, None] * innovation
-        c[:, 0, 0] = a * (r / s)
-        c[:, 0, 1] = c[:, 1, 0] = b * (r / s)
-        c[:, 1, 1] = v - b * b / s
-        self.positions[cont], self.velocities[cont], self.covariance[cont] = pos, vel, c
-        self.positions[fresh] = z[fresh]
-        self.velocities[fresh] = 0.0
-        self.covariance[fresh] = np.array([[r, 0.0], [0.0, self.init_speed_std**2]])
-        self.active = mask.copy()
+        fresh = np.zeros(self.num_tracks, dtype=bool)
+        _constant_velocity_step(
+            z,
+            mask,
+            self.dt,
+            self.measurement_var,
+            self.unit_process_cov,
+            self.accel_std,
+            self.init_speed_std**2,
+            self.positions,
+            self.velocities,
+            self.covariance,
+            self.active,
+            fresh,
+        )
         return self.positions.copy(), self.velocities.copy(), fresh
+
+
+_NO_DISPLACEMENT = np.zeros((0, 2))
+"""What :class:`PositionKalman`'s kernel gets without a displacement (not read)."""
+
+
+@njit(cache=True)
+def _finite_difference_step(
+    z: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    dt: float,
+    positions: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    vel: NDArray[np.float64],
+    fresh: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """:meth:`FiniteDifference.step` on every track: updates ``positions`` and ``active`` in
+    place, writes ``vel`` and ``fresh`` (given zeroed)."""
+    for t in range(z.shape[0]):
+        if mask[t]:
+            if active[t]:
+                vel[t, 0] = (z[t, 0] - positions[t, 0]) / dt
+                vel[t, 1] = (z[t, 1] - positions[t, 1]) / dt
+            else:
+                fresh[t] = True
+            positions[t, 0] = z[t, 0]
+            positions[t, 1] = z[t, 1]
+        active[t] = mask[t]
+
+
+@njit(cache=True)
+def _position_kalman_step(
+    z: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    displacement: NDArray[np.float64],
+    moved: bool,
+    r: float,
+    process_var: NDArray[np.float64],
+    estimates: NDArray[np.float64],
+    variance: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    fresh: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """:meth:`PositionKalman.step` on every track: updates the state arrays in place, writes
+    ``fresh`` (given zeroed); ``displacement`` is read only when ``moved``."""
+    for t in range(z.shape[0]):
+        if mask[t]:
+            if active[t]:
+                p = variance[t] + process_var[t]
+                gain = p / (p + r)
+                for axis in range(2):
+                    x = estimates[t, axis]
+                    if moved:
+                        x = x + displacement[t, axis]
+                    estimates[t, axis] = x + gain * (z[t, axis] - x)
+                variance[t] = (1.0 - gain) * p
+            else:
+                fresh[t] = True
+                estimates[t, 0] = z[t, 0]
+                estimates[t, 1] = z[t, 1]
+                variance[t] = r
+        active[t] = mask[t]
+
+
+@njit(cache=True)
+def _constant_velocity_step(
+    z: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    dt: float,
+    r: float,
+    unit: NDArray[np.float64],
+    accel_std: NDArray[np.float64],
+    init_speed_var: float,
+    positions: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    fresh: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
+    """:meth:`ConstantVelocityKalman.step` on every track: updates the state arrays in place,
+    writes ``fresh`` (given zeroed)."""
+    for t in range(z.shape[0]):
+        if mask[t]:
+            if active[t]:
+                q = accel_std[t] * accel_std[t]
+                a, b, v = covariance[t, 0, 0], covariance[t, 0, 1], covariance[t, 1, 1]
+                # Predict: P <- F P F^T + Q with F = [[1, dt], [0, 1]].
+                a = a + 2.0 * dt * b + dt * dt * v + q * unit[0, 0]
+                b = b + dt * v + q * unit[0, 1]
+                v = v + q * unit[1, 1]
+                # Update with H = [1, 0].
+                s = a + r
+                k_pos, k_vel = a / s, b / s
+                for axis in range(2):
+                    pos = positions[t, axis] + dt * velocities[t, axis]
+                    innovation = z[t, axis] - pos
+                    positions[t, axis] = pos + k_pos * innovation
+                    velocities[t, axis] = velocities[t, axis] + k_vel * innovation
+                covariance[t, 0, 0] = a * (r / s)
+                covariance[t, 0, 1] = covariance[t, 1, 0] = b * (r / s)
+                covariance[t, 1, 1] = v - b * b / s
+            else:
+                fresh[t] = True
+                positions[t, 0], positions[t, 1] = z[t, 0], z[t, 1]
+                velocities[t, 0] = velocities[t, 1] = 0.0
+                covariance[t, 0, 0], covariance[t, 0, 1] = r, 0.0
+                covariance[t, 1, 0], covariance[t, 1, 1] = 0.0, init_speed_var
+        active[t] = mask[t]

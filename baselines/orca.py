@@ -31,7 +31,11 @@ class OrcaPolicy(MeasuredOrcaPolicy):
     dynamic_share: ClassVar[float] = 0.5
 
     def _reset_estimator(self) -> None:
-        self.tracker = FiniteDifference(self.num_robots * self.num_entities, self.time_step)
+        tracks = self.num_copies * self.num_robots * self.num_entities
+        self.tracker = FiniteDifference(tracks, self.time_step)
+
+    def _reset_tracks(self, tracks: slice) -> None:
+        self.tracker.reset(tracks)
 
     def _estimate(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]

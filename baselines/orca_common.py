@@ -176,11 +176,14 @@ class MeasuredOrcaPolicy:
         hard_noncooperative: keep the lines against dynamic obstacles and parked robots hard
             in linearProgram3 (default False, RVO2's: every agent line is relaxed).
 
-    Subclasses set ``name``, ``dynamic_share`` and implement ``_reset_estimator`` and
-    ``_estimate`` (and may override ``_radius_margins``). ``act`` must be called once per
-    environment step with every acting robot: a robot left out of a call loses its tracks
-    (they restart from its next measurement). ``act`` is :meth:`track` (the filters, once per
-    step) followed by :meth:`solve` (ORCA); the residual learner calls them apart.
+    Subclasses set ``name``, ``dynamic_share`` and implement ``_reset_estimator``,
+    ``_reset_tracks`` and ``_estimate`` (and may override ``_radius_margins``), elementwise per
+    track, so that one object can also filter the tracks of C copies of a scene at once
+    (:meth:`setup`, :meth:`reset_tracks`, :meth:`estimate`; :mod:`baselines.batched`).
+    ``act`` must be called once per environment step with every acting robot: a robot left
+    out of a call loses its tracks (they restart from its next measurement). ``act`` is
+    :meth:`track` (the filters, once per step) followed by :meth:`solve` (ORCA); the residual
+    learner calls them apart.
     """
 
     name: ClassVar[str] = ""
@@ -204,37 +207,79 @@ class MeasuredOrcaPolicy:
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
         """Start an episode: prepare the static map, seed the perturbation, clear the tracks."""
+        self.setup(context, num_copies=1)
+        self.rng = np.random.default_rng(seed)
+
+    def setup(self, context: PolicyContext, num_copies: int) -> None:
+        """Prepare the static map and clear the tracks of ``num_copies`` copies of the scene.
+
+        What :meth:`reset` does but for seeding the perturbation: the estimator then holds
+        C x N x E tracks (row ``(k * N + i) * E + e``: copy k's robot i's track of entity e),
+        for :class:`baselines.batched.BatchedOrcaPolicy`; :meth:`reset` uses one copy.
+        """
+        if num_copies < 1:
+            raise ValueError(f"num_copies must be >= 1, got {num_copies}")
         self.context = context
         scene = context.scene
+        self.num_copies = int(num_copies)
         self.num_robots = int(context.num_robots)
         self.num_entities = len(context.entity_names)
         self.time_step = float(scene.time_step)
         self.measurement_var = float(scene.noise_std) ** 2
         self.max_speed = float(scene.max_speed)
         self.obstacles = prepare_obstacles(scene.obstacles)
-        self.rng = np.random.default_rng(seed)
-        self.kinds = np.zeros(self.num_entities, dtype=np.int64)
+        self.kinds = np.zeros((self.num_copies, self.num_entities), dtype=np.int64)
+        self.own_commands = np.zeros((self.num_copies, self.num_robots, 2))
         self._reset_estimator()
 
+    def reset_tracks(self, copy: int) -> None:
+        """Forget every track of copy ``copy`` (its rows as a fresh :meth:`setup` leaves them)."""
+        per_copy = self.num_robots * self.num_entities
+        self._reset_tracks(slice(copy * per_copy, (copy + 1) * per_copy))
+
     def _reset_estimator(self) -> None:
-        """Create or clear the trackers for ``num_robots * num_entities`` tracks."""
+        """Create the trackers for ``num_copies * num_robots * num_entities`` tracks."""
+        raise NotImplementedError
+
+    def _reset_tracks(self, tracks: slice) -> None:
+        """Forget the tracks of the slice ``tracks`` (rows of the estimator's arrays)."""
         raise NotImplementedError
 
     def _estimate(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Positions (T, 2) m and velocities (T, 2) m/s of all T = N * E tracks.
+        """Positions (T, 2) m and velocities (T, 2) m/s of all T = C * N * E tracks.
 
-        ``z`` (T, 2) holds every robot's measurements of every entity (row ``i * E + e``),
-        ``mask`` (T,) which were measured this step (rows of robots that do not act are False);
-        ``self.kinds`` (E,) holds this step's entity kinds (``measurement.kinds``) and
-        ``self.own_commands`` (N, 2) each robot's last executed command (odometry), m/s.
+        ``z`` (T, 2) holds every robot's measurements of every entity (row
+        ``(k * N + i) * E + e``), ``mask`` (T,) which were measured this step (rows of robots
+        that do not act are False); ``self.kinds`` (C, E) holds this step's entity kinds of
+        each copy (``measurement.kinds``) and ``self.own_commands`` (C, N, 2) each robot's last
+        executed command (odometry), m/s. Elementwise per track: a track's result depends only
+        on its own rows and state, so the copies of a batch do not interact.
         """
         raise NotImplementedError
 
     def _radius_margins(self) -> NDArray[np.float64] | None:
         """(T,) m added to each track's entity radius after ``_estimate``, or None (no margin)."""
         return None
+
+    def estimate(
+        self,
+        z: NDArray[np.float64],
+        mask: NDArray[np.bool_],
+        kinds: NDArray[np.int64],
+        own_commands: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
+        """Step the filters of all T = C * N * E tracks once: positions (T, 2) m, velocities
+        (T, 2) m/s and radius margins (T,) m or None.
+
+        ``z`` (T, 2) m and ``mask`` (T,) as in :meth:`_estimate`; ``kinds`` (C, E) each copy's
+        entity kinds; ``own_commands`` (C, N, 2) m/s (zero rows for robots that do not act).
+        """
+        self.kinds = kinds
+        self.own_commands = own_commands
+        pos, vel = self._estimate(z, mask)
+        return pos, vel, self._radius_margins()
 
     def track(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
@@ -246,15 +291,15 @@ class MeasuredOrcaPolicy:
         pairs = measurements_of(observations, infos)
         z = np.zeros((n, e, 2))
         mask = np.zeros((n, e), dtype=bool)
-        self.own_commands = np.zeros((n, 2))
+        own_commands = np.zeros((1, n, 2))
         for _, m in pairs:
             z[m.robot] = m.positions
             mask[m.robot] = m.visible
-            self.own_commands[m.robot] = m.command
-        if pairs:
-            self.kinds = np.asarray(pairs[0][1].kinds)
-        pos, vel = self._estimate(z.reshape(n * e, 2), mask.reshape(n * e))
-        margins = self._radius_margins()
+            own_commands[0, m.robot] = m.command
+        kinds = np.asarray(pairs[0][1].kinds)[None] if pairs else self.kinds
+        pos, vel, margins = self.estimate(
+            z.reshape(n * e, 2), mask.reshape(n * e), kinds, own_commands
+        )
         angles = draw_angles(self.rng, n, self.perturbation)
         robots = [m.robot for _, m in pairs]
         prefs = rotate(np.array([m.pref_velocity for _, m in pairs]).reshape(-1, 2), angles[robots])

@@ -104,10 +104,13 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
         self.init_speed_std = _check("init_speed_std", init_speed_std, "m/s")
 
     def _reset_estimator(self) -> None:
-        n, e = self.num_robots, self.num_entities
+        t = self.num_copies * self.num_robots * self.num_entities
         self.filter = ConstantVelocityKalman(
-            n * e, self.time_step, self.measurement_var, self.accel_std_robot, self.init_speed_std
+            t, self.time_step, self.measurement_var, self.accel_std_robot, self.init_speed_std
         )
+
+    def _reset_tracks(self, tracks: slice) -> None:
+        self.filter.reset(tracks)
 
     def _estimate(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]
@@ -115,8 +118,9 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
         # Process noise by kind (measurement.kinds), for every observer's track of the entity.
         per_entity = np.where(
             self.kinds == KIND_DYNAMIC, self.accel_std_dynamic, self.accel_std_robot
-        )
-        self.filter.accel_std[:] = np.tile(per_entity, self.num_robots)
+        )  # (C, E)
+        accel_std = self.filter.accel_std.reshape(self.num_copies, self.num_robots, -1)
+        accel_std[:] = per_entity[:, None, :]
         pos, vel, _ = self.filter.step(z, mask)
         return pos, vel
 

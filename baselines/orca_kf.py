@@ -96,7 +96,8 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
         self.process_var_option = process_var
 
     def process_variance(self) -> NDArray[np.float64]:
-        """(N * E,) q (m² per step) of every track this episode (0 when literal)."""
+        """(C * N * E,) q (m² per step) of every track this episode (0 when literal), C the
+        copies of :meth:`setup` (1 after :meth:`reset`); every copy has the same."""
         n, e = self.num_robots, self.num_entities
         step = self.max_speed * self.time_step
         q = np.full((n, e), step**2)
@@ -110,22 +111,27 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
                 q[np.arange(n), np.arange(n)] = (OWN_PROCESS_FRACTION * step) ** 2
             else:
                 q[np.arange(n), np.arange(n)] = step**2
-        return q.reshape(-1)
+        return np.tile(q.reshape(-1), self.num_copies)
 
     def _reset_estimator(self) -> None:
-        t = self.num_robots * self.num_entities
+        t = self.num_copies * self.num_robots * self.num_entities
         self.filter = PositionKalman(t, self.measurement_var, self.process_variance())
         self.difference = FiniteDifference(t, self.time_step)
         self._velocity = np.zeros((t, 2))
+
+    def _reset_tracks(self, tracks: slice) -> None:
+        self.filter.reset(tracks)
+        self.difference.reset(tracks)
+        self._velocity[tracks] = 0.0
 
     def _estimate(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         displacement = None
         if self.reading == "predicted":
-            n, e = self.num_robots, self.num_entities
-            moved = (self._velocity * self.time_step).reshape(n, e, 2)
-            moved[np.arange(n), np.arange(n)] = self.own_commands * self.time_step
+            c, n, e = self.num_copies, self.num_robots, self.num_entities
+            moved = (self._velocity * self.time_step).reshape(c, n, e, 2)
+            moved[:, np.arange(n), np.arange(n)] = self.own_commands * self.time_step
             displacement = moved.reshape(-1, 2)
         filtered, _ = self.filter.step(z, mask, displacement)
         pos, vel, _ = self.difference.step(filtered, mask)
