@@ -221,6 +221,16 @@ class BatchedOrcaPolicy:
         return self.solve(self.track(batch, active))
 
 
+def has_batched_form(spec: str) -> bool:
+    """Whether the policy of ``spec`` has a batched form (its name in :data:`BATCHED_POLICIES`;
+    the options are not checked)."""
+    try:
+        name, _ = parse_policy_spec(spec)
+    except ValueError:
+        return False
+    return name in BATCHED_POLICIES
+
+
 def make_batched_policy(spec: str, **kwargs: Any) -> BatchedOrcaPolicy:
     """A new :class:`BatchedOrcaPolicy` of ``spec`` (``NAME`` or ``NAME:key=value[,...]``, as
     :func:`baselines.registry.make_policy` takes, for a NAME of :data:`BATCHED_POLICIES`).

@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from baselines.batched import has_batched_form
 from baselines.registry import (
     BUILTIN_POLICIES,
     make_policy,
@@ -249,7 +250,11 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
     ]
     for copies in args.num_envs or []:
         steps = max(100, args.steps // copies)
-        for drive, what in (("orca", "ORCA on the true state"), ("zero", "zero commands")):
+        drives = [("orca", "ORCA on the true state"), ("zero", "zero commands")]
+        drives += [
+            (s, f"driven by {s} (batched)") for s in args.policy or [] if has_batched_form(s)
+        ]
+        for drive, what in drives:
             label = f"{args.scene} vector_env, {copies} copies, {what}"
             rate = vector_steps_per_second(args.scene, copies, steps, args.seed, drive)
             extra.append((label, rate))

@@ -27,11 +27,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.batched import make_batched_policy
 from baselines.registry import make_policy
 from orca_env.core.obstacles import prepare_obstacles
 from orca_env.core.solver import AgentParams, orca_velocities
 from orca_env.env.parallel import parallel_env
-from orca_env.env.policy import context_of
+from orca_env.env.policy import PolicyContext, context_of
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.env.vector import orca_on_true_state_batch, vector_env
 from orca_env.reference.pyrvo_adapter import make_simulator, set_pref_velocities
@@ -275,8 +276,8 @@ def policy_steps_per_second(
 
 
 VECTOR_DRIVES = ("zero", "orca")
-"""How :func:`vector_steps_per_second` drives the robots: zero commands, or ORCA on the true
-state for every robot of every copy (one solver call per step)."""
+"""How :func:`vector_steps_per_second` drives the robots besides a batched policy: zero
+commands, or ORCA on the true state for every robot of every copy (one solver call per step)."""
 
 
 def vector_steps_per_second(
@@ -287,20 +288,34 @@ def vector_steps_per_second(
     drive: str = "zero",
 ) -> float:
     """Robot-steps per second of ``vector_env(scene, num_envs, info_format="none")`` driven by
-    ``drive`` (:data:`VECTOR_DRIVES`: ``"orca"`` is
+    ``drive``: one of :data:`VECTOR_DRIVES` (``"orca"`` is
     :func:`~orca_env.env.vector.orca_on_true_state_batch`, the batched form of the single env's
-    ORCA row). Robot-steps are the robots acting in each step, summed; copies reset themselves.
+    ORCA row), or the spec of a policy with a batched form
+    (:func:`baselines.batched.make_batched_policy`, acting on the env's ``measurements``).
+    Robot-steps are the robots acting in each step, summed; copies reset themselves, and a
+    batched policy restarts a copy's episode with the copy's seed.
 
     Raises:
-        ValueError: an unknown ``drive``.
+        ValueError: a ``drive`` that is neither (the message lists both).
     """
+    policy = None
     if drive not in VECTOR_DRIVES:
-        raise ValueError(f"drive must be one of {list(VECTOR_DRIVES)}, got {drive!r}")
+        try:
+            policy = make_batched_policy(drive)
+        except ValueError as error:
+            raise ValueError(f"drive must be one of {list(VECTOR_DRIVES)} or {error}") from None
     env = vector_env(scene, num_envs, info_format="none")
     env.reset(seed=seed)
     zero = np.zeros((num_envs, env.num_robots, 2))
+    if policy is not None:
+        context = PolicyContext(env.scene, env.entity_names, env.num_robots)
+        policy.reset(context, num_envs, seed=seed)
 
     def commands() -> NDArray[np.float64]:
+        if policy is not None:
+            for k in env.ended.tolist():
+                policy.reset_copy(k, env.episode_seeds[k])
+            return policy.act(env.measurements, env.active)
         return orca_on_true_state_batch(env) if drive == "orca" else zero
 
     env.step(commands())  # warm-up
@@ -326,7 +341,7 @@ def vmas_steps_per_second(num_envs: int = 1024, num_agents: int = 12, steps: int
     """
     try:
         import torch
-        import vmas
+        import vmas  # type: ignore[import-untyped]
     except ImportError as error:
         raise ImportError(f"perf-env --vmas needs VMAS and torch: {VMAS_INSTALL}") from error
     threads = torch.get_num_threads()
