@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.batched import has_batched_form, make_batched_policy
+from baselines.registry import make_policy
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.policy import Policy, PolicyContext, context_of
 from orca_env.env.vector import OrcaVectorEnv, vector_env
@@ -83,20 +85,44 @@ class PerCopyPolicies:
         return commands
 
 
+class BatchedPolicies:
+    """Drives every copy of a batched env with one batched policy (the policies of
+    :data:`baselines.batched.BATCHED_POLICIES`), acting on the env's ``measurements``: the
+    same commands as :class:`PerCopyPolicies` of that spec."""
+
+    def __init__(self, spec: str, env: OrcaVectorEnv) -> None:
+        self.env = env
+        self.policy = make_batched_policy(spec)
+        self.policy.reset(PolicyContext(env.scene, env.entity_names, env.num_robots), env.num_envs)
+
+    def reset_copy(self, k: int, seed: int) -> None:
+        """Start copy k's new episode (its tracks cleared, its generator seeded)."""
+        self.policy.reset_copy(k, seed)
+
+    def act(
+        self, observations: NDArray[np.float32], infos: list[dict[str, Any]]
+    ) -> NDArray[np.float64]:
+        """(E, N, 2) commands of every active robot (zeros else)."""
+        return self.policy.act(self.env.measurements, self.env.active)
+
+
 def run_episodes(
     scene: str | Scene,
-    make_policy: Callable[[], Policy],
+    policy: str,
     seeds: Sequence[int],
     num_envs: int = 64,
     **options: Any,
 ) -> list[dict[str, Any]]:
-    """The episodes of ``seeds`` in a batched env of up to ``num_envs`` copies, each policy as
-    :func:`run_episode` runs it (``make_policy()`` builds one per copy); returns, in ``seeds``
-    order, what :func:`run_episode` returns for each seed, bit for bit (the batched env is the
-    single env copy by copy).
+    """The episodes of ``seeds`` of the policy of spec ``policy`` in a batched env of up to
+    ``num_envs`` copies; returns, in ``seeds`` order, what :func:`run_episode` returns for each
+    seed with a new policy object, bit for bit (the batched env is the single env copy by copy,
+    and a batched policy the single policies).
 
-    Copies take the next episode of ``seeds`` when theirs ends and idle when none is left.
-    ``options`` are the env's (``info_format`` must stay ``"measurement"``).
+    A policy with a batched form (:func:`baselines.batched.has_batched_form`) acts for every
+    copy in one call (:class:`BatchedPolicies`); any other has an object per copy
+    (:class:`PerCopyPolicies`). Copies take the next episode of ``seeds`` when theirs ends and
+    idle when none is left. ``options`` are the env's (``info_format`` must stay
+    ``"measurement"`` for a policy without a batched form).
     """
     if not seeds:
         return []
@@ -107,7 +133,11 @@ def run_episodes(
         return seeds[c] if c < total else None
 
     env = vector_env(scene, min(num_envs, total), seed_schedule=schedule, **options)
-    driver = PerCopyPolicies(make_policy, env)
+    driver: BatchedPolicies | PerCopyPolicies = (
+        BatchedPolicies(policy, env)
+        if has_batched_form(policy)
+        else PerCopyPolicies(lambda: make_policy(policy), env)
+    )
     observations, infos = env.reset()
     running = list(range(env.num_envs))  # the episode index each copy plays
     for k in range(env.num_envs):

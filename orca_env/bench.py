@@ -2,9 +2,11 @@
 
 Episode seeds derive from the bench seed S and the episode index k only (``SeedSequence([S,
 k])``), so every policy meets the same episodes (a paired comparison) and the rows do not depend
-on how many worker processes ran them: results are put back in submission order. The episodes
-run in this process, in worker processes (``workers``), or as Ray tasks on a local Ray instance
-or a cluster (``backend="ray"``, docs/benchmark.md), with the same rows.
+on how many worker processes ran them: results are put back in submission order. A built-in
+policy's episodes of a scene run in batches (:class:`EpisodeBatch`: a batched env of up to
+:data:`BATCH_COPIES` copies, the same results as one episode at a time); the tasks run in this
+process, in worker processes (``workers``), or as Ray tasks on a local Ray instance or a
+cluster (``backend="ray"``, docs/benchmark.md), with the same rows.
 """
 
 from __future__ import annotations
@@ -19,8 +21,16 @@ from typing import Any
 
 import numpy as np
 
-from baselines.registry import make_policy, reads_true_state, with_policy_options
+from baselines.registry import (
+    BUILTIN_POLICIES,
+    make_policy,
+    parse_policy_spec,
+    reads_true_state,
+    takes_path,
+    with_policy_options,
+)
 from baselines.rollout import run_episode as rollout
+from baselines.rollout import run_episodes
 from orca_env.env.metrics import row_values
 from orca_env.env.metrics import wilson_interval as wilson_interval  # re-exported
 from orca_env.env.parallel import parallel_env
@@ -68,6 +78,62 @@ def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
     else:
         env.close()
     return metrics
+
+
+@dataclass(frozen=True)
+class EpisodeBatch:
+    """Episodes of one scene x policy pair run together in a batched env
+    (:func:`baselines.rollout.run_episodes`): one worker task, the same results as one
+    :class:`EpisodeJob` per seed."""
+
+    scene: str
+    policy: str
+    seeds: tuple[int, ...]
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+BATCH_COPIES = 64
+"""Most copies of a batched env a bench task runs at once (a pair's longer run of episodes
+streams through them)."""
+
+
+def run_batch(batch: EpisodeBatch) -> list[dict[str, Any]]:
+    """Every episode of ``batch``, in seed order: what :func:`run_episode` returns for each."""
+    scene = parallel_env(batch.scene, **batch.options).scene
+    episodes = run_episodes(
+        batch.scene, batch.policy, batch.seeds, num_envs=BATCH_COPIES, **batch.options
+    )
+    for metrics, seed in zip(episodes, batch.seeds, strict=True):
+        metrics["seed"] = seed
+        metrics["robots"] = scene.num_robots
+        metrics["max_speed"] = scene.max_speed
+    return episodes
+
+
+def _tasks(jobs: list[EpisodeJob], workers: int) -> list[EpisodeJob | EpisodeBatch]:
+    """The jobs as worker tasks, in order: the episodes of a built-in policy's pair in batches
+    (enough of them to keep ``workers`` busy, at most :data:`BATCH_COPIES` x 4 episodes each),
+    a policy loaded from a file (``residual:PATH``) one episode a task."""
+    pairs: dict[tuple[str, str], list[EpisodeJob]] = {}
+    for job in jobs:
+        pairs.setdefault((job.scene, job.policy), []).append(job)
+    parts = max(1, math.ceil(workers / len(pairs))) if pairs else 1
+    tasks: list[EpisodeJob | EpisodeBatch] = []
+    for (scene, policy), pair in pairs.items():
+        if takes_path(policy) or parse_policy_spec(policy)[0] not in BUILTIN_POLICIES:
+            tasks.extend(pair)
+            continue
+        size = min(math.ceil(len(pair) / parts), 4 * BATCH_COPIES)
+        for start in range(0, len(pair), size):
+            chunk = pair[start : start + size]
+            seeds = tuple(j.seed for j in chunk)
+            tasks.append(EpisodeBatch(scene, policy, seeds, chunk[0].options))
+    return tasks
+
+
+def _run_task(task: EpisodeJob | EpisodeBatch) -> list[dict[str, Any]]:
+    """The episodes of one worker task, in order."""
+    return run_batch(task) if isinstance(task, EpisodeBatch) else [run_episode(task)]
 
 
 def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
@@ -243,42 +309,46 @@ def _no_infinities(value: Any) -> Any:
 def _run_all(
     jobs: list[EpisodeJob], workers: int, progress: bool, backend: str = "local"
 ) -> list[dict[str, Any]]:
+    """The results of ``jobs``, in order: run as worker tasks (:func:`_tasks`) in this process,
+    ``workers`` processes or Ray tasks."""
     from tqdm import tqdm
 
-    workers = min(workers, len(jobs))  # no idle processes
+    tasks = _tasks(jobs, workers)
+    workers = min(workers, len(tasks))  # no idle processes
     bar = tqdm(total=len(jobs), desc="episodes", unit="ep", disable=not progress, leave=False)
+    results: list[dict[str, Any]] = []
     try:
         if backend == "ray":
-            return _run_on_ray(jobs, bar.update)
+            for episodes in _run_on_ray(tasks, bar.update):
+                results.extend(episodes)
+            return results
         if workers <= 1:
-            results = []
-            for job in jobs:
-                results.append(run_episode(job))
-                bar.update()
+            for task in tasks:
+                results.extend(_run_task(task))
+                bar.update(len(results) - bar.n)
             return results
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = []
-            for result in pool.map(run_episode, jobs, chunksize=4):
-                results.append(result)
-                bar.update()
+            for episodes in pool.map(_run_task, tasks):
+                results.extend(episodes)
+                bar.update(len(episodes))
             return results
     finally:
         bar.close()
 
 
-def _run_on_ray(jobs: list[EpisodeJob], advance: Any) -> list[dict[str, Any]]:
-    """One Ray task per job (Ray initialised); results in submission order, ``advance()``
-    called as each task finishes."""
+def _run_on_ray(tasks: list[EpisodeJob | EpisodeBatch], advance: Any) -> list[list[dict[str, Any]]]:
+    """One Ray task per worker task (Ray initialised); results in submission order,
+    ``advance(n)`` called with each finished task's episode count."""
     ray = _import_ray()
-    task = ray.remote(num_cpus=1)(run_episode)
-    pending = [task.remote(job) for job in jobs]
+    remote = ray.remote(num_cpus=1)(_run_task)
+    pending = [remote.remote(task) for task in tasks]
     position = {ref: i for i, ref in enumerate(pending)}
-    results: list[dict[str, Any]] = [{} for _ in jobs]
+    results: list[list[dict[str, Any]]] = [[] for _ in tasks]
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
             results[position[ref]] = ray.get(ref)
-            advance()
+            advance(len(results[position[ref]]))
     return results
 
 

@@ -545,3 +545,31 @@ def test_the_local_bench_does_not_import_ray() -> None:
         "progress=False); assert 'ray' not in sys.modules, 'ray was imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_batched_episodes_equal_one_episode_at_a_time(workers: int) -> None:
+    """A pair's episodes run in batches (a batched env, a batched policy or one per copy)
+    give, episode for episode, what each episode run alone gives, whatever the workers."""
+    import orca_env.bench as bench_module
+
+    scenes, policies = ["scene3", "random"], ["orca_kf", "apf", "orca_oracle", "greedy"]
+    options = {"max_cycles": 60}
+    jobs = [
+        bench_module.EpisodeJob(s, p, bench_module.episode_seed(4, k), options)
+        for s in scenes
+        for p in policies
+        for k in range(5)
+    ]
+    tasks = bench_module._tasks(jobs, workers)
+    assert all(isinstance(t, bench_module.EpisodeBatch) for t in tasks)
+    alone = [bench_module.run_episode(job) for job in jobs]
+    batched = bench_module._run_all(jobs, workers, progress=False)
+    assert bench_module.to_json(batched) == bench_module.to_json(alone)
+
+
+def test_a_policy_from_a_file_runs_one_episode_a_task() -> None:
+    import orca_env.bench as bench_module
+
+    jobs = [bench_module.EpisodeJob("scene1", "residual:model.zip", s) for s in range(3)]
+    assert bench_module._tasks(jobs, 2) == jobs
