@@ -124,13 +124,49 @@ class BatchedOrcaPolicy:
         self._cursor += acting
         return angles
 
-    def track(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> BatchedEstimates:
+    def track(
+        self,
+        batch: BatchMeasurement,
+        active: NDArray[np.bool_],
+        untouched: NDArray[np.bool_] | None = None,
+    ) -> BatchedEstimates:
         """Run this step's filters on every robot of every copy (call once per step).
 
         Args:
             batch: the step's measurements, (E, N, ...) as in :class:`BatchMeasurement`.
             active: (E, N) bool, the robots that act this step (the others lose their tracks).
+            untouched: (E,) bool, copies this call leaves as they are (their tracks, kinds and
+                generators; their rows of ``batch`` are not read and ``active`` must be False
+                there), or None: for a step of some copies only, e.g. the final step of the
+                copies whose episodes ended, taken before they restart.
         """
+        if untouched is None or not untouched.any():
+            return self._track(batch, active)
+        active = np.where(untouched[:, None], False, active)
+        state = self._track_state()
+        saved = [getattr(holder, name).copy() for holder, name in state]
+        kinds = self.policy.kinds.copy()
+        estimates = self._track(batch, active)
+        rows = np.repeat(untouched, self.num_robots * self.num_entities)
+        for (holder, name), before in zip(state, saved, strict=True):
+            getattr(holder, name)[rows] = before[rows]  # the filters may have made new arrays
+        self.policy.kinds = np.where(untouched[:, None], kinds, self.policy.kinds)
+        return estimates
+
+    def _track_state(self) -> list[tuple[Any, str]]:
+        """Where the per-track state is: (object, attribute) of every array of T = E * N * Ent
+        rows held by the policy or its filters."""
+        t = self.num_envs * self.num_robots * self.num_entities
+        holders = [self.policy, *(v for v in vars(self.policy).values() if hasattr(v, "__dict__"))]
+        return [
+            (holder, name)
+            for holder in holders
+            for name, value in vars(holder).items()
+            if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == t
+        ]
+
+    def _track(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> BatchedEstimates:
+        """:meth:`track` of every copy."""
         if self.num_envs == 0:
             raise RuntimeError(f"{self.name}: call reset(context, num_envs) before act()")
         e, n, ent = self.num_envs, self.num_robots, self.num_entities

@@ -1,0 +1,82 @@
+"""The residual's batched VecEnv against RobotSlotVecEnv over ResidualParallelEnv: slot for
+slot the same observations, rewards, episode ends, terminal observations and metrics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from orca_env.env.metrics import EPISODE_METRICS_KEY  # noqa: E402
+from training.residual_env import ResidualConfig, ResidualParallelEnv  # noqa: E402
+from training.residual_vec_env import ResidualVecEnv  # noqa: E402
+from training.vec_env import RobotSlotVecEnv  # noqa: E402
+
+
+def _seeds(c: int) -> int:
+    return 500 + 7 * c
+
+
+@pytest.mark.parametrize(
+    ("scene", "base", "mode", "cycles", "steps"),
+    [
+        ("scene3", "orca_kf", "output", 25, 60),
+        ("scene3", "orca_cvkf:margin=0.02", "preferred", 20, 45),
+        ("random", "orca", "output", 160, 170),
+    ],
+)
+def test_slots_match_the_per_environment_form(
+    scene: str, base: str, mode: str, cycles: int, steps: int
+) -> None:
+    config = ResidualConfig(base=base, mode=mode)
+    copies = 3
+    batched = ResidualVecEnv(scene, copies, config, episode_seeds=_seeds, max_cycles=cycles)
+    single = RobotSlotVecEnv(
+        [lambda: ResidualParallelEnv(scene, config, max_cycles=cycles)] * copies,
+        episode_seeds=_seeds,
+    )
+    np.testing.assert_array_equal(batched.reset(), single.reset())
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(steps):
+        actions = rng.uniform(-1.5, 1.5, (batched.num_envs, 2)).astype(np.float32)
+        batched.step_async(actions)
+        single.step_async(actions)
+        obs, rewards, dones, infos = batched.step_wait()
+        ref_obs, ref_rewards, ref_dones, ref_infos = single.step_wait()
+        np.testing.assert_array_equal(obs, ref_obs)
+        np.testing.assert_array_equal(rewards, ref_rewards)
+        np.testing.assert_array_equal(dones, ref_dones)
+        for info, ref in zip(infos, ref_infos, strict=True):
+            _check_info(info, ref)
+        ended += sum(EPISODE_METRICS_KEY in i for i in infos)
+    assert ended >= copies * batched.robots  # every copy ended an episode at least once
+    assert batched.episodes_started == single.episodes_started
+
+
+def _check_info(info: dict[str, Any], ref: dict[str, Any]) -> None:
+    for key in ("inactive", "TimeLimit.truncated", "episode", "env_reward"):
+        if key == "episode" and key in ref:
+            assert info[key]["r"] == ref[key]["r"] and info[key]["l"] == ref[key]["l"]
+        else:
+            assert info.get(key) == ref.get(key), key
+    if "terminal_observation" in ref:
+        np.testing.assert_array_equal(info["terminal_observation"], ref["terminal_observation"])
+    assert (EPISODE_METRICS_KEY in info) == (EPISODE_METRICS_KEY in ref)
+    if EPISODE_METRICS_KEY in ref:
+        np.testing.assert_equal(info[EPISODE_METRICS_KEY], ref[EPISODE_METRICS_KEY])
+
+
+def test_bad_residual_actions_name_the_robot() -> None:
+    env = ResidualVecEnv("scene3", 2, max_cycles=5)
+    env.reset()
+    actions = np.zeros((env.num_envs, 2), dtype=np.float32)
+    actions[14, 1] = np.nan
+    env.step_async(actions)
+    with pytest.raises(ValueError, match="residual action of robot_2 of copy 1"):
+        env.step_wait()
+    with pytest.raises(ValueError, match=r"actions must have shape \(24, 2\)"):
+        env.step_async(np.zeros((3, 2)))
