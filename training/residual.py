@@ -87,7 +87,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="largest correction per axis, fraction of max speed "
         f"(default {ResidualConfig.max_correction:g})",
     )
-    parser.add_argument("--envs", type=int, default=4, help="parallel environments (default 4)")
+    parser.add_argument(
+        "--envs", type=int, default=4, help="copies of the scene stepped together (default 4)"
+    )
+    parser.add_argument(
+        "--vec-env",
+        choices=VEC_ENVS,
+        default=VEC_ENVS[0],
+        help="batched (default): the batched env and base, ResidualVecEnv; per-env: "
+        "RobotSlotVecEnv over one ResidualParallelEnv per copy (the same slots, slower)",
+    )
     parser.add_argument("--out", default="runs/residual", help="output folder")
     parser.add_argument(
         "--checkpoint-every", type=int, default=250_000, help="robot-steps between checkpoints"
@@ -111,6 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--val-every", type=int, default=1_000_000, help="robot-steps between candidates"
     )
+    parser.add_argument(
+        "--torch-threads",
+        type=int,
+        default=1,
+        help="torch threads for the network (default 1; the environment runs on one core)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
     parser.add_argument(
@@ -118,6 +133,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_scene_options(parser)
     return parser
+
+
+VEC_ENVS = ("batched", "per-env")
+"""The ``--vec-env`` choices: the residual's batched VecEnv (default) or the per-env one."""
+
+
+def make_vec_env(
+    args: argparse.Namespace,
+    config: ResidualConfig,
+    options: dict[str, Any],
+    seeds: Callable[[int], int],
+) -> Any:
+    """The SB3 VecEnv of ``--vec-env``: ``--envs`` copies, one slot per robot, episode c seeded
+    ``seeds(c)`` (the two forms give the same slots)."""
+    if args.vec_env == "batched":
+        from training.residual_vec_env import ResidualVecEnv
+
+        return ResidualVecEnv(args.scene, args.envs, config, episode_seeds=seeds, **options)
+    from training.vec_env import RobotSlotVecEnv
+
+    return RobotSlotVecEnv(
+        [lambda: ResidualParallelEnv(args.scene, config, **options)] * args.envs,
+        episode_seeds=seeds,
+    )
 
 
 def make_model(args: argparse.Namespace, venv: Any, tb_dir: Path) -> Any:
@@ -374,9 +413,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
     from training.policy import save_residual
-    from training.vec_env import RobotSlotVecEnv
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.torch_threads)
     config = ResidualConfig(base=args.base, mode=args.mode, max_correction=args.max_correction)
     options: dict[str, Any] = scene_options(args)
     out = Path(args.out)
@@ -386,10 +424,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if eval_seeds & val_seeds:
         raise SystemExit("--val-seed and --eval-seed give overlapping episodes: pick another")
     seeds = training_seeds(args.seed, eval_seeds | val_seeds)
-    venv = RobotSlotVecEnv(
-        [lambda: ResidualParallelEnv(args.scene, config, **options)] * args.envs,
-        episode_seeds=seeds,
-    )
+    venv = make_vec_env(args, config, options, seeds)
     model = make_model(args, venv, out / "tb")
     slots = venv.num_envs
     curve = _curve_callback(max(slots * args.n_steps, 10_000))
@@ -412,6 +447,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     used = {seeds(c) for c in range(episodes)}
     metadata = {
         "algo": args.algo,
+        "vec_env": args.vec_env,
+        "envs": args.envs,
         "residual": {
             "base": config.base,
             "mode": config.mode,
