@@ -8,12 +8,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
-from orca_env.env.metrics import EPISODE_METRICS_KEY  # noqa: E402
-from training.residual_env import ResidualConfig, ResidualParallelEnv  # noqa: E402
-from training.residual_vec_env import ResidualVecEnv  # noqa: E402
-from training.vec_env import RobotSlotVecEnv  # noqa: E402
+from orca_env.env.metrics import EPISODE_METRICS_KEY
+from training.residual_env import ResidualConfig, ResidualParallelEnv
+from training.residual_vec_env import ResidualVecEnv
+from training.vec_env import RobotSlotVecEnv
 
 
 def _seeds(c: int) -> int:
@@ -80,3 +78,13 @@ def test_bad_residual_actions_name_the_robot() -> None:
         env.step_wait()
     with pytest.raises(ValueError, match=r"actions must have shape \(24, 2\)"):
         env.step_async(np.zeros((3, 2)))
+
+
+def test_sb3_learns_on_it_and_checks_its_spaces() -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
+
+    venv = VecCheckNan(VecMonitor(ResidualVecEnv("scene3", 2, max_cycles=30)), raise_exception=True)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=256, n_epochs=1, device="cpu", seed=0)
+    model.learn(2 * 12 * 32 * 2)
+    assert model.num_timesteps >= 2 * 12 * 32 * 2
