@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
-from baselines.helpers import clip_speed, measurements_of
+from baselines.helpers import clip_speeds, measurements_of
 from orca_env.world.collisions import StaticMap
 
 ATTRACTION_GAIN = 1.0
@@ -91,13 +91,34 @@ class PotentialFieldPolicy:
         pairs = measurements_of(observations, infos)
         if not pairs:
             return {}
-        robots = np.array([m.robot for _, m in pairs])
-        positions = np.array([m.positions for _, m in pairs], dtype=np.float64)  # (A, E, 2)
-        active = np.array([m.visible for _, m in pairs], dtype=bool)
-        active[np.arange(robots.size), robots] = False
-        radii = np.array([m.radii for _, m in pairs], dtype=np.float64)  # (A, E)
-        radius = np.array([m.radius for _, m in pairs], dtype=np.float64)  # (A,)
-        own = positions[np.arange(robots.size), robots]  # (A, 2)
+        commands = self.commands(
+            np.array([m.robot for _, m in pairs]),
+            np.array([m.positions for _, m in pairs], dtype=np.float64),
+            np.array([m.visible for _, m in pairs], dtype=bool),
+            np.array([m.radii for _, m in pairs], dtype=np.float64),
+            np.array([m.radius for _, m in pairs], dtype=np.float64),
+            np.array([m.pref_velocity for _, m in pairs], dtype=np.float64),
+            np.array([m.max_speed for _, m in pairs], dtype=np.float64),
+        )
+        return {agent: commands[k] for k, (agent, _) in enumerate(pairs)}
+
+    def commands(
+        self,
+        robots: NDArray[np.int64],
+        positions: NDArray[np.float64],
+        visible: NDArray[np.bool_],
+        radii: NDArray[np.float64],
+        radius: NDArray[np.float64],
+        pref: NDArray[np.float64],
+        max_speed: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """(A, 2) m/s, the commands of A robots from their rows: entity indices (A,), measured
+        positions (A, E, 2), visibility (A, E), entity radii (A, E) m, own radii (A,) m,
+        preferred velocities (A, 2) m/s, max speeds (A,) m/s (the module docstring's field)."""
+        rows = np.arange(robots.size)
+        active = np.array(visible, dtype=bool)
+        active[rows, robots] = False
+        own = positions[rows, robots]  # (A, 2)
         away = own[:, None, :] - positions
         clearance = np.hypot(away[..., 0], away[..., 1]) - radii - radius[:, None]
         push = repulsion(away, clearance, active)
@@ -105,8 +126,4 @@ class PotentialFieldPolicy:
             away = own[:, None, :] - closest_points(own, self.edge_starts, self.edge_ends)
             clearance = np.hypot(away[..., 0], away[..., 1]) - radius[:, None]
             push += repulsion(away, clearance, np.ones(clearance.shape, dtype=bool))
-        pref = np.array([m.pref_velocity for _, m in pairs], dtype=np.float64)
-        commands = ATTRACTION_GAIN * pref + push
-        return {
-            agent: clip_speed(commands[k], float(m.max_speed)) for k, (agent, m) in enumerate(pairs)
-        }
+        return clip_speeds(ATTRACTION_GAIN * pref + push, max_speed)

@@ -28,14 +28,22 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.apf import PotentialFieldPolicy
 from baselines.base import PolicyContext
+from baselines.greedy import GreedyPolicy
+from baselines.helpers import clip_speeds
+from baselines.oracle import OrcaOraclePolicy
 from baselines.orca_common import MeasuredOrcaPolicy, orca_commands
 from baselines.perturbation import draw_angles, rotate
 from baselines.registry import BUILTIN_POLICIES, make_policy, parse_policy_spec
+from orca_env.core.solver import solve_groups
 from orca_env.env.observations import BatchMeasurement
+from orca_env.scenes import tasks
 
 BATCHED_POLICIES: tuple[str, ...] = tuple(
-    name for name, cls in BUILTIN_POLICIES.items() if issubclass(cls, MeasuredOrcaPolicy)
+    name
+    for name, cls in BUILTIN_POLICIES.items()
+    if issubclass(cls, (MeasuredOrcaPolicy, GreedyPolicy, PotentialFieldPolicy, OrcaOraclePolicy))
 )
 """The policies :func:`make_batched_policy` builds (every spec of these names)."""
 ANGLE_BLOCK = 64
@@ -257,6 +265,129 @@ class BatchedOrcaPolicy:
         return self.solve(self.track(batch, active))
 
 
+class BatchedGreedy:
+    """``greedy`` for every robot of E copies: the preferred velocities clipped to the max
+    speed, as :class:`~baselines.greedy.GreedyPolicy` gives them."""
+
+    name = GreedyPolicy.name
+
+    def __init__(self, policy: GreedyPolicy) -> None:
+        self.policy = policy
+
+    def reset(self, context: PolicyContext, num_envs: int, seed: int | None = None) -> None:
+        """Nothing to prepare (no state, no randomness)."""
+
+    def reset_copy(self, copy: int, seed: int | None = None) -> None:
+        """Nothing to clear."""
+
+    def act(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(E, N, 2) m/s: every active robot's clipped preferred velocity (zeros else)."""
+        e, n = active.shape
+        speeds = np.tile(np.asarray(batch.max_speed, dtype=np.float64), e)
+        pref = np.asarray(batch.pref_velocity, dtype=np.float64).reshape(e * n, 2)
+        commands = clip_speeds(pref, speeds).reshape(e, n, 2)
+        return np.where(active[:, :, None], commands, 0.0)
+
+
+class BatchedPotentialField:
+    """``apf`` for every robot of E copies in one call: :class:`~baselines.apf.PotentialFieldPolicy`
+    on the stacked rows (it is per robot and has no state or randomness), the same commands."""
+
+    name = PotentialFieldPolicy.name
+
+    def __init__(self, policy: PotentialFieldPolicy) -> None:
+        self.policy = policy
+        self.num_envs = 0
+
+    def reset(self, context: PolicyContext, num_envs: int, seed: int | None = None) -> None:
+        """Prepare E = ``num_envs`` copies (``seed`` unused: the policy is deterministic)."""
+        self.policy.reset(context)
+        self.num_envs = int(num_envs)
+
+    def reset_copy(self, copy: int, seed: int | None = None) -> None:
+        """Nothing to clear (no state)."""
+
+    def act(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(E, N, 2) m/s: the command of every active robot (zero rows for the others)."""
+        copies, robots = np.nonzero(active)
+        out = np.zeros((*active.shape, 2))
+        if robots.size:
+            out[copies, robots] = self.policy.commands(
+                robots,
+                batch.positions[copies, robots],
+                batch.visible[copies, robots],
+                np.broadcast_to(batch.radii, (robots.size, batch.radii.shape[0])),
+                batch.radius[robots],
+                batch.pref_velocity[copies, robots],
+                batch.max_speed[robots],
+            )
+        return out
+
+
+class BatchedOracle:
+    """``orca_oracle`` for every robot of E copies: each copy's true state solved in one
+    compiled call for all copies (:func:`~orca_env.core.solver.solve_groups`), copy k's
+    perturbation drawn from its own generator as the single oracle draws it, the same commands
+    as E single oracles. ``reset``'s context must carry the batched env's true state
+    (``world``, a :class:`~orca_env.world.batch.BatchedWorld`)."""
+
+    name = OrcaOraclePolicy.name
+    needs_true_state = True
+
+    def __init__(self, policy: OrcaOraclePolicy) -> None:
+        self.policy = policy
+        self.num_envs = 0
+
+    def reset(self, context: PolicyContext, num_envs: int, seed: int | None = None) -> None:
+        """Prepare E = ``num_envs`` copies; copy k's generator seeded ``seed + k`` (None:
+        unseeded until :meth:`reset_copy`)."""
+        if context.world is None:
+            raise ValueError("orca_oracle needs the true state: PolicyContext.world is None")
+        self.world = context.world
+        self.num_envs = int(num_envs)
+        self._rngs = [
+            np.random.default_rng(None if seed is None else seed + k) for k in range(num_envs)
+        ]
+
+    def reset_copy(self, copy: int, seed: int | None = None) -> None:
+        """Start copy ``copy``'s episode: its generator seeded with ``seed``."""
+        self._rngs[copy] = np.random.default_rng(seed)
+
+    def act(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(E, N, 2) m/s: the command of every active robot (zero rows for the others); copies
+        without an active robot draw nothing."""
+        world, policy = self.world, self.policy
+        e, n = active.shape
+        scene = world.scene
+        pref = tasks.preferred_velocities(
+            scene.task,
+            world.task_state,
+            world.positions.reshape(e * n, 2),
+            np.tile(world.max_speed, e),
+            world.starts_rows,
+            world.goals_rows,
+        ).reshape(e, n, 2)
+        acting = np.flatnonzero(active.any(axis=1)).tolist()
+        angles = np.zeros((e, n))
+        for k in acting:
+            angles[k] = draw_angles(self._rngs[k], n, policy.perturbation)
+        pref = rotate(pref, angles)
+        upcoming = None
+        if policy.preview:
+            upcoming = np.stack([world.copy_world(k).next_dynamic_velocities() for k in range(e)])
+        inputs = world.orca_inputs(pref, dynamic_share=1.0, dynamic_velocities=upcoming)
+        radius = inputs.radius.copy()
+        radius[:, :n] += policy.margin
+        solved = solve_groups(
+            inputs._replace(radius=radius, hard_noncooperative=policy.hard_noncooperative)
+        )
+        return np.where(active[:, :, None], solved[:, :n], 0.0)
+
+
+BatchedPolicy = BatchedOrcaPolicy | BatchedGreedy | BatchedPotentialField | BatchedOracle
+"""What :func:`make_batched_policy` builds."""
+
+
 def has_batched_form(spec: str) -> bool:
     """Whether the policy of ``spec`` has a batched form (its name in :data:`BATCHED_POLICIES`;
     the options are not checked)."""
@@ -267,13 +398,17 @@ def has_batched_form(spec: str) -> bool:
     return name in BATCHED_POLICIES
 
 
-def make_batched_policy(spec: str, **kwargs: Any) -> BatchedOrcaPolicy:
-    """A new :class:`BatchedOrcaPolicy` of ``spec`` (``NAME`` or ``NAME:key=value[,...]``, as
-    :func:`baselines.registry.make_policy` takes, for a NAME of :data:`BATCHED_POLICIES`).
+def make_batched_policy(spec: str, **kwargs: Any) -> Any:
+    """A new batched policy of ``spec`` (``NAME`` or ``NAME:key=value[,...]``, as
+    :func:`baselines.registry.make_policy` takes, for a NAME of :data:`BATCHED_POLICIES`): a
+    :class:`BatchedOrcaPolicy` for the measured-state ORCA family, :class:`BatchedGreedy` for
+    ``greedy``, :class:`BatchedPotentialField` for ``apf``, :class:`BatchedOracle` for
+    ``orca_oracle``. Each has ``reset(context, num_envs, seed=None)``, ``reset_copy(copy,
+    seed)`` and ``act(batch, active)``.
 
     Raises:
-        ValueError: a spec of another policy (e.g. ``orca_oracle``, ``apf``, ``residual``),
-            or one :func:`~baselines.registry.make_policy` rejects.
+        ValueError: a spec of another policy (e.g. ``residual:PATH``), or one
+            :func:`~baselines.registry.make_policy` rejects.
     """
     name, _ = parse_policy_spec(spec)
     if name not in BATCHED_POLICIES:
@@ -282,6 +417,12 @@ def make_batched_policy(spec: str, **kwargs: Any) -> BatchedOrcaPolicy:
             f"{list(BATCHED_POLICIES)}"
         )
     policy = make_policy(spec, **kwargs)
+    if isinstance(policy, GreedyPolicy):
+        return BatchedGreedy(policy)
+    if isinstance(policy, PotentialFieldPolicy):
+        return BatchedPotentialField(policy)
+    if isinstance(policy, OrcaOraclePolicy):
+        return BatchedOracle(policy)
     assert isinstance(policy, MeasuredOrcaPolicy)
     return BatchedOrcaPolicy(policy)
 

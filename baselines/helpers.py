@@ -32,3 +32,15 @@ def clip_speed(command: NDArray[np.float64], max_speed: float) -> NDArray[np.flo
     if speed > max_speed * (1.0 + SPEED_TOLERANCE):
         return command * (max_speed / speed)
     return command
+
+
+def clip_speeds(
+    commands: NDArray[np.float64], max_speed: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """(A, 2) :func:`clip_speed` of every row of ``commands`` with its (A,) ``max_speed``, m/s:
+    the same operations, so the same numbers."""
+    speed = np.hypot(commands[:, 0], commands[:, 1])
+    fast = speed > max_speed * (1.0 + SPEED_TOLERANCE)
+    scale = max_speed / np.where(fast, speed, 1.0)
+    clipped = np.where(fast[:, None], commands * scale[:, None], commands)
+    return np.where((max_speed > 0.0)[:, None], clipped, 0.0)

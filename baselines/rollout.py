@@ -93,7 +93,9 @@ class BatchedPolicies:
     def __init__(self, spec: str, env: OrcaVectorEnv) -> None:
         self.env = env
         self.policy = make_batched_policy(spec)
-        self.policy.reset(PolicyContext(env.scene, env.entity_names, env.num_robots), env.num_envs)
+        world = env.world if getattr(self.policy, "needs_true_state", False) else None
+        context = PolicyContext(env.scene, env.entity_names, env.num_robots, world)
+        self.policy.reset(context, env.num_envs)
 
     def reset_copy(self, k: int, seed: int) -> None:
         """Start copy k's new episode (its tracks cleared, its generator seeded)."""

@@ -158,11 +158,15 @@ class BatchedWorld:
         return np.concatenate([self.positions, self.dynamic_positions], axis=1)
 
     def orca_inputs(
-        self, pref_velocities: NDArray[np.float64], dynamic_share: float = COOPERATIVE_SHARE
+        self,
+        pref_velocities: NDArray[np.float64],
+        dynamic_share: float = COOPERATIVE_SHARE,
+        dynamic_velocities: NDArray[np.float64] | None = None,
     ) -> SolverInputs:
         """Solver inputs of every copy for ORCA on the true state, stacked (E, N + M, ...) for
         :func:`~orca_env.core.solver.solve_groups`: copy k's rows are
-        :meth:`World.orca_inputs` of copy k with ``pref_velocities[k]`` ((E, N, 2) m/s)."""
+        :meth:`World.orca_inputs` of copy k with ``pref_velocities[k]`` ((E, N, 2) m/s) and
+        ``dynamic_velocities[k]`` ((E, M, 2) m/s, replacing the obstacles' last velocities)."""
         e, n = self.num_copies, self.num_robots
         scene, orca = self.scene, self.scene.orca
         first = self.copies[0]
@@ -171,7 +175,7 @@ class BatchedWorld:
         share[:, :n] = COOPERATIVE_SHARE
         if scene.finished_robots == "parked":
             share[:, :n][self.task_state.done.reshape(e, n)] = float(dynamic_share)
-        dyn_vel = self.dynamic_velocities
+        dyn_vel = self.dynamic_velocities if dynamic_velocities is None else dynamic_velocities
         return SolverInputs(
             positions=np.concatenate([self.positions, self.dynamic_positions], axis=1),
             velocities=np.concatenate([self.velocities, dyn_vel], axis=1),

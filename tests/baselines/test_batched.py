@@ -8,12 +8,15 @@ import pytest
 import orca_env
 from baselines.batched import (
     BATCHED_POLICIES,
+    BatchedGreedy,
     BatchedOrcaPolicy,
+    BatchedPotentialField,
     make_batched_policy,
     policy_speed,
 )
 from baselines.orca_common import MeasuredOrcaPolicy
-from baselines.registry import make_policy
+from baselines.registry import BUILTIN_POLICIES, make_policy
+from baselines.rollout import run_episode, run_episodes
 from orca_env.env.observations import BatchMeasurement, Measurement
 from orca_env.env.policy import context_of
 
@@ -134,13 +137,37 @@ def test_batched_solve_with_shift_equals_single_solve(spec: str) -> None:
     run_side_by_side("random", spec, seed=11, shift=True)
 
 
-def test_batched_policies_are_the_measured_orca_family() -> None:
-    assert BATCHED_POLICIES == ("orca", "orca_kf", "orca_cvkf")
+def test_every_builtin_policy_has_a_batched_form() -> None:
+    assert tuple(BUILTIN_POLICIES) == BATCHED_POLICIES
     assert isinstance(make_batched_policy("orca_cvkf:margin_sigmas=1"), BatchedOrcaPolicy)
     assert make_batched_policy("orca_kf:literal=true").policy.reading == "literal"
+    assert isinstance(make_batched_policy("apf"), BatchedPotentialField)
+    assert isinstance(make_batched_policy("greedy"), BatchedGreedy)
+    assert make_batched_policy("orca_oracle:margin=0.01").policy.margin == 0.01
 
 
-@pytest.mark.parametrize("spec", ["orca_oracle", "apf", "greedy", "residual", "residual:x.zip"])
+@pytest.mark.parametrize(
+    ("scene", "spec"),
+    [
+        ("scene2", "apf"),
+        ("random", "greedy"),
+        ("scene3", "orca_oracle"),
+        ("random", "orca_oracle:preview=false,perturbation=0"),
+        ("scene3_erratic", "orca_kf"),
+    ],
+)
+def test_run_episodes_equals_run_episode(scene: str, spec: str) -> None:
+    """Episodes in a batched env with a batched policy (3 copies streaming 5 seeds, so copies
+    restart and idle) give what each episode run alone gives."""
+    seeds = [11, 3, 7, 19, 2]
+    options = {"max_cycles": 90}
+    batched = run_episodes(scene, spec, seeds, num_envs=3, **options)
+    for seed, metrics in zip(seeds, batched, strict=True):
+        alone = run_episode(orca_env.parallel_env(scene, **options), make_policy(spec), seed=seed)
+        np.testing.assert_equal(metrics, alone)
+
+
+@pytest.mark.parametrize("spec", ["residual", "residual:x.zip", "rllib:x"])
 def test_other_policies_have_no_batched_form(spec: str) -> None:
     with pytest.raises(ValueError, match=f"policy spec '{spec}'.*no batched form"):
         make_batched_policy(spec)
