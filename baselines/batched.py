@@ -1,24 +1,26 @@
-"""The measured-state ORCA baselines for every robot of E copies of a scene at once.
+"""Every built-in baseline for every robot of E copies of a scene at once.
 
-:class:`BatchedOrcaPolicy` acts for every active robot of E copies of one scene (the batched
+A batched policy acts for every active robot of E copies of one scene (the batched
 environment's :class:`~orca_env.env.observations.BatchMeasurement`) in one call per step, bit
-for bit as E independent single-env policies of the same spec (``orca``, ``orca_kf``,
-``orca_cvkf`` and their options: the :class:`~baselines.orca_common.MeasuredOrcaPolicy`
-family, :data:`BATCHED_POLICIES`), each reset with its copy's seed and called with its copy's
-acting robots:
+for bit as E independent single-env policies of the same spec, each reset with its copy's seed
+and called with its copy's acting robots (:data:`BATCHED_POLICIES`, :func:`make_batched_policy`):
 
-* the filters run once on all E x N x Ent tracks (one policy object set up for E copies,
-  :meth:`MeasuredOrcaPolicy.setup`; the filters are elementwise per track, so copies do not
-  interact); a copy's new episode clears its rows (:meth:`BatchedOrcaPolicy.reset_copy`);
-* each copy's perturbation angles come from its own generator, seeded as the single policy's
-  ``reset(context, seed)`` seeds it and drawn in the same order (in blocks of
-  :data:`ANGLE_BLOCK` steps ahead: the same numbers as one draw per step);
-* every active robot of every copy is solved in one :func:`~baselines.orca_common.orca_commands`
-  call (the views of all copies concatenated).
-
-A robot inactive at a step loses its tracks, as a robot the single policy is not called for.
-A copy with no active robot at a step is as a single policy not called that step: its tracks
-are dropped and its generator does not advance.
+* :class:`BatchedOrcaPolicy` (``orca``, ``orca_kf``, ``orca_cvkf``, the
+  :class:`~baselines.orca_common.MeasuredOrcaPolicy` family): the filters run once on all
+  E x N x Ent tracks (one policy object set up for E copies, :meth:`MeasuredOrcaPolicy.setup`;
+  the filters are elementwise per track, so copies do not interact); a copy's new episode
+  clears its rows (:meth:`BatchedOrcaPolicy.reset_copy`); each copy's perturbation angles come
+  from its own generator, seeded as the single policy's ``reset(context, seed)`` seeds it and
+  drawn in the same order (in blocks of :data:`ANGLE_BLOCK` steps ahead: the same numbers as one
+  draw per step); every active robot of every copy is solved in one
+  :func:`~baselines.orca_common.orca_commands` call (the views of all copies concatenated). A
+  robot inactive at a step loses its tracks, as a robot the single policy is not called for; a
+  copy with no active robot at a step is as a single policy not called that step: its tracks
+  are dropped and its generator does not advance.
+* :class:`BatchedGreedy`, :class:`BatchedPotentialField` (``greedy``, ``apf``): the single
+  policy's arithmetic on the stacked rows (no state, no randomness).
+* :class:`BatchedOracle` (``orca_oracle``): the copies' true state in one
+  :func:`~orca_env.core.solver.solve_groups` call.
 """
 
 from __future__ import annotations
