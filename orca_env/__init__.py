@@ -5,7 +5,7 @@
 copies of a scene as one batched environment of (E, N, ...) arrays. Importing the package
 registers every built-in scene as ``orca_env/{scene}-v{version}`` in PettingZoo's registry
 (parallel and AEC) and, as a single-agent view, in Gymnasium's, and provides the
-PettingZoo-style modules ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v1``),
+PettingZoo-style modules ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v2``),
 generated from the scene files (:mod:`orca_env.env.registration`).
 """
 

@@ -195,5 +195,5 @@ def test_the_checks_can_fail() -> None:
     assert _resolve("orca_env.env", True, 1, "parallel") == "orca_env.env.parallel"
     layers = [Layer(0, "low", ("orca_env/core/",)), Layer(1, "root", ("orca_env/*_v*.py",))]
     assert layers[0].holds("orca_env/core/solver.py")
-    assert layers[1].holds("orca_env/scene1_v1.py")
+    assert layers[1].holds("orca_env/scene1_v2.py")
     assert not layers[1].holds("orca_env/core/x_v1.py")

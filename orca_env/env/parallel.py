@@ -239,6 +239,9 @@ class OrcaParallelEnv(ParallelEnv):
     ``episode_metrics`` before it raise RuntimeError.
 
     ## Version History
+    * v2 (scene1, scene3; scene3_erratic v1): the orbit is paced: a step counts at most the
+      angle that orbiting on the ring at ``orbit_speed`` sweeps, so circling faster than
+      asked does not finish sooner (:func:`orca_env.scenes.tasks.advance`).
     * v1: finished robots are parked and measured as such; ``max_neighbors`` covers every
       other entity in every scene file; scene3 has constant-velocity obstacles (its v0 is
       ``scene3_erratic`` v0).

@@ -1,12 +1,12 @@
 """Every built-in scene under its versioned names, generated from the scene files.
 
 Registries: ids are ``orca_env/{scene}-v{version}``: ``pettingzoo.make("parallel",
-"orca_env/scene3-v1")``, ``pettingzoo.make("aec", ...)``, and the single-agent view with
-``gymnasium.make("orca_env:orca_env/scene3-v1")`` (Gymnasium's ``module:id`` form imports
+"orca_env/scene3-v2")``, ``pettingzoo.make("aec", ...)``, and the single-agent view with
+``gymnasium.make("orca_env:orca_env/scene3-v2")`` (Gymnasium's ``module:id`` form imports
 ``orca_env`` first, which registers everything).
 
-Modules, PettingZoo style: ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v1``,
-``import orca_env.scene3_v1``), with ``parallel_env`` and ``env`` bound to the scene. They are
+Modules, PettingZoo style: ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v2``,
+``import orca_env.scene3_v2``), with ``parallel_env`` and ``env`` bound to the scene. They are
 not files: :class:`VersionedSceneFinder` makes them on import from :func:`list_scenes` and
 each file's ``version``, so a scene file dropped into ``orca_env/scenes/data/`` has its module.
 """

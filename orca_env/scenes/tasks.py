@@ -9,7 +9,10 @@ own *measured* position, so it carries no true state.
 1. approach: head for the nearest point of the orbit ring (radius ``orbit_ring`` around
    ``center``) until closer than ``orbit_radius`` to the centre;
 2. orbit: circle the centre counter-clockwise at ``orbit_speed``, steered back to the ring
-   (radial gain 1/s), until the angle swept around the centre reaches ``orbit_turns`` turns;
+   (radial gain 1/s), until the angle swept around the centre reaches ``orbit_turns`` turns.
+   The orbit is paced: a step counts at most the angle that orbiting on the ring at
+   ``orbit_speed`` sweeps, so circling faster than asked (or cutting inside the ring) does
+   not end it sooner;
 3. return: go back to the start; done within ``goal_tolerance`` of it.
 
 ``goto``: go to the goal. ``waypoints``: visit the waypoints in order; done at the last.
@@ -203,6 +206,7 @@ def _advance(
     orbit_turns: float,
     tolerance: float,
     done_phase: int,
+    max_sweep: float,
 ) -> None:
     tol_sq = tolerance * tolerance
     for i in range(positions.shape[0]):
@@ -213,7 +217,7 @@ def _advance(
             step = (angle - last_angle[i] + math.pi) % (2.0 * math.pi) - math.pi
             last_angle[i] = angle
             if phase[i] == ORBIT:
-                swept[i] += step
+                swept[i] += min(step, max_sweep)
                 if swept[i] >= 2.0 * math.pi * orbit_turns:
                     phase[i] = RETURN
             elif phase[i] == APPROACH and rx * rx + ry * ry < orbit_radius * orbit_radius:
@@ -234,6 +238,12 @@ def _advance(
                 phase[i] += 1
 
 
+def orbit_sweep_per_step(task: TaskSpec, time_step: float) -> float:
+    """rad: the angle a robot orbiting on the ring at the task's ``orbit_speed`` sweeps in
+    ``time_step`` s, the most one step of the orbit counts (:func:`advance`)."""
+    return float(task.orbit_speed) * float(time_step) / float(task.orbit_ring)
+
+
 def advance(
     task: TaskSpec,
     state: TaskState,
@@ -241,12 +251,21 @@ def advance(
     starts: NDArray[np.float64],
     goals: NDArray[np.float64] | None,
     time: float | NDArray[np.float64],
+    time_step: float | None = None,
 ) -> NDArray[np.bool_]:
     """Update phases from the true positions at ``time`` (s; or (N,), each robot's clock);
-    returns who finished just now."""
+    returns who finished just now.
+
+    With ``time_step`` (s, the step just taken) an orbiting robot's swept angle grows by at
+    most what orbiting on the ring at ``orbit_speed`` sweeps in a step
+    (``orbit_speed * time_step / orbit_ring`` rad, :func:`orbit_sweep_per_step`): the orbit is
+    done as the task asks, and circling faster, or inside the ring, does not end it sooner.
+    Without it the angle counts as swept (no pace).
+    """
     before = state.done.copy()
     center, g, waypoints = _arrays(task, starts, goals)
     done_phase = _done_phase(task)
+    max_sweep = math.inf if time_step is None else orbit_sweep_per_step(task, time_step)
     _advance(
         _KIND_CODE[task.kind],
         state.phase,
@@ -261,6 +280,7 @@ def advance(
         float(task.orbit_turns),
         float(task.goal_tolerance),
         done_phase,
+        max_sweep,
     )
     state.done = state.phase >= done_phase
     finished = state.done & ~before

@@ -263,6 +263,7 @@ class BatchedWorld:
             self.starts_rows,
             self.goals_rows,
             np.repeat(self.time, n),
+            dt,
         )
         if scene.finished_robots == "parked" and finished.any():
             self.velocities = np.where(finished.reshape(e, n, 1), 0.0, self.velocities)

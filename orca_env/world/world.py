@@ -207,7 +207,7 @@ class World:
             self.dynamic.radii,
         )
         finished = tasks.advance(
-            scene.task, self.task_state, self.positions, self.starts, self.goals, self.time
+            scene.task, self.task_state, self.positions, self.starts, self.goals, self.time, dt
         )
         if scene.finished_robots == "parked" and finished.any():
             # Parked from the step it finishes: nobody sees a stale velocity.

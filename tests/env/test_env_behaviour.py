@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 from scipy import stats
 
 import orca_env
-import orca_env.scene1_v1
-import orca_env.scene3_v1
+import orca_env.scene1_v2
+import orca_env.scene3_v2
 from orca_env.env.metrics import EPISODE_METRICS
 from orca_env.env.observations import (
     ENTITY_FIELDS,
@@ -589,8 +589,8 @@ def test_finished_robots_option_reaches_the_env() -> None:
     [
         pytest.param(lambda **kw: orca_env.parallel_env("scene1", **kw), id="parallel_env"),
         pytest.param(lambda **kw: orca_env.env("scene1", **kw), id="env"),
-        pytest.param(lambda **kw: orca_env.scene1_v1.parallel_env(**kw), id="scene1_v1"),
-        pytest.param(lambda **kw: orca_env.scene3_v1.env(**kw), id="scene3_v1.env"),
+        pytest.param(lambda **kw: orca_env.scene1_v2.parallel_env(**kw), id="scene1_v2"),
+        pytest.param(lambda **kw: orca_env.scene3_v2.env(**kw), id="scene3_v2.env"),
     ],
 )
 def test_unknown_option_lists_valid_ones(make: Any) -> None:

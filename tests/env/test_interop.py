@@ -90,7 +90,7 @@ def test_gymnasium_registration_has_the_step_budget_and_render_modes() -> None:
         assert gymnasium.spec(env_id).max_episode_steps == load_scene(name).max_cycles
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no "render_mode not in metadata" warning
-        env = gymnasium.make("orca_env/scene1-v1", render_mode="rgb_array", num_robots=2)
+        env = gymnasium.make("orca_env/scene1-v2", render_mode="rgb_array", num_robots=2)
     env.reset(seed=0)
     assert env.render().ndim == 3
     env.close()

@@ -193,12 +193,12 @@ def test_registered_ids_make(scene: str) -> None:
 
 def test_make_scene3_forms() -> None:
     """The ids given in the docs: parallel, AEC and the single-agent Gymnasium view."""
-    par = pettingzoo.make("parallel", "orca_env/scene3-v1")
+    par = pettingzoo.make("parallel", "orca_env/scene3-v2")
     assert isinstance(par, OrcaParallelEnv) and len(par.possible_agents) == 12
-    aec = pettingzoo.make("aec", "orca_env/scene3-v1")
+    aec = pettingzoo.make("aec", "orca_env/scene3-v2")
     aec.reset(seed=1)
     assert aec.agent_selection == "robot_0"
-    single = gymnasium.make("orca_env/scene3-v1", learner=2)
+    single = gymnasium.make("orca_env/scene3-v2", learner=2)
     assert single.unwrapped.learner == "robot_2"
     obs, _ = single.reset(seed=0)
     assert single.observation_space.contains(obs)
@@ -209,21 +209,21 @@ def test_make_scene3_forms() -> None:
 def test_make_rejects_unknown_options(option: str) -> None:
     """Unknown keyword options through the registry are a TypeError, not silence."""
     with pytest.raises(TypeError, match="valid options"):
-        pettingzoo.make("parallel", "orca_env/scene1-v1", **{option: 1})
+        pettingzoo.make("parallel", "orca_env/scene1-v2", **{option: 1})
     with pytest.raises(TypeError, match="valid options"):
-        pettingzoo.make("aec", "orca_env/scene1-v1", **{option: 1})
+        pettingzoo.make("aec", "orca_env/scene1-v2", **{option: 1})
     with pytest.raises(TypeError, match="valid options"):
-        gymnasium.make("orca_env/scene1-v1", **{option: 1})
+        gymnasium.make("orca_env/scene1-v2", **{option: 1})
 
 
 def test_gymnasium_module_id_form_in_fresh_interpreter() -> None:
-    """``gymnasium.make("orca_env:orca_env/scene3-v1")`` works without importing orca_env first."""
+    """``gymnasium.make("orca_env:orca_env/scene3-v2")`` works without importing orca_env first."""
     code = textwrap.dedent(
         """
         import sys
         import gymnasium
         assert "orca_env" not in sys.modules
-        env = gymnasium.make("orca_env:orca_env/scene3-v1")
+        env = gymnasium.make("orca_env:orca_env/scene3-v2")
         assert "orca_env" in sys.modules
         obs, info = env.reset(seed=0)
         assert env.observation_space.contains(obs), obs

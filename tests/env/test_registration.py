@@ -44,13 +44,13 @@ def test_versioned_module_in_every_import_form(name: str) -> None:
 
 def test_a_wrong_version_names_the_current_one() -> None:
     with pytest.raises(
-        AttributeError, match=r"scene 'scene3' is at version 1.*orca_env\.scene3_v1"
+        AttributeError, match=r"scene 'scene3' is at version 2.*orca_env\.scene3_v2"
     ):
-        orca_env.scene3_v0  # noqa: B018
-    with pytest.raises(ModuleNotFoundError, match=r"its module is orca_env\.scene3_v1"):
-        importlib.import_module("orca_env.scene3_v0")
-    with pytest.raises(ModuleNotFoundError, match=r"its module is orca_env\.scene3_v1"):
-        exec("from orca_env import scene3_v0")
+        orca_env.scene3_v1  # noqa: B018
+    with pytest.raises(ModuleNotFoundError, match=r"its module is orca_env\.scene3_v2"):
+        importlib.import_module("orca_env.scene3_v1")
+    with pytest.raises(ModuleNotFoundError, match=r"its module is orca_env\.scene3_v2"):
+        exec("from orca_env import scene3_v1")
     with pytest.raises(AttributeError, match="has no attribute 'no_such_scene_v1'"):
         orca_env.no_such_scene_v1  # noqa: B018
     with pytest.raises(ModuleNotFoundError):
@@ -63,7 +63,7 @@ def new_scene(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
     data = tmp_path / "data"
     shutil.copytree(loader.DATA_DIR, data)
     text = (data / "scene1.toml").read_text()
-    text = text.replace('id = "scene1"', 'id = "scene9"').replace("version = 1", "version = 4", 1)
+    text = text.replace('id = "scene1"', 'id = "scene9"').replace("version = 2", "version = 4", 1)
     (data / "scene9.toml").write_text(text)
     monkeypatch.setattr(loader, "DATA_DIR", data)
     yield "scene9_v4"

@@ -188,10 +188,11 @@ def test_scene3_reverses_only_far_from_robots() -> None:
 
 
 def test_scene3_erratic_is_the_old_scene3() -> None:
-    """scene3_erratic (version 0) keeps the first scene3: the same task, robots and box at
-    210 deg, a box at 90 deg, a short back-and-forth line and a bounce obstacle."""
+    """scene3_erratic keeps the first scene3 (its version 0; version 1 paces the orbit, as
+    scene3 version 2): the same task, robots and box at 210 deg, a box at 90 deg, a short
+    back-and-forth line and a bounce obstacle."""
     old, new = load_scene("scene3_erratic"), load_scene("scene3")
-    assert old.version == 0 and new.version == 1
+    assert old.version == 1 and new.version == 2
     np.testing.assert_array_equal(old.starts, new.starts)
     np.testing.assert_array_equal(old.task.center, new.task.center)
     assert (old.radius, old.max_speed, old.orca) == (new.radius, new.max_speed, new.orca)

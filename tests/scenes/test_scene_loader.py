@@ -453,7 +453,7 @@ def test_section_must_be_a_table(tmp_path: Path) -> None:
         ("scene1", r"^time_step = 0.05", "time_step = 0.0", "time_step must be > 0, got 0.0"),
         ("scene1", r"^time_step = 0.05", "time_step = -0.05", "time_step must be > 0"),
         ("scene1", r"^max_cycles = 1200", "max_cycles = 0", "max_cycles must be >= 1, got 0"),
-        ("scene1", r"^version = 1", "version = -1", "version must be >= 0, got -1"),
+        ("scene1", r"^version = 2", "version = -1", "version must be >= 0, got -1"),
         ("scene1", r"^max_speed = 0.94", "max_speed = -0.94", "robots.max_speed must be > 0"),
         ("scene1", r"^count = 12", "count = 0", "robots.count must be >= 1, got 0"),
         ("scene1", r"^circle_radius = 2.0", "circle_radius = 0.0", "robots.circle_radius must"),
