@@ -40,7 +40,6 @@ from baselines.perturbation import draw_angles, rotate
 from baselines.registry import BUILTIN_POLICIES, make_policy, parse_policy_spec
 from orca_env.core.solver import solve_groups
 from orca_env.env.observations import BatchMeasurement
-from orca_env.scenes import tasks
 
 BATCHED_POLICIES: tuple[str, ...] = tuple(
     name
@@ -360,15 +359,7 @@ class BatchedOracle:
         without an active robot draw nothing."""
         world, policy = self.world, self.policy
         e, n = active.shape
-        scene = world.scene
-        pref = tasks.preferred_velocities(
-            scene.task,
-            world.task_state,
-            world.positions.reshape(e * n, 2),
-            np.tile(world.max_speed, e),
-            world.starts_rows,
-            world.goals_rows,
-        ).reshape(e, n, 2)
+        pref = world.preferred_velocities()
         acting = np.flatnonzero(active.any(axis=1)).tolist()
         angles = np.zeros((e, n))
         for k in acting:

@@ -574,17 +574,8 @@ def orca_on_true_state_batch(env: OrcaVectorEnv) -> NDArray[np.float64]:
     """(E, N, 2) plain-ORCA commands for every robot of every copy from the true state, in one
     solver call (:func:`~orca_env.core.solver.solve_groups`); copy k's rows are
     :func:`~orca_env.env.single_agent.orca_on_true_state` of copy k, bit for bit."""
-    world, scene = env.world, env.scene
-    e, n = env.num_envs, env.num_robots
-    pref = tasks.preferred_velocities(
-        scene.task,
-        world.task_state,
-        world.positions.reshape(e * n, 2),
-        np.tile(world.max_speed, e),
-        world.starts_rows,
-        world.goals_rows,
-    )
-    return solve_groups(world.orca_inputs(pref.reshape(e, n, 2)))[:, :n]
+    world = env.world
+    return solve_groups(world.orca_inputs(world.preferred_velocities()))[:, : env.num_robots]
 
 
 def vector_env(

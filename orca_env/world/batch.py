@@ -157,6 +157,20 @@ class BatchedWorld:
         """(E, N + M, 2) true positions, each copy's robots first, then its obstacles."""
         return np.concatenate([self.positions, self.dynamic_positions], axis=1)
 
+    def preferred_velocities(self) -> NDArray[np.float64]:
+        """(E, N, 2) m/s: what each copy's task asks of its robots at their true positions
+        (:func:`~orca_env.scenes.tasks.preferred_velocities`; zero for robots that are done)."""
+        e, n = self.num_copies, self.num_robots
+        pref = tasks.preferred_velocities(
+            self.scene.task,
+            self.task_state,
+            self.positions.reshape(e * n, 2),
+            self._max_speed_rows,
+            self.starts_rows,
+            self.goals_rows,
+        )
+        return pref.reshape(e, n, 2)
+
     def orca_inputs(
         self,
         pref_velocities: NDArray[np.float64],
@@ -244,17 +258,8 @@ class BatchedWorld:
             self._flags[5],
             DEEP_CONTACT_DEPTH,
         )
-        events, deep, gaps = events.reshape(-1, 3), deep.reshape(-1, 3), gaps.reshape(-1, 3)
-        contacts = ContactCounts(
-            events[:, 0],
-            events[:, 1],
-            events[:, 2],
-            deep[:, 0],
-            deep[:, 1],
-            deep[:, 2],
-            gaps,
-            events,
-            deep,
+        contacts = ContactCounts.from_tables(
+            events.reshape(-1, 3), deep.reshape(-1, 3), gaps.reshape(-1, 3)
         )
         finished = tasks.advance(
             scene.task,

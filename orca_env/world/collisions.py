@@ -87,6 +87,24 @@ class ContactCounts:
     events_by_kind: NDArray[np.int64] | None = field(default=None, repr=False, compare=False)
     deep_events_by_kind: NDArray[np.int64] | None = field(default=None, repr=False, compare=False)
 
+    @classmethod
+    def from_tables(
+        cls, events: NDArray[np.int64], deep: NDArray[np.int64], gaps: NDArray[np.float64]
+    ) -> ContactCounts:
+        """The counts of (N, 3) event and deep-event tables and (N, 3) gaps (columns in
+        ``CONTACT_KINDS`` order); the per-kind fields are column views."""
+        return cls(  # columns in CONTACT_KINDS order: robot, static, dynamic
+            events[:, 0],
+            events[:, 1],
+            events[:, 2],
+            deep[:, 0],
+            deep[:, 1],
+            deep[:, 2],
+            gaps,
+            events,
+            deep,
+        )
+
     def event_table(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """(N, 3) contact events and (N, 3) deep contact events, columns in ``CONTACT_KINDS``
         order."""
@@ -182,15 +200,4 @@ class CollisionTracker:
             self._deep_dynamic,
             DEEP_CONTACT_DEPTH,
         )
-        counts = ContactCounts(  # columns in CONTACT_KINDS order: robot, static, dynamic
-            events[:, 0],
-            events[:, 1],
-            events[:, 2],
-            deep[:, 0],
-            deep[:, 1],
-            deep[:, 2],
-            gaps,
-            events,
-            deep,
-        )
-        return counts, clearance
+        return ContactCounts.from_tables(events, deep, gaps), clearance

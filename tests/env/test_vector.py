@@ -337,3 +337,21 @@ def test_final_measurements_are_those_of_the_ending_step() -> None:
             np.testing.assert_array_equal(getattr(got, name), value, err_msg=name)
         final_info = infos[2][FINAL_INFO_KEY][agent]["measurement"]
         np.testing.assert_array_equal(final_info.positions, expected.positions)
+
+
+@pytest.mark.parametrize("scene", ["scene3", "circle", "blocks"])
+def test_orca_on_the_true_state_of_every_copy_is_the_single_envs(scene: str) -> None:
+    from orca_env.env.single_agent import orca_on_true_state
+    from orca_env.env.vector import orca_on_true_state_batch
+
+    vec = orca_env.vector_env(scene, num_envs=2, info_format="none")
+    vec.reset(seed=4)
+    singles = [orca_env.parallel_env(scene, info_format="none") for _ in range(2)]
+    for k, single in enumerate(singles):
+        single.reset(seed=4 + k)
+    for _ in range(25):
+        commands = orca_on_true_state_batch(vec)
+        for k, single in enumerate(singles):
+            np.testing.assert_array_equal(commands[k], orca_on_true_state(single))
+            single.step({a: commands[k, single.agent_name_mapping[a]] for a in single.agents})
+        vec.step(commands)

@@ -1,0 +1,297 @@
+"""Residual models on the cases where scripted ORCA fails, over several training seeds.
+
+    python -m training.study --case erratic_fast --seeds 0 1 2 --out runs/study
+
+For a case (:data:`CASES`: a scene, its options, the base the residual sits on, the training
+length), every seed is trained by :mod:`training.residual` (validation on episodes of its own
+seed picks each run's checkpoint), then every seed's model and the base are evaluated on the same
+``--eval-episodes`` bench episodes (seed ``--eval-seed``, disjoint from training and validation).
+The model of the median seed (by collision rate, then its 1 mm rate) is the case's model; it is
+also evaluated on the scenes it was not trained on, at the robots' own speed
+(:data:`GENERALISATION_SCENES`), beside its base. Written to ``OUT/CASE/``: each seed's run
+folder, ``study.json`` (every row, each seed's figures, the spread, the chosen seed, the
+commands, wall times, machine) and ``study.md`` (the tables). ``--ship`` copies the chosen model
+and its metadata to ``training/models/CASE_residual.*``.
+
+The targets (docs/training.md, "Residual learning where scripted ORCA fails"): on the case's
+evaluation episodes, a collision rate below the base's with disjoint 95 % intervals, and a mean
+completion time within :data:`COMPLETION_SLACK` of the base's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import shutil
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from orca_env.bench import bench, format_markdown
+from training.residual import machine
+from training.residual import main as train
+
+COMPLETION_SLACK = 0.10
+"""The learned policy's mean completion time may exceed its base's by this fraction at most."""
+GENERALISATION_SCENES = ("scene1", "scene3", "crossing", "random")
+"""Scenes a case's model is evaluated on besides its own (at the robots' own speed)."""
+MODELS = Path(__file__).resolve().parent / "models"
+"""Where ``--ship`` puts the chosen models."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One training target: where the residual learns and on what base.
+
+    Attributes:
+        scene: the scene name.
+        options: its scene options (e.g. ``{"obstacle_speed": 1.41}``).
+        base: the policy spec under the residual (the best fair scripted baseline there).
+        timesteps: robot-steps per training run.
+        why: one line for the tables.
+    """
+
+    scene: str
+    options: dict[str, Any] = field(default_factory=dict)
+    base: str = "orca_cvkf"
+    timesteps: int = 12_000_000
+    why: str = ""
+
+
+CASES: dict[str, Case] = {
+    "erratic_fast": Case(
+        "scene3_erratic",
+        {"obstacle_speed": 1.41},
+        why="obstacles at 1.5x the robots' speed that turn beside them: orca_cvkf collides in "
+        "84 % of episodes",
+    ),
+    "erratic": Case(
+        "scene3_erratic",
+        why="obstacles that turn beside the robots, at the robots' speed: orca_cvkf 5 %",
+    ),
+    "circle": Case(
+        "circle",
+        {"noise_std": 0.0},
+        base="orca:perturbation=0",
+        why="ORCA's symmetric deadlock: the antipodal swap without noise or perturbation",
+    ),
+}
+"""The cases (docs/training.md): name -> :class:`Case`."""
+
+
+def _flags(options: dict[str, Any]) -> list[str]:
+    """Scene options as the command-line flags of :mod:`training.residual`."""
+    from orca_env.scenes.options import SCENE_OPTION_TABLE
+
+    by_name = {row.name: row.flag for row in SCENE_OPTION_TABLE}
+    out: list[str] = []
+    for name, value in options.items():
+        out += [by_name[name], str(value)]
+    return out
+
+
+def train_seed(case: Case, seed: int, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """Train one seed of ``case`` into ``out`` (``training.residual``); its model.json."""
+    argv = [
+        "--scene",
+        case.scene,
+        *_flags(case.options),
+        "--base",
+        case.base,
+        "--timesteps",
+        str(args.timesteps or case.timesteps),
+        "--envs",
+        str(args.envs),
+        "--seed",
+        str(seed),
+        "--eval-episodes",
+        "0",
+        "--eval-seed",
+        str(args.eval_seed),
+        "--val-episodes",
+        str(args.val_episodes),
+        "--val-seed",
+        str(args.val_seed),
+        "--val-every",
+        str(args.val_every),
+        "--checkpoint-every",
+        str(args.val_every),
+        "--eval-workers",
+        str(args.workers),
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    train(argv)
+    metadata: dict[str, Any] = json.loads((out / "model.json").read_text())
+    metadata["command"] = "python -m training.residual " + " ".join(shlex.quote(a) for a in argv)
+    return metadata
+
+
+def seed_figures(row: dict[str, Any], base: dict[str, Any]) -> dict[str, Any]:
+    """One model's evaluation against its base's: rates, intervals, completion ratio, targets."""
+    time_ratio = (
+        row["mean_completion_time"] / base["mean_completion_time"]
+        if row["mean_completion_time"] and base["mean_completion_time"]
+        else None
+    )
+    return {
+        "collision_rate": row["collision_rate"],
+        "collision_rate_ci95": row["collision_rate_ci95"],
+        "collision_rate_1mm": row["collision_rate_1mm"],
+        "collision_rate_1mm_ci95": row["collision_rate_1mm_ci95"],
+        "success_rate": row["success_rate"],
+        "mean_completion_time": row["mean_completion_time"],
+        "completion_ratio_to_base": time_ratio,
+        "beats_base": row["collision_rate_ci95"][1] < base["collision_rate_ci95"][0],
+        "beats_base_1mm": row["collision_rate_1mm_ci95"][1] < base["collision_rate_1mm_ci95"][0],
+        "within_completion_slack": time_ratio is not None and time_ratio <= 1 + COMPLETION_SLACK,
+    }
+
+
+def median_seed(figures: dict[int, dict[str, Any]]) -> int:
+    """The seed whose model is the median by collision rate (then the 1 mm rate)."""
+    ranked = sorted(
+        figures, key=lambda s: (figures[s]["collision_rate"], figures[s]["collision_rate_1mm"])
+    )
+    return ranked[(len(ranked) - 1) // 2]
+
+
+def plot_validation(runs: dict[int, dict[str, Any]], path: Path, title: str) -> None:
+    """Each seed's validation collision rate against its robot-steps (the candidates its run
+    ranked), one line per seed, to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for seed, metadata in runs.items():
+        candidates = metadata.get("validation", {}).get("candidates", {})
+        points = sorted((int(steps), rate) for steps, rate in candidates.items())
+        if points:
+            ax.plot(
+                [p[0] / 1e6 for p in points], [p[1] for p in points], "o-", label=f"seed {seed}"
+            )
+    ax.set_xlabel("robot-steps (millions)")
+    ax.set_ylabel("validation collision rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title, fontsize=8)
+    fig.savefig(path, bbox_inches="tight", dpi=120)
+    plt.close(fig)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m training.study", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("--case", choices=sorted(CASES), required=True)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds")
+    parser.add_argument("--timesteps", type=int, default=0, help="robot-steps (0: the case's)")
+    parser.add_argument("--envs", type=int, default=32, help="copies of the scene (default 32)")
+    parser.add_argument("--eval-episodes", type=int, default=200, help="default 200")
+    parser.add_argument("--eval-seed", type=int, default=0, help="bench seed of the evaluation")
+    parser.add_argument("--val-episodes", type=int, default=50, help="per candidate checkpoint")
+    parser.add_argument("--val-seed", type=int, default=1, help="bench seed of the validation")
+    parser.add_argument("--val-every", type=int, default=1_000_000, help="robot-steps")
+    parser.add_argument("--workers", type=int, default=2, help="evaluation processes")
+    parser.add_argument("--skip-training", action="store_true", help="evaluate existing runs")
+    parser.add_argument(
+        "--ship", action="store_true", help="copy the chosen model to training/models"
+    )
+    parser.add_argument("--out", default="runs/study", help="output folder")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import sys
+
+    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    case = CASES[args.case]
+    out = Path(args.out) / args.case
+    out.mkdir(parents=True, exist_ok=True)
+    runs: dict[int, dict[str, Any]] = {}
+    for seed in args.seeds:
+        run = out / f"seed{seed}"
+        if args.skip_training:
+            runs[seed] = json.loads((run / "model.json").read_text())
+        else:
+            runs[seed] = train_seed(case, seed, run, args)
+    models = {seed: f"residual:{out / f'seed{seed}' / 'model'}" for seed in args.seeds}
+    start = time.perf_counter()
+    rows = bench(
+        [case.scene],
+        [*models.values(), case.base],
+        args.eval_episodes,
+        seed=args.eval_seed,
+        workers=args.workers,
+        options=case.options,
+        progress=False,
+    )
+    base_row = rows[-1]
+    figures = {
+        seed: seed_figures(row, base_row) for seed, row in zip(args.seeds, rows, strict=False)
+    }
+    chosen = median_seed(figures)
+    general = bench(
+        list(GENERALISATION_SCENES),
+        [models[chosen], case.base],
+        args.eval_episodes,
+        seed=args.eval_seed,
+        workers=args.workers,
+        progress=False,
+    )
+    rates = [f["collision_rate"] for f in figures.values()]
+    study = {
+        "case": args.case,
+        **asdict(case),
+        "command": "python -m training.study " + " ".join(shlex.quote(a) for a in argv),
+        "seeds": args.seeds,
+        "per_seed": {
+            str(s): {
+                **figures[s],
+                "wall_time_s": runs[s].get(
+                    "wall_time_with_selection_s", runs[s].get("wall_time_s")
+                ),
+            }
+            for s in args.seeds
+        },
+        "spread": {"min": min(rates), "max": max(rates)},
+        "chosen_seed": chosen,
+        "base": base_row,
+        "rows": rows,
+        "generalisation": general,
+        "evaluation_wall_time_s": round(time.perf_counter() - start, 1),
+        "machine": machine(),
+        "training_commands": {str(s): runs[s]["command"] for s in args.seeds},
+    }
+    (out / "study.json").write_text(json.dumps(study, indent=2) + "\n")
+    plot_validation(runs, out / "validation_curves.png", f"{args.case}: {case.why}")
+    table = format_markdown(rows) + "\n\n" + format_markdown(general)
+    (out / "study.md").write_text(table + "\n")
+    print(table)
+    print(f"chosen seed {chosen}: {json.dumps(figures[chosen])}")
+    if args.ship:
+        MODELS.mkdir(exist_ok=True)
+        target = MODELS / f"{args.case}_residual"
+        shutil.copyfile(out / f"seed{chosen}" / "model.zip", target.with_suffix(".zip"))
+        metadata = {
+            **runs[chosen],
+            "study": {
+                k: study[k]
+                for k in ("case", "command", "seeds", "chosen_seed", "per_seed", "spread")
+            },
+        }
+        target.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
+        print(f"wrote {target}.zip and .json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
