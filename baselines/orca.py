@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from baselines.filters import FiniteDifference
 from baselines.orca_common import MeasuredOrcaPolicy
+from baselines.orca_sparse import SlotTracks, act_bounded
 
 
 class OrcaPolicy(MeasuredOrcaPolicy):
@@ -31,7 +32,18 @@ class OrcaPolicy(MeasuredOrcaPolicy):
     dynamic_share: ClassVar[float] = 0.5
 
     def _reset_estimator(self) -> None:
+        k = self.context.scene.sensing_neighbors if self.context is not None else None
+        if k is not None:  # bounded measurements: baselines.orca_sparse
+            self.slots = SlotTracks(self.num_robots, k + 1, self.time_step)
+            return
         self.tracker = FiniteDifference(self.num_robots * self.num_entities, self.time_step)
+
+    def act(
+        self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
+    ) -> dict[str, NDArray[np.float64]]:
+        if self.context is not None and self.context.scene.sensing_neighbors is not None:
+            return act_bounded(self, self.slots, observations, infos)
+        return super().act(observations, infos)
 
     def _estimate(
         self, z: NDArray[np.float64], mask: NDArray[np.bool_]

@@ -44,11 +44,13 @@ from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.perf import (
     env_steps_per_second,
+    format_scale,
     obstacle_prep_report,
     policy_steps_per_second,
     pyrvo_loop_steps_per_second,
     rows_as_dicts,
     run_perf,
+    scale_steps_per_second,
     startup_seconds,
     vector_steps_per_second,
 )
@@ -237,6 +239,9 @@ def _cmd_example(args: argparse.Namespace) -> int:
 
 def _cmd_perf_env(args: argparse.Namespace) -> int:
     _check_names([args.scene], args.policy or [])
+    options = scene_options(args)
+    if options:
+        return _perf_env_scale(args, options)
     figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
     extra = [
         (
@@ -256,6 +261,23 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
     except ImportError:
         loop = None
     print(reporting.format_perf_env(args.scene, figures, loop, extra))
+    return 0
+
+
+def _perf_env_scale(args: argparse.Namespace, options: dict[str, Any]) -> int:
+    """``perf-env`` with scene options: each ``--policy`` (default orca) driving the scene with
+    those options for ``--steps`` steps, against R (pyrvo, 12 agents) timed in the same run."""
+    if args.num_envs:
+        raise ValueError("perf-env: --num-envs does not take scene options")
+    rows = [
+        scale_steps_per_second(args.scene, spec, args.steps, args.seed, **options)
+        for spec in args.policy or ["orca"]
+    ]
+    try:
+        loop: float | None = pyrvo_loop_steps_per_second(12)
+    except ImportError:
+        loop = None
+    print(format_scale(args.scene, options, rows, loop))
     return 0
 
 
@@ -649,7 +671,11 @@ def build_parser() -> argparse.ArgumentParser:
     perf.add_argument("--json", type=str, default=None, help="write the figures to this file")
     perf.set_defaults(func=_cmd_perf)
 
-    perf_env = sub.add_parser("perf-env", help="environment robot-steps per second")
+    perf_env = sub.add_parser(
+        "perf-env",
+        help="environment robot-steps per second (with scene options: the scale figures of "
+        "--policy, default orca)",
+    )
     perf_env.add_argument("--scene", default="scene3")
     perf_env.add_argument("--steps", type=_POSITIVE, default=3000, help="steps timed (>= 1)")
     perf_env.add_argument(
@@ -667,6 +693,7 @@ def build_parser() -> argparse.ArgumentParser:
         "zero commands (--steps // E batched steps each, at least 100)",
     )
     _seed_argument(perf_env)
+    add_scene_options(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)
 
     scenes = sub.add_parser("scenes", help="list the built-in scenes and draw each one")

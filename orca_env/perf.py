@@ -312,6 +312,94 @@ def vector_steps_per_second(
     return robot_steps / (time.perf_counter() - start)
 
 
+@dataclass
+class ScaleRow:
+    """Throughput of one policy driving a (large) scene: the rollout loop's figures.
+
+    Attributes:
+        policy: the policy spec. robots: N.
+        robot_steps_per_second: acting robots summed over the timed steps, per second.
+        steps_per_second: env steps per second (policy and env together).
+        env_ms, policy_ms: mean wall time per step of ``env.step`` and of ``policy.act``, ms.
+    """
+
+    policy: str
+    robots: int
+    robot_steps_per_second: float
+    steps_per_second: float
+    env_ms: float
+    policy_ms: float
+
+
+def scale_steps_per_second(
+    scene: str, policy: str = "orca", steps: int = 20, seed: int = 0, **options: Any
+) -> ScaleRow:
+    """:class:`ScaleRow` of ``parallel_env(scene, **options)`` driven by the policy of spec
+    ``policy`` (the bench's rollout loop), timed over ``steps`` steps after two untimed ones
+    (numba's compile or cache load excluded); no trajectory is recorded, episodes are reset
+    when they end. For the scale figures, e.g. ``scene="random", num_robots=10_000,
+    sensing_neighbors=16``."""
+    env = parallel_env(scene, record_trajectory=False, **options)
+    controller = make_policy(policy)
+    observations, infos = env.reset(seed=seed)
+    controller.reset(context_of(env, controller), seed=seed)
+    env_s = policy_s = 0.0
+    robot_steps = 0
+    for step in range(steps + 2):
+        if not env.agents:
+            observations, infos = env.reset()
+            controller.reset(context_of(env, controller))
+        start = time.perf_counter()
+        actions = controller.act(observations, infos)
+        middle = time.perf_counter()
+        observations, _, _, _, infos = env.step(actions)
+        end = time.perf_counter()
+        if step >= 2:
+            policy_s += middle - start
+            env_s += end - middle
+            robot_steps += len(actions)
+    total = env_s + policy_s
+    return ScaleRow(
+        policy=policy,
+        robots=env.scene.num_robots,
+        robot_steps_per_second=robot_steps / total,
+        steps_per_second=steps / total,
+        env_ms=1e3 * env_s / steps,
+        policy_ms=1e3 * policy_s / steps,
+    )
+
+
+def format_scale(
+    scene: str, options: dict[str, Any], rows: list[ScaleRow], pyrvo_loop: float | None
+) -> str:
+    """A markdown table of :class:`ScaleRow` figures with each one's ratio to R
+    (``pyrvo_loop``, agent-steps/s of :func:`pyrvo_loop_steps_per_second` with 12 agents;
+    None when pyrvo is not installed)."""
+    given = ", ".join(f"{k}={v}" for k, v in options.items())
+    lines = [
+        f"{scene} ({given})",
+        "",
+        "| policy | robots | robot-steps per second | x R | steps per second | env step (ms) "
+        "| policy act (ms) |",
+        "|:--|--:|--:|--:|--:|--:|--:|",
+    ]
+    for r in rows:
+        ratio = "-" if pyrvo_loop is None else f"{r.robot_steps_per_second / pyrvo_loop:.2f}"
+        lines.append(
+            f"| {r.policy} | {r.robots:,} | {r.robot_steps_per_second:,.0f} | {ratio} "
+            f"| {r.steps_per_second:.1f} | {r.env_ms:.1f} | {r.policy_ms:.1f} |"
+        )
+    lines.append(
+        "| R: bare Python loop around pyrvo, 12 agents | 12 | "
+        + (
+            "pyrvo not installed | - | | | |"
+            if pyrvo_loop is None
+            else f"{pyrvo_loop:,.0f} | 1.00 | | | |"
+        )
+    )
+    return "\n".join(lines)
+
+
 def pyrvo_loop_steps_per_second(num_agents: int = 12, steps: int = 3000) -> float:
     """Agent-steps per second of a bare Python loop around pyrvo (set preferences, do_step)."""
     angle = np.arange(num_agents) * 2 * math.pi / num_agents

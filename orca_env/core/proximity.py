@@ -1,5 +1,9 @@
 """Compiled proximity kernels for the environment's step: contact gaps and nearest neighbours.
 
+The ``*_sparse`` kernels and :func:`nearest_entities` do the same work on the uniform grid of
+:func:`orca_env.core.neighbors.build_agent_grid` (cost about linear in the number of robots, no
+N x E array): bounded measurements, their observations, and contacts between many robots.
+
 Pure functions on arrays (numba), used by the world's collision tracker and the env's
 observation builder, where a few dozen small numpy calls per step would cost more than the
 arithmetic. Distances in metres. Static geometry comes as flat edge arrays: edge ``s`` runs from
@@ -14,7 +18,7 @@ import math
 import numpy as np
 
 from orca_env.core._jit import compiled, compiled_inline
-from orca_env.core.neighbors import _insert_sorted
+from orca_env.core.neighbors import _insert_sorted, build_agent_grid
 
 
 @compiled_inline
@@ -117,32 +121,309 @@ def update_contacts(
             if deep and not deep_robot[i, j]:
                 deep_events[i, 0] += 1
             deep_robot[i, j] = deep
-        for p in range(static_signed.shape[1]):
-            gap = static_signed[i, p] - robot_radius[i]
-            gaps[i, 1] = min(gaps[i, 1], gap)
-            now = _contact(gap, in_static[i, p], tolerance)
-            if now and not in_static[i, p]:
-                events[i, 1] += 1
-            in_static[i, p] = now
-            deep = _contact(gap, deep_static[i, p], deep_tolerance)
-            if deep and not deep_static[i, p]:
-                deep_events[i, 1] += 1
-            deep_static[i, p] = deep
-        for m in range(dyn_pos.shape[0]):
-            dx = robot_pos[i, 0] - dyn_pos[m, 0]
-            dy = robot_pos[i, 1] - dyn_pos[m, 1]
-            gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - dyn_radius[m]
-            gaps[i, 2] = min(gaps[i, 2], gap)
-            now = _contact(gap, in_dynamic[i, m], tolerance)
-            if now and not in_dynamic[i, m]:
-                events[i, 2] += 1
-            in_dynamic[i, m] = now
-            deep = _contact(gap, deep_dynamic[i, m], deep_tolerance)
-            if deep and not deep_dynamic[i, m]:
-                deep_events[i, 2] += 1
-            deep_dynamic[i, m] = deep
+        _static_and_dynamic_contacts(
+            i,
+            robot_pos,
+            robot_radius,
+            dyn_pos,
+            dyn_radius,
+            static_signed,
+            in_static,
+            in_dynamic,
+            tolerance,
+            deep_static,
+            deep_dynamic,
+            deep_tolerance,
+            events,
+            deep_events,
+            gaps,
+        )
         clearance[i] = min(gaps[i, 0], gaps[i, 1], gaps[i, 2])
     return events, deep_events, gaps, clearance
+
+
+@compiled_inline
+def _static_and_dynamic_contacts(
+    i: int,
+    robot_pos: np.ndarray,
+    robot_radius: np.ndarray,
+    dyn_pos: np.ndarray,
+    dyn_radius: np.ndarray,
+    static_signed: np.ndarray,
+    in_static: np.ndarray,
+    in_dynamic: np.ndarray,
+    tolerance: float,
+    deep_static: np.ndarray,
+    deep_dynamic: np.ndarray,
+    deep_tolerance: float,
+    events: np.ndarray,
+    deep_events: np.ndarray,
+    gaps: np.ndarray,
+) -> None:
+    """Robot i's contacts with the static polygons and the dynamic obstacles (columns 1, 2 of
+    ``events``, ``deep_events`` and ``gaps``; flags updated in place)."""
+    for p in range(static_signed.shape[1]):
+        gap = static_signed[i, p] - robot_radius[i]
+        gaps[i, 1] = min(gaps[i, 1], gap)
+        now = _contact(gap, in_static[i, p], tolerance)
+        if now and not in_static[i, p]:
+            events[i, 1] += 1
+        in_static[i, p] = now
+        deep = _contact(gap, deep_static[i, p], deep_tolerance)
+        if deep and not deep_static[i, p]:
+            deep_events[i, 1] += 1
+        deep_static[i, p] = deep
+    for m in range(dyn_pos.shape[0]):
+        dx = robot_pos[i, 0] - dyn_pos[m, 0]
+        dy = robot_pos[i, 1] - dyn_pos[m, 1]
+        gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - dyn_radius[m]
+        gaps[i, 2] = min(gaps[i, 2], gap)
+        now = _contact(gap, in_dynamic[i, m], tolerance)
+        if now and not in_dynamic[i, m]:
+            events[i, 2] += 1
+        in_dynamic[i, m] = now
+        deep = _contact(gap, deep_dynamic[i, m], deep_tolerance)
+        if deep and not deep_dynamic[i, m]:
+            deep_events[i, 2] += 1
+        deep_dynamic[i, m] = deep
+
+
+@compiled_inline
+def _ring_reach(
+    px: float, py: float, x0: float, y0: float, cell: float, cx: int, cy: int, r: int
+) -> float:
+    """m, a lower bound of the distance from (px, py) to anything outside the square of grid
+    cells within ``r`` rings of cell (cx, cy) (a little short of it, against rounding)."""
+    reach = min(
+        px - (x0 + (cx - r) * cell),
+        x0 + (cx + r + 1) * cell - px,
+        py - (y0 + (cy - r) * cell),
+        y0 + (cy + r + 1) * cell - py,
+    )
+    return reach - 1e-9 * cell
+
+
+@compiled_inline
+def _contains(keys: np.ndarray, key: int) -> bool:
+    """Whether the sorted int64 array ``keys`` holds ``key`` (binary search)."""
+    lo, hi = 0, keys.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if keys[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo < keys.shape[0] and keys[lo] == key
+
+
+@compiled
+def update_contacts_sparse(
+    robot_pos: np.ndarray,
+    robot_radius: np.ndarray,
+    dyn_pos: np.ndarray,
+    dyn_radius: np.ndarray,
+    static_signed: np.ndarray,
+    robot_pairs: np.ndarray,
+    in_static: np.ndarray,
+    in_dynamic: np.ndarray,
+    tolerance: float,
+    deep_robot_pairs: np.ndarray,
+    deep_static: np.ndarray,
+    deep_dynamic: np.ndarray,
+    deep_tolerance: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`update_contacts` with the robot-robot contacts kept as sorted pair keys instead
+    of (N, N) flags, and robot pairs found on a uniform grid: the same events, deep events,
+    gaps and clearances, bit for bit.
+
+    ``robot_pairs`` and ``deep_robot_pairs`` (int64, sorted) hold ``i * N + j`` for every
+    ordered pair (i, j) in (deep) contact after the last step (both orders of a pair, as the
+    dense flags hold them). A pair can only be in contact with gap <= 0, so only pairs that
+    close are looked at; each robot's smallest gap to a robot comes from a ring search that
+    stops once nothing outside the scanned cells can be nearer (gap bound: ring distance minus
+    both radii, the largest radius for the other). Static and dynamic contacts: as in
+    :func:`update_contacts`, (N, K) and (N, M) flags.
+
+    Returns:
+        events, deep_events (N, 3), gaps (N, 3), clearance (N,) as :func:`update_contacts`,
+        then the new sorted ``robot_pairs`` and ``deep_robot_pairs``.
+    """
+    n = robot_pos.shape[0]
+    events = np.zeros((n, 3), dtype=np.int64)
+    deep_events = np.zeros((n, 3), dtype=np.int64)
+    gaps = np.full((n, 3), np.inf)
+    clearance = np.full(n, np.inf)
+    new_pairs = np.empty(max(robot_pairs.shape[0] * 2, 64), dtype=np.int64)
+    new_deep = np.empty(max(deep_robot_pairs.shape[0] * 2, 64), dtype=np.int64)
+    num_pairs, num_deep = 0, 0
+    r_max = 0.0
+    for i in range(n):
+        r_max = max(r_max, robot_radius[i])
+    x0, y0, cell, nx, ny, cell_start, order, sorted_positions = build_agent_grid(robot_pos, 0.0)
+    for i in range(n):
+        px, py = robot_pos[i, 0], robot_pos[i, 1]
+        cx = min(max(int((px - x0) / cell), 0), nx - 1)
+        cy = min(max(int((py - y0) / cell), 0), ny - 1)
+        best = np.inf
+        r = 0
+        while n > 1:
+            for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+                full_row = gy == cy - r or gy == cy + r
+                gx_lo = max(cx - r, 0)
+                n_cols = min(cx + r, nx - 1) - gx_lo + 1 if full_row else 2
+                for t in range(n_cols):
+                    if full_row:
+                        gx = gx_lo + t
+                    else:
+                        gx = cx - r if t == 0 else cx + r
+                        if gx < 0 or gx >= nx:
+                            continue
+                    c = gy * nx + gx
+                    for s in range(cell_start[c], cell_start[c + 1]):
+                        j = order[s]
+                        if j == i:
+                            continue
+                        dx = px - sorted_positions[s, 0]
+                        dy = py - sorted_positions[s, 1]
+                        gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - robot_radius[j]
+                        best = min(best, gap)
+                        if gap > 0.0:
+                            continue  # neither in contact now nor staying in contact
+                        key = i * n + j
+                        was = _contains(robot_pairs, key)
+                        now = _contact(gap, was, tolerance)
+                        if now:
+                            if not was:
+                                events[i, 0] += 1
+                            if num_pairs == new_pairs.shape[0]:
+                                new_pairs = np.concatenate((new_pairs, np.empty_like(new_pairs)))
+                            new_pairs[num_pairs] = key
+                            num_pairs += 1
+                        was_deep = _contains(deep_robot_pairs, key)
+                        deep = _contact(gap, was_deep, deep_tolerance)
+                        if deep:
+                            if not was_deep:
+                                deep_events[i, 0] += 1
+                            if num_deep == new_deep.shape[0]:
+                                new_deep = np.concatenate((new_deep, np.empty_like(new_deep)))
+                            new_deep[num_deep] = key
+                            num_deep += 1
+            if cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1 and cy + r >= ny - 1:
+                break
+            bound = _ring_reach(px, py, x0, y0, cell, cx, cy, r) - robot_radius[i] - r_max
+            if bound > 0.0 and bound > best:
+                break
+            r += 1
+        gaps[i, 0] = best
+        _static_and_dynamic_contacts(
+            i,
+            robot_pos,
+            robot_radius,
+            dyn_pos,
+            dyn_radius,
+            static_signed,
+            in_static,
+            in_dynamic,
+            tolerance,
+            deep_static,
+            deep_dynamic,
+            deep_tolerance,
+            events,
+            deep_events,
+            gaps,
+        )
+        clearance[i] = min(gaps[i, 0], gaps[i, 1], gaps[i, 2])
+    pairs = np.sort(new_pairs[:num_pairs])
+    deep_pairs = np.sort(new_deep[:num_deep])
+    return events, deep_events, gaps, clearance, pairs, deep_pairs
+
+
+@compiled_inline
+def _before(d: float, j: int, dist_k: float, idx_k: int) -> bool:
+    """Whether entity j at squared distance d comes before entity idx_k at dist_k (nearer,
+    ties by index)."""
+    return d < dist_k or (d == dist_k and j < idx_k)
+
+
+@compiled
+def nearest_entities(
+    positions: np.ndarray, num_observers: int, max_others: int, range_sq: float
+) -> np.ndarray:
+    """(N, K + 1) int64: each observer's own entity index and those of the K = ``max_others``
+    nearest other entities with squared true centre distance <= ``range_sq`` (m², inf for no
+    limit; ties by index), sorted by entity index, padded with -1 at the end.
+
+    ``positions`` (E, 2) m, the observers first (observer i is entity i). Entities are binned
+    in the uniform grid of :func:`~orca_env.core.neighbors.build_agent_grid`; each observer
+    scans square rings of cells until nothing outside them can enter its list.
+    """
+    e = positions.shape[0]
+    slots = max_others + 1
+    out = np.full((num_observers, slots), -1, dtype=np.int64)
+    idx = np.empty(max(max_others, 1), dtype=np.int64)
+    dist = np.empty(max(max_others, 1))
+    x0, y0, cell, nx, ny, cell_start, order, sorted_positions = build_agent_grid(positions, 0.0)
+    for i in range(num_observers):
+        px, py = positions[i, 0], positions[i, 1]
+        cx = min(max(int((px - x0) / cell), 0), nx - 1)
+        cy = min(max(int((py - y0) / cell), 0), ny - 1)
+        count = 0
+        limit = range_sq
+        r = 0
+        while max_others > 0 and e > 1:
+            for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+                full_row = gy == cy - r or gy == cy + r
+                gx_lo = max(cx - r, 0)
+                n_cols = min(cx + r, nx - 1) - gx_lo + 1 if full_row else 2
+                for t in range(n_cols):
+                    if full_row:
+                        gx = gx_lo + t
+                    else:
+                        gx = cx - r if t == 0 else cx + r
+                        if gx < 0 or gx >= nx:
+                            continue
+                    c = gy * nx + gx
+                    for s in range(cell_start[c], cell_start[c + 1]):
+                        j = order[s]
+                        if j == i:
+                            continue
+                        dx = sorted_positions[s, 0] - px
+                        dy = sorted_positions[s, 1] - py
+                        d = dx * dx + dy * dy
+                        if not d <= range_sq:
+                            continue
+                        if count == max_others and not _before(
+                            d, j, dist[count - 1], idx[count - 1]
+                        ):
+                            continue
+                        if count < max_others:
+                            count += 1
+                        k = count - 1
+                        while k != 0 and _before(d, j, dist[k - 1], idx[k - 1]):
+                            idx[k] = idx[k - 1]
+                            dist[k] = dist[k - 1]
+                            k -= 1
+                        idx[k] = j
+                        dist[k] = d
+                        if count == max_others:
+                            limit = dist[count - 1]
+            if cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1 and cy + r >= ny - 1:
+                break
+            reach = _ring_reach(px, py, x0, y0, cell, cx, cy, r)
+            if reach > 0.0 and reach * reach > limit:
+                break
+            r += 1
+        # Own index and the found ones, sorted by index (insertion sort of K + 1 values).
+        row = out[i]
+        row[0] = i
+        for a in range(count):
+            j = idx[a]
+            b = a + 1
+            while b > 0 and row[b - 1] > j:
+                row[b] = row[b - 1]
+                b -= 1
+            row[b] = j
+    return out
 
 
 @compiled_inline
@@ -303,3 +584,109 @@ def fill_neighbor_observations_batch(
             static_offset,
             out[k],
         )
+
+
+@compiled
+def fill_neighbor_observations_sparse(
+    measured: np.ndarray,
+    entities: np.ndarray,
+    previous: np.ndarray,
+    previous_entities: np.ndarray,
+    kinds: np.ndarray,
+    radii: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    k_nearest: int,
+    k_static: int,
+    entity_offset: int,
+    static_offset: int,
+    out: np.ndarray,
+) -> None:
+    """:func:`fill_neighbor_observations` on bounded measurements: robot i measured the
+    entities ``entities[i]`` (S,) (sorted by index, itself among them, -1 for an empty slot) at
+    ``measured[i]`` (S, 2); ``previous`` and ``previous_entities`` are the last step's. The
+    entity one step earlier is the one with the same index in the last step's slots (the
+    current position if it was not measured then). ``kinds`` and ``radii`` are (E,). Slots
+    come out as the dense kernel's would for the same measured entities (nearest first, ties
+    by index)."""
+    n, slots = measured.shape[0], measured.shape[1]
+    idx = np.empty(max(k_nearest, 1), dtype=np.int64)
+    dist = np.empty(max(k_nearest, 1))
+    sidx = np.empty(max(k_static, 1), dtype=np.int64)
+    sdist = np.empty(max(k_static, 1))
+    for i in range(n):
+        own, prev_own = 0, 0
+        for s in range(slots):
+            if entities[i, s] == i:
+                own = s
+            if previous_entities[i, s] == i:
+                prev_own = s
+        ox, oy = measured[i, own, 0], measured[i, own, 1]
+        count = 0
+        if k_nearest > 0:
+            for s in range(slots):
+                if s == own or entities[i, s] < 0:
+                    continue
+                dx, dy = measured[i, s, 0] - ox, measured[i, s, 1] - oy
+                count = _insert(idx, dist, count, k_nearest, s, dx * dx + dy * dy)
+        px, py = previous[i, prev_own, 0], previous[i, prev_own, 1]
+        for slot in range(count):
+            s = idx[slot]
+            j = entities[i, s]
+            base = entity_offset + 7 * slot
+            out[i, base] = measured[i, s, 0] - ox
+            out[i, base + 1] = measured[i, s, 1] - oy
+            earlier = -1
+            for q in range(slots):
+                if previous_entities[i, q] == j:
+                    earlier = q
+                    break
+            if earlier >= 0:
+                out[i, base + 2] = previous[i, earlier, 0] - px
+                out[i, base + 3] = previous[i, earlier, 1] - py
+            else:
+                out[i, base + 2] = out[i, base]
+                out[i, base + 3] = out[i, base + 1]
+            out[i, base + 4] = kinds[j]
+            out[i, base + 5] = radii[j]
+            out[i, base + 6] = 1.0
+        scount = 0
+        if k_static > 0:
+            for s in range(edge_start.shape[0]):
+                d, _, _ = _closest_on_segment(
+                    ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
+                )
+                scount = _insert(sidx, sdist, scount, k_static, s, d)
+        for slot in range(scount):
+            s = sidx[slot]
+            _, cx, cy = _closest_on_segment(
+                ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
+            )
+            base = static_offset + 3 * slot
+            out[i, base] = cx - ox
+            out[i, base + 1] = cy - oy
+            out[i, base + 2] = 1.0
+
+
+@compiled
+def slot_positions(positions: np.ndarray, entities: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """(N, S, 2) ``noise[t] + positions[entities[i, s]]`` for the t-th filled slot in row order
+    (zeros in empty slots, ``entities`` -1); ``noise`` (T, 2) with T the filled slots, or (0, 2)
+    for exact positions."""
+    n, slots = entities.shape
+    out = np.zeros((n, slots, 2))
+    noisy = noise.shape[0] > 0
+    t = 0
+    for i in range(n):
+        for s in range(slots):
+            j = entities[i, s]
+            if j < 0:
+                continue
+            if noisy:
+                out[i, s, 0] = noise[t, 0] + positions[j, 0]
+                out[i, s, 1] = noise[t, 1] + positions[j, 1]
+            else:
+                out[i, s, 0] = positions[j, 0]
+                out[i, s, 1] = positions[j, 1]
+            t += 1
+    return out

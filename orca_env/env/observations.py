@@ -17,6 +17,8 @@ Each of the K entity slots (other robots and dynamic obstacles, nearest first by
 distance) holds: relative position now (2), relative position one step earlier (2), kind
 (0 robot, 1 dynamic obstacle, 2 parked robot), radius, mask (1 present, 0 empty slot).
 All entity positions are noisy measurements (no true state). Empty slots are zeros with mask 0.
+With a bounded measurement (the scene's ``sensing_neighbors``) the K nearest come from what the
+robot measured, and "one step earlier" is the same entity (by index) in the last measurement.
 """
 
 from __future__ import annotations
@@ -26,7 +28,10 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core.proximity import fill_neighbor_observations
+from orca_env.core.proximity import (
+    fill_neighbor_observations,
+    fill_neighbor_observations_sparse,
+)
 from orca_env.world.collisions import StaticMap
 
 ENTITY_FIELDS = 7
@@ -52,20 +57,29 @@ class Measurement(NamedTuple):
     Entity ``e`` is robot ``e`` for ``e < num_robots``, else dynamic obstacle
     ``e - num_robots``; entity ``robot`` is the robot itself.
 
+    Two forms. Dense (``entities`` None, the default measurement): row ``e`` of the per-entity
+    fields is entity ``e``, for all E entities. Bounded (the scene's ``sensing_neighbors`` = K):
+    the per-entity fields have S = K + 1 slots, slot ``s`` holding entity ``entities[s]``
+    (sorted by index, the robot itself among them; -1, invisible, zeros, for an empty slot).
+
     Attributes:
         time: s since reset.
         robot: this robot's entity index.
         num_robots: N.
-        positions: (E, 2) measured positions, m (zeros where not visible: check ``visible``).
-        visible: (E,) bool.
-        kinds: (E,) int, 0 robot, 1 dynamic obstacle, 2 parked robot (done, motionless).
-        radii: (E,) m (known sizes).
+        positions: (E, 2) or (S, 2) measured positions, m (zeros where not visible: check
+            ``visible``).
+        visible: (E,) or (S,) bool.
+        kinds: (E,) or (S,) int, 0 robot, 1 dynamic obstacle, 2 parked robot (done,
+            motionless).
+        radii: (E,) or (S,) m (known sizes).
         command: (2,) m/s, this robot's last command (odometry).
         pref_velocity: (2,) m/s, what the task asks for now.
         target: (2,) m, the point the task heads for now.
         max_speed: m/s.
         radius: m.
         time_step: s.
+        entities: (S,) int64, the entity of each slot of a bounded measurement; None when
+            dense.
     """
 
     time: float
@@ -81,19 +95,29 @@ class Measurement(NamedTuple):
     max_speed: float
     radius: float
     time_step: float
+    entities: NDArray[np.int64] | None = None
+
+    @property
+    def own_slot(self) -> int:
+        """The row of the robot itself in the per-entity fields (``robot`` when dense)."""
+        if self.entities is None:
+            return self.robot
+        return int(np.flatnonzero(self.entities == self.robot)[0])
 
     @property
     def own_position(self) -> NDArray[np.float64]:
         """(2,) m, the robot's measured own position."""
-        return self.positions[self.robot]
+        return self.positions[self.own_slot]
 
     def as_arrays(self) -> dict[str, NDArray[Any]]:
         """Every field as a numpy array under its own name: the (E, 2), (E,) and (2,) arrays as
         they are, the scalars as 0-d arrays (``time``, ``max_speed``, ``radius``, ``time_step``
-        float64; ``robot``, ``num_robots`` int64). The ``info_format="arrays"`` infos."""
+        float64; ``robot``, ``num_robots`` int64), ``entities`` (S,) int64 only when bounded.
+        The ``info_format="arrays"`` infos."""
         return {  # np.asarray passes the arrays through as they are (no copy)
             name: np.asarray(value, _SCALAR_DTYPES.get(name))
             for name, value in zip(self._fields, self, strict=True)
+            if value is not None
         }
 
 
@@ -203,13 +227,17 @@ def build_observations(
     static_map: StaticMap,
     k_nearest: int,
     k_static: int,
+    entities: NDArray[np.int64] | None = None,
+    previous_entities: NDArray[np.int64] | None = None,
 ) -> NDArray[np.float32]:
     """(N, D) observations of every robot (layout in the module docstring); every argument
     is given by name.
 
     Args:
-        measured: (N, E, 2) this step's measurements; previous: the last step's.
-        visible, previous_visible: (N, E) for both.
+        measured: (N, E, 2) this step's measurements; previous: the last step's. Bounded
+            measurements: (N, S, 2), with ``entities`` and ``previous_entities`` (N, S) the
+            entity of each slot (-1 empty; see :func:`orca_env.world.sensing.measure_nearest`).
+        visible, previous_visible: (N, E) for both (N, S) when bounded.
         kinds, radii: (E,).
         targets, prefs: (N, 2) from the task on the measured own positions.
         history: (N, H, 2) commands, newest first.
@@ -218,7 +246,10 @@ def build_observations(
     """
     n = measured.shape[0]
     h = history.shape[1]
-    own = measured.diagonal(axis1=0, axis2=1).T  # (N, 2): observer i's entity i
+    if entities is None:
+        own = measured.diagonal(axis1=0, axis2=1).T  # (N, 2): observer i's entity i
+    else:
+        own = measured[np.arange(n), own_slots(entities)]
     out = np.zeros((n, observation_size(k_nearest, k_static, h)))
     out[:, 0:2] = targets - own
     out[:, 2:4] = prefs
@@ -226,6 +257,24 @@ def build_observations(
     out[:, 4 + 2 * h] = max_speed
     out[:, 5 + 2 * h] = radii[:n]
     entity_offset = 6 + 2 * h
+    if entities is not None:
+        assert previous_entities is not None
+        fill_neighbor_observations_sparse(
+            measured,
+            entities,
+            previous,
+            previous_entities,
+            kinds,
+            radii,
+            static_map.starts,
+            static_map.ends,
+            k_nearest,
+            k_static,
+            entity_offset,
+            entity_offset + ENTITY_FIELDS * k_nearest,
+            out,
+        )
+        return out.astype(np.float32)
     fill_neighbor_observations(
         measured,
         previous,
@@ -242,3 +291,9 @@ def build_observations(
         out,
     )
     return out.astype(np.float32)
+
+
+def own_slots(entities: NDArray[np.int64]) -> NDArray[np.int64]:
+    """(N,) the slot of each robot itself in bounded measurements' (N, S) ``entities``."""
+    n = entities.shape[0]
+    return np.argmax(entities == np.arange(n)[:, None], axis=1)

@@ -29,6 +29,7 @@ from orca_env.env.observations import (
     Measurement,
     build_observations,
     observation_size,
+    own_slots,
 )
 from orca_env.env.rewards import (
     PENALTY_COLLISION,
@@ -44,7 +45,7 @@ from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
 from orca_env.world import World
 from orca_env.world.collisions import CONTACT_KINDS
-from orca_env.world.sensing import measure
+from orca_env.world.sensing import measure, measure_nearest
 from orca_env.world.world import StepResult
 
 __all__ = [
@@ -388,8 +389,9 @@ class OrcaParallelEnv(ParallelEnv):
         self._radii = self.world.entity_radii()
         self._speed_list = self.world.max_speed.tolist()
         self._radius_list = self.world.radius.tolist()
-        self._measured, self._visible = self._measure()
+        self._measured, self._visible, self._entities = self._measure()
         self._previous, self._previous_visible = self._measured, self._visible
+        self._previous_entities = self._entities
         self._metrics = EpisodeAccumulator(n, self.scene.time_step)
         rt = self.record_trajectory
         self._frame_bound = (self.max_cycles + 1) if rt is True else (1 if rt is False else rt)
@@ -424,12 +426,27 @@ class OrcaParallelEnv(ParallelEnv):
         start = frames % bound
         return np.concatenate([buf[start:bound], buf[:start]])
 
-    def _measure(self) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        return measure(
+    def _measure(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.int64] | None]:
+        """This step's measurements: positions (N, E, 2), visible (N, E) and no slot entities
+        (dense); with ``sensing_neighbors`` (N, S, 2), (N, S) and the (N, S) slot entities."""
+        scene = self.scene
+        if scene.sensing_neighbors is None:
+            measured, visible = measure(
+                self.world.entity_positions(),
+                scene.num_robots,
+                scene.noise_std,
+                scene.sensing_range,
+                self.np_random,
+            )
+            return measured, visible, None
+        return measure_nearest(
             self.world.entity_positions(),
-            self.scene.num_robots,
-            self.scene.noise_std,
-            self.scene.sensing_range,
+            scene.num_robots,
+            scene.noise_std,
+            scene.sensing_range,
+            scene.sensing_neighbors,
             self.np_random,
         )
 
@@ -444,7 +461,11 @@ class OrcaParallelEnv(ParallelEnv):
         world, scene = self.world, self.scene
         n = scene.num_robots
         kinds = self.current_kinds()
-        own = self._measured.diagonal(axis1=0, axis2=1).T  # (N, 2) measured own positions
+        entities = self._entities
+        if entities is None:
+            own = self._measured.diagonal(axis1=0, axis2=1).T  # (N, 2) measured own positions
+        else:
+            own = self._measured[np.arange(n), own_slots(entities)]
         target, pref = tasks.targets_and_preferred(
             scene.task, world.task_state, own, world.max_speed, world.starts, world.goals
         )
@@ -463,6 +484,8 @@ class OrcaParallelEnv(ParallelEnv):
             static_map=world.static_map,
             k_nearest=self.k_nearest,
             k_static=self.k_static,
+            entities=entities,
+            previous_entities=self._previous_entities,
         )
         info_format = self.info_format
         index = self._agent_index(agents)
@@ -474,6 +497,8 @@ class OrcaParallelEnv(ParallelEnv):
         # call the robots share ``kinds`` and ``radii``; every other array is a row view of
         # an array made for this step.
         radii = radii.copy()
+        if entities is not None:
+            return obs, self._bounded_infos(agents, index, kinds, radii, target, pref)
         rows = zip(
             index,
             self._measured if full else self._measured[index],
@@ -488,15 +513,71 @@ class OrcaParallelEnv(ParallelEnv):
         t, dt = world.time, scene.time_step
         new = tuple.__new__  # Measurement._make without its length check; fields in order
         measurements = [
-            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt))
+            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, None))
             for i, pos, vis, cmd, pr, tg, speed, size in rows
         ]
-        infos: dict[str, dict[str, Any]]
-        if info_format == "arrays":
-            infos = {a: m.as_arrays() for a, m in zip(agents, measurements, strict=True)}
-        else:
-            infos = {a: {"measurement": m} for a, m in zip(agents, measurements, strict=True)}
-        return obs, infos
+        return obs, self._infos(agents, measurements)
+
+    def _infos(self, agents: list[str], measurements: list[Measurement]) -> dict[str, dict]:
+        """The agents' infos of their measurements, in the ``info_format``."""
+        if self.info_format == "arrays":
+            return {a: m.as_arrays() for a, m in zip(agents, measurements, strict=True)}
+        return {a: {"measurement": m} for a, m in zip(agents, measurements, strict=True)}
+
+    def _bounded_infos(
+        self,
+        agents: list[str],
+        index: list[int],
+        kinds: NDArray[np.int64],
+        radii: NDArray[np.float64],
+        target: NDArray[np.float64],
+        pref: NDArray[np.float64],
+    ) -> dict[str, dict]:
+        """The infos of bounded measurements (``sensing_neighbors``): each robot's S slots,
+        with its slots' kinds, radii and entities (rows of arrays made for this call)."""
+        world, scene = self.world, self.scene
+        entities, visible = self._entities, self._visible
+        assert entities is not None
+        slot_kinds = np.where(visible, kinds[entities], 0)
+        slot_radii = np.where(visible, radii[entities], 0.0)
+        rows = (
+            zip(
+                index,
+                self._measured,
+                visible,
+                slot_kinds,
+                slot_radii,
+                world.commands,
+                pref,
+                target,
+                self._speed_list,
+                self._radius_list,
+                entities,
+                strict=True,
+            )
+            if len(index) == scene.num_robots
+            else zip(
+                index,
+                self._measured[index],
+                visible[index],
+                slot_kinds[index],
+                slot_radii[index],
+                world.commands[index],
+                pref[index],
+                target[index],
+                [self._speed_list[i] for i in index],
+                [self._radius_list[i] for i in index],
+                entities[index],
+                strict=True,
+            )
+        )
+        t, dt, n = world.time, scene.time_step, scene.num_robots
+        new = tuple.__new__  # Measurement._make without its length check; fields in order
+        measurements = [
+            new(Measurement, (t, i, n, pos, vis, kd, rd, cmd, pr, tg, speed, size, dt, ent))
+            for i, pos, vis, kd, rd, cmd, pr, tg, speed, size, ent in rows
+        ]
+        return self._infos(agents, measurements)
 
     def _agent_index(self, agents: list[str]) -> list[int]:
         """The robot indices of ``agents`` (a list of agent names, in order), cached for the
@@ -611,7 +692,8 @@ class OrcaParallelEnv(ParallelEnv):
             self._history[:, 1:] = self._history[:, :-1].copy()
             self._history[:, 0] = self.world.commands
         self._previous, self._previous_visible = self._measured, self._visible
-        self._measured, self._visible = self._measure()
+        self._previous_entities = self._entities
+        self._measured, self._visible, self._entities = self._measure()
 
     def _outcome_and_travel(
         self, before: _TaskSnapshot, result: StepResult

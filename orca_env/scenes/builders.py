@@ -52,7 +52,7 @@ TASK_FIELDS: dict[str, tuple[str, ...]] = {
     "waypoints": ("waypoints", "goal_tolerance"),
 }  # fmt: skip
 ORCA_FIELDS = ("neighbor_dist", "max_neighbors", "time_horizon", "time_horizon_obst")
-SENSING_FIELDS = ("noise_std", "range")
+SENSING_FIELDS = ("noise_std", "range", "neighbors")
 DYNAMICS_FIELDS = ("model", "max_accel", "max_angular_speed")
 OBSTACLE_FIELDS = ("vertices",)
 DYNAMIC_FIELDS = ("motion", "radius", "max_speed", "start")
@@ -262,11 +262,13 @@ def read_orca(t: Table) -> OrcaParams:
 
 
 def read_sensing(t: Table) -> dict[str, Any]:
-    """``[sensing]``: the :class:`Scene` fields ``noise_std`` and ``sensing_range``."""
+    """``[sensing]``: the :class:`Scene` fields ``noise_std``, ``sensing_range`` and
+    ``sensing_neighbors`` (key ``neighbors``, absent: every entity in range)."""
     t.reject_unknown(SENSING_FIELDS)
     return {
         "noise_std": t.number("noise_std", scene_default("noise_std"), ge=0.0),
         "sensing_range": t.number("range", scene_default("sensing_range"), gt=0.0, allow_inf=True),
+        "sensing_neighbors": t.integer("neighbors", ge=1) if "neighbors" in t.data else None,
     }
 
 

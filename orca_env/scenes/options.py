@@ -101,6 +101,11 @@ SCENE_OPTION_TABLE: tuple[SceneOption, ...] = (
         "measurement range, m (inf: everything)", low=0.0, low_inclusive=False, allow_inf=True,
     ),
     SceneOption(
+        "sensing_neighbors", "--sensing-neighbors", int,
+        "bounded measurement: each robot measures only the K nearest other entities in range "
+        "(unset: every entity, the dense measurement)", low=1,
+    ),
+    SceneOption(
         "dynamics", "--dynamics", str, "the robots' motion model",
         choices=get_args(DynamicsKind),
     ),

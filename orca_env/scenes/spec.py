@@ -114,6 +114,9 @@ class Scene:
         noise_std: m, standard deviation per axis of position measurements (the paper: 0.01,
             that is a variance of 1 cm²).
         sensing_range: m, entities farther than this are not measured (inf: everything).
+        sensing_neighbors: the most other entities a robot measures per step, the nearest
+            within ``sensing_range`` (true centre distance, ties by entity index); None (the
+            default) measures every entity in range (see :mod:`orca_env.world.sensing`).
         dynamics: ``holonomic`` (RVO2's model), ``holonomic_accel`` or ``unicycle``.
         max_accel: m/s², for ``holonomic_accel``.
         max_angular_speed: rad/s, for ``unicycle``.
@@ -148,6 +151,7 @@ class Scene:
     orca: OrcaParams = field(default_factory=OrcaParams)
     noise_std: float = 0.01
     sensing_range: float = float("inf")
+    sensing_neighbors: int | None = None
     dynamics: DynamicsKind = "holonomic"
     max_accel: float = 2.0
     max_angular_speed: float = 4.0

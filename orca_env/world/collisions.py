@@ -13,6 +13,12 @@ Depth, not only counts: deep contacts (overlap deeper than ``DEEP_CONTACT_DEPTH`
 counted the same way with their own flags (one event from the moment the overlap exceeds
 1 mm until the pair separates), and every step reports each robot's smallest gap per kind
 (robot, static, dynamic), from which the deepest overlap, max(0, -gap), follows.
+
+Two trackers give the same counts, gaps and clearances bit for bit: :class:`CollisionTracker`
+keeps (N, N) robot-pair flags and looks at every pair; :class:`SparseCollisionTracker` keeps
+the robot pairs in contact as a sorted list and finds the pairs near enough to touch, and each
+robot's nearest robot, on a uniform grid (about linear in N). The world uses the sparse one
+from ``SPARSE_CONTACTS_FROM`` robots on, where the pair loop starts to cost.
 """
 
 from __future__ import annotations
@@ -23,12 +29,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core.proximity import polygon_signed_distances, update_contacts
+from orca_env.core.proximity import (
+    polygon_signed_distances,
+    update_contacts,
+    update_contacts_sparse,
+)
 
 CONTACT_TOLERANCE = 1e-6
 """m: overlap depth below which touching discs are not in contact."""
 DEEP_CONTACT_DEPTH = 1e-3
 """m: overlap depth beyond which a contact also counts as a deep (> 1 mm) contact event."""
+SPARSE_CONTACTS_FROM = 64
+"""Robots from which the world tracks robot-robot contacts with :class:`SparseCollisionTracker`
+(below it the (N, N) pair loop is cheaper than the grid; both give the same results)."""
 CONTACT_KINDS: tuple[str, ...] = ("robot", "static", "dynamic")
 """The kinds of contact, in the column order of :attr:`ContactCounts.gaps`: the one list of
 them (rewards, episode metrics and bench rows take theirs from here)."""
@@ -183,6 +196,70 @@ class CollisionTracker:
             DEEP_CONTACT_DEPTH,
         )
         counts = ContactCounts(  # columns in CONTACT_KINDS order: robot, static, dynamic
+            events[:, 0],
+            events[:, 1],
+            events[:, 2],
+            deep[:, 0],
+            deep[:, 1],
+            deep[:, 2],
+            gaps,
+            events,
+            deep,
+        )
+        return counts, clearance
+
+
+class SparseCollisionTracker:
+    """:class:`CollisionTracker` without (N, N) arrays: the same :meth:`update` results, with
+    robot pairs in (deep) contact kept as sorted keys ``i * N + j`` (both orders of a pair) and
+    found on a uniform grid (:func:`~orca_env.core.proximity.update_contacts_sparse`). Static
+    and dynamic contacts keep their (N, K) and (N, M) flags."""
+
+    def __init__(self, num_robots: int, num_static: int, num_dynamic: int) -> None:
+        self._num_robots = int(num_robots)
+        self._static = np.zeros((num_robots, num_static), dtype=bool)
+        self._dynamic = np.zeros((num_robots, num_dynamic), dtype=bool)
+        self._deep_static = np.zeros_like(self._static)
+        self._deep_dynamic = np.zeros_like(self._dynamic)
+        self.reset()
+
+    @property
+    def robot_pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(P,) and (Q,) sorted int64 keys ``i * N + j`` of the robot pairs in contact and in
+        deep contact after the last update."""
+        return self._pairs, self._deep_pairs
+
+    def reset(self) -> None:
+        self._pairs = np.zeros(0, dtype=np.int64)
+        self._deep_pairs = np.zeros(0, dtype=np.int64)
+        for contact in (self._static, self._dynamic, self._deep_static, self._deep_dynamic):
+            contact[...] = False
+
+    def update(
+        self,
+        robot_pos: NDArray[np.float64],
+        robot_radius: NDArray[np.float64],
+        static_map: StaticMap,
+        dyn_pos: NDArray[np.float64],
+        dyn_radius: NDArray[np.float64],
+    ) -> tuple[ContactCounts, NDArray[np.float64]]:
+        """As :meth:`CollisionTracker.update`."""
+        events, deep, gaps, clearance, self._pairs, self._deep_pairs = update_contacts_sparse(
+            robot_pos,
+            robot_radius,
+            dyn_pos,
+            dyn_radius,
+            static_map.signed_distances(robot_pos),
+            self._pairs,
+            self._static,
+            self._dynamic,
+            CONTACT_TOLERANCE,
+            self._deep_pairs,
+            self._deep_static,
+            self._deep_dynamic,
+            DEEP_CONTACT_DEPTH,
+        )
+        counts = ContactCounts(
             events[:, 0],
             events[:, 1],
             events[:, 2],

@@ -27,7 +27,13 @@ from orca_env.scenes import tasks
 from orca_env.scenes.layouts import random_scene_layout
 from orca_env.scenes.spec import Scene
 from orca_env.world import dynamics as dyn
-from orca_env.world.collisions import CollisionTracker, ContactCounts, StaticMap
+from orca_env.world.collisions import (
+    SPARSE_CONTACTS_FROM,
+    CollisionTracker,
+    ContactCounts,
+    SparseCollisionTracker,
+    StaticMap,
+)
 from orca_env.world.dynamic_obstacles import DynamicObstacles
 
 
@@ -61,7 +67,10 @@ class World:
         self.static_map = StaticMap(scene.obstacles)
         self.prepared_obstacles = prepare_obstacles(scene.obstacles)
         self.dynamic = DynamicObstacles(scene.dynamic_obstacles)
-        self.tracker = CollisionTracker(n, self.static_map.num_polygons, len(self.dynamic))
+        tracker = SparseCollisionTracker if n >= SPARSE_CONTACTS_FROM else CollisionTracker
+        self.tracker: CollisionTracker | SparseCollisionTracker = tracker(
+            n, self.static_map.num_polygons, len(self.dynamic)
+        )
         self.positions = np.zeros((n, 2))
         self.velocities = np.zeros((n, 2))
         self.headings = np.zeros(n)
