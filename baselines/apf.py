@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
-from baselines.helpers import clip_speed, measurements_of
+from baselines.helpers import clip_speed, measurements_of, refuse_bounded_measurements
 from orca_env.world.collisions import StaticMap
 
 ATTRACTION_GAIN = 1.0
@@ -79,7 +79,9 @@ class PotentialFieldPolicy:
     needs_true_state: ClassVar[bool] = False
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
-        """Build the static edges once; ``seed`` is unused (the policy is deterministic)."""
+        """Build the static edges once; ``seed`` is unused (the policy is deterministic).
+        ValueError on bounded measurements (``sensing_neighbors``)."""
+        refuse_bounded_measurements(self.name, context.scene)
         self.context = context
         static = StaticMap(context.scene.obstacles)
         self.edge_starts, self.edge_ends = static.starts, static.ends

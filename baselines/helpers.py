@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.env.observations import Measurement
+from orca_env.scenes.spec import Scene
 
 SPEED_TOLERANCE = 1e-9
 """Relative excess over max speed left alone (rounding; the environment scales it anyway)."""
@@ -22,6 +23,16 @@ def measurements_of(
         except (KeyError, TypeError):
             raise ValueError(f"infos[{agent!r}] has no 'measurement'") from None
     return out
+
+
+def refuse_bounded_measurements(policy: str, scene: Scene) -> None:
+    """ValueError when ``scene`` has bounded measurements (``sensing_neighbors``), which
+    ``policy`` does not read (it needs every entity's row)."""
+    if scene.sensing_neighbors is not None:
+        raise ValueError(
+            f"{policy} does not take bounded measurements (sensing_neighbors="
+            f"{scene.sensing_neighbors}); use orca or greedy, or leave sensing_neighbors unset"
+        )
 
 
 def clip_speed(command: NDArray[np.float64], max_speed: float) -> NDArray[np.float64]:

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.filters import ConstantVelocityKalman
+from baselines.helpers import refuse_bounded_measurements
 from baselines.orca_common import MeasuredOrcaPolicy
 from baselines.perturbation import PERTURBATION_ANGLE
 from orca_env.env.observations import KIND_DYNAMIC
@@ -104,6 +105,8 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
         self.init_speed_std = _check("init_speed_std", init_speed_std, "m/s")
 
     def _reset_estimator(self) -> None:
+        assert self.context is not None
+        refuse_bounded_measurements(self.name, self.context.scene)
         n, e = self.num_robots, self.num_entities
         self.filter = ConstantVelocityKalman(
             n * e, self.time_step, self.measurement_var, self.accel_std_robot, self.init_speed_std

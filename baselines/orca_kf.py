@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.filters import FiniteDifference, PositionKalman
+from baselines.helpers import refuse_bounded_measurements
 from baselines.orca_common import MeasuredOrcaPolicy
 from baselines.perturbation import PERTURBATION_ANGLE
 
@@ -113,6 +114,8 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
         return q.reshape(-1)
 
     def _reset_estimator(self) -> None:
+        assert self.context is not None
+        refuse_bounded_measurements(self.name, self.context.scene)
         t = self.num_robots * self.num_entities
         self.filter = PositionKalman(t, self.measurement_var, self.process_variance())
         self.difference = FiniteDifference(t, self.time_step)
