@@ -119,8 +119,17 @@ def act_bounded(
     positions = np.array([m.positions for m in measurements], dtype=np.float64)
     entities = np.array([m.entities for m in measurements], dtype=np.int64)
     visible = entities >= 0
-    radii = np.array([m.radii for m in measurements], dtype=np.float64)
-    kinds = np.array([m.kinds for m in measurements], dtype=np.int64)
+    first = measurements[0]
+    if all(m.kinds is first.kinds and m.radii is first.radii for m in measurements):
+        # The env's: one (E,) table of each for every robot; one gather.
+        slot = np.maximum(entities, 0)
+        kinds = np.where(visible, np.asarray(first.kinds)[slot], 0)
+        radii = np.where(visible, np.asarray(first.radii, dtype=np.float64)[slot], 0.0)
+    else:
+        kinds = np.array([np.where(m.entities >= 0, m.kinds[m.entities], 0) for m in measurements])
+        radii = np.array(
+            [np.where(m.entities >= 0, m.radii[m.entities], 0.0) for m in measurements]
+        )
     views = np.arange(robots.size)
     own = np.argmax(entities == robots[:, None], axis=1)
     velocities = tracks.step(robots, positions, entities)

@@ -57,10 +57,13 @@ class Measurement(NamedTuple):
     Entity ``e`` is robot ``e`` for ``e < num_robots``, else dynamic obstacle
     ``e - num_robots``; entity ``robot`` is the robot itself.
 
-    Two forms. Dense (``entities`` None, the default measurement): row ``e`` of the per-entity
-    fields is entity ``e``, for all E entities. Bounded (the scene's ``sensing_neighbors`` = K):
-    the per-entity fields have S = K + 1 slots, slot ``s`` holding entity ``entities[s]``
-    (sorted by index, the robot itself among them; -1, invisible, zeros, for an empty slot).
+    Two forms. Dense (``entities`` None, the default measurement): row ``e`` of ``positions``
+    and ``visible`` is entity ``e``, for all E entities. Bounded (the scene's
+    ``sensing_neighbors`` = K): ``positions`` and ``visible`` have S = K + 1 slots, slot ``s``
+    holding entity ``entities[s]`` (sorted by index, the robot itself among them; -1, not
+    visible, zeros, for an empty slot). In both forms ``kinds`` and ``radii`` are the (E,)
+    tables of every entity (the same arrays for every robot of a step): a slot's kind is
+    ``kinds[entities[s]]``.
 
     Attributes:
         time: s since reset.
@@ -68,10 +71,9 @@ class Measurement(NamedTuple):
         num_robots: N.
         positions: (E, 2) or (S, 2) measured positions, m (zeros where not visible: check
             ``visible``).
-        visible: (E,) or (S,) bool.
-        kinds: (E,) or (S,) int, 0 robot, 1 dynamic obstacle, 2 parked robot (done,
-            motionless).
-        radii: (E,) or (S,) m (known sizes).
+        visible: (E,) or (S,) bool (bounded: ``entities >= 0``).
+        kinds: (E,) int, 0 robot, 1 dynamic obstacle, 2 parked robot (done, motionless).
+        radii: (E,) m (known sizes).
         command: (2,) m/s, this robot's last command (odometry).
         pref_velocity: (2,) m/s, what the task asks for now.
         target: (2,) m, the point the task heads for now.

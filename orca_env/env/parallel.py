@@ -533,49 +533,30 @@ class OrcaParallelEnv(ParallelEnv):
         target: NDArray[np.float64],
         pref: NDArray[np.float64],
     ) -> dict[str, dict]:
-        """The infos of bounded measurements (``sensing_neighbors``): each robot's S slots,
-        with its slots' kinds, radii and entities (rows of arrays made for this call)."""
+        """The infos of bounded measurements (``sensing_neighbors``): each robot's S slots and
+        their entities (rows of arrays made for this step), the (E,) ``kinds`` and ``radii``
+        shared as in the dense form."""
         world, scene = self.world, self.scene
-        entities, visible = self._entities, self._visible
+        entities = self._entities
         assert entities is not None
-        slot_kinds = np.where(visible, kinds[entities], 0)
-        slot_radii = np.where(visible, radii[entities], 0.0)
-        rows = (
-            zip(
-                index,
-                self._measured,
-                visible,
-                slot_kinds,
-                slot_radii,
-                world.commands,
-                pref,
-                target,
-                self._speed_list,
-                self._radius_list,
-                entities,
-                strict=True,
-            )
-            if len(index) == scene.num_robots
-            else zip(
-                index,
-                self._measured[index],
-                visible[index],
-                slot_kinds[index],
-                slot_radii[index],
-                world.commands[index],
-                pref[index],
-                target[index],
-                [self._speed_list[i] for i in index],
-                [self._radius_list[i] for i in index],
-                entities[index],
-                strict=True,
-            )
+        full = len(index) == scene.num_robots
+        rows = zip(
+            index,
+            self._measured if full else self._measured[index],
+            self._visible if full else self._visible[index],
+            world.commands if full else world.commands[index],
+            pref if full else pref[index],
+            target if full else target[index],
+            self._speed_list if full else [self._speed_list[i] for i in index],
+            self._radius_list if full else [self._radius_list[i] for i in index],
+            entities if full else entities[index],
+            strict=True,
         )
         t, dt, n = world.time, scene.time_step, scene.num_robots
         new = tuple.__new__  # Measurement._make without its length check; fields in order
         measurements = [
-            new(Measurement, (t, i, n, pos, vis, kd, rd, cmd, pr, tg, speed, size, dt, ent))
-            for i, pos, vis, kd, rd, cmd, pr, tg, speed, size, ent in rows
+            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, ent))
+            for i, pos, vis, cmd, pr, tg, speed, size, ent in rows
         ]
         return self._infos(agents, measurements)
 

@@ -11,6 +11,7 @@ import orca_env
 from baselines.registry import make_policy
 from baselines.rollout import run_episode
 from orca_env.bench import to_json
+from orca_env.env.policy import context_of
 
 
 def _env(scene: str, **options: object) -> orca_env.OrcaParallelEnv:
@@ -61,6 +62,24 @@ def test_a_robot_that_did_not_act_restarts_its_tracks() -> None:
     third = tracks.step(np.array([0, 1]), np.ones((2, 3, 2)), ids)
     assert (third[1] == 0.0).all()  # robot 1 skipped a step: its tracks restarted
     assert third[0, 0].tolist() == [0.0, 0.0] and (third[0, 1] == 0.0).all()
+
+
+def test_measurements_with_their_own_tables_give_the_same_commands() -> None:
+    """Measurements built by hand, each with its own kinds and radii arrays, take the general
+    path: the same commands as the env's shared tables."""
+    env = _env("scene3", sensing_neighbors=4)
+    observations, infos = env.reset(seed=1)
+    copies = {
+        a: {"measurement": i["measurement"]._replace(kinds=i["measurement"].kinds.copy())}
+        for a, i in infos.items()
+    }
+    shared, own = make_policy("orca"), make_policy("orca")
+    for policy in (shared, own):
+        policy.reset(context_of(env, policy), seed=2)
+    want = shared.act(observations, infos)
+    got = own.act(observations, copies)
+    for agent in want:
+        np.testing.assert_array_equal(got[agent], want[agent])
 
 
 @pytest.mark.parametrize("spec", ["orca_kf", "orca_cvkf", "apf"])

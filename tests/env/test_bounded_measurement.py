@@ -31,14 +31,14 @@ def test_a_bounded_measurement_holds_the_robot_and_its_k_nearest() -> None:
         assert (m.entities[~m.visible] == -1).all()
         np.testing.assert_array_equal(m.own_position, m.positions[m.own_slot])
         assert m.entities[m.own_slot] == m.robot
-        # Measured = truth + about 1 cm of noise; kinds and radii are the slots' entities'.
+        # Measured = truth + about 1 cm of noise; kinds and radii are the (E,) tables.
         assert np.abs(m.positions[m.visible] - truth[ids]).max() < 0.06
-        assert (m.radii[m.visible] == env.world.entity_radii()[ids]).all()
+        assert m.kinds.shape == m.radii.shape == (40,)
         d = np.hypot(*(truth[ids] - truth[m.robot]).T)
         assert d.max() <= 2.0
-    arrays = env.step({a: np.zeros(2) for a in env.agents})[4]
-    first = next(iter(arrays.values()))["measurement"]
-    assert first.kinds.shape == (6,)
+    infos = env.step({a: np.zeros(2) for a in env.agents})[4]
+    first, second = (info["measurement"] for info in list(infos.values())[:2])
+    assert first.kinds is second.kinds  # one table per step, as in the dense form
 
 
 def test_arrays_info_format_carries_the_slot_entities() -> None:
@@ -58,7 +58,7 @@ def test_parked_robots_are_measured_as_parked() -> None:
     assert kinds[1] == KIND_PARKED
     _, infos = env._observe(env.agents)
     m = infos["robot_0"]["measurement"]
-    assert (m.kinds[m.entities == 1] == KIND_PARKED).all()
+    assert 1 in m.entities and m.kinds[1] == KIND_PARKED
 
 
 @pytest.mark.parametrize(("scene", "options"), [("scene3", {}), ("blocks", {"max_cycles": 40})])
