@@ -107,12 +107,16 @@ def act_bounded(
     for ``policy`` (its ``dynamic_share``, ``margin``, perturbation generator and obstacles)."""
     if policy.context is None:
         raise RuntimeError(f"{policy.name}: call reset(context, seed) before act()")
-    pairs = measurements_of(observations, infos)
+    agents = list(observations)
+    try:
+        measurements = [infos[agent]["measurement"] for agent in agents]
+    except (KeyError, TypeError):
+        measurements_of(observations, infos)  # raises, naming the agent
+        raise
     angles = draw_angles(policy.rng, policy.num_robots, policy.perturbation)
-    if not pairs:
+    if not measurements:
         tracks.reset()
         return {}
-    measurements = [m for _, m in pairs]
     if measurements[0].entities is None:
         raise ValueError(f"{policy.name}: expected bounded measurements (sensing_neighbors)")
     robots = np.array([m.robot for m in measurements], dtype=np.int64)
@@ -151,4 +155,4 @@ def act_bounded(
         policy.obstacles,
         policy.hard_noncooperative,
     )
-    return dict(zip([agent for agent, _ in pairs], commands, strict=True))
+    return dict(zip(agents, commands, strict=True))

@@ -586,6 +586,20 @@ def fill_neighbor_observations_batch(
         )
 
 
+@compiled_inline
+def _find_slot(entities: np.ndarray, j: int) -> int:
+    """The slot of entity j in one robot's (S,) slots (sorted by index, -1 last), or -1."""
+    lo, hi = 0, entities.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        e = entities[mid]
+        if 0 <= e < j:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < entities.shape[0] and entities[lo] == j else -1
+
+
 @compiled
 def fill_neighbor_observations_sparse(
     measured: np.ndarray,
@@ -636,11 +650,7 @@ def fill_neighbor_observations_sparse(
             base = entity_offset + 7 * slot
             out[i, base] = measured[i, s, 0] - ox
             out[i, base + 1] = measured[i, s, 1] - oy
-            earlier = -1
-            for q in range(slots):
-                if previous_entities[i, q] == j:
-                    earlier = q
-                    break
+            earlier = _find_slot(previous_entities[i], j)
             if earlier >= 0:
                 out[i, base + 2] = previous[i, earlier, 0] - px
                 out[i, base + 3] = previous[i, earlier, 1] - py
