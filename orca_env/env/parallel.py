@@ -225,10 +225,11 @@ class OrcaParallelEnv(ParallelEnv):
       the episode metrics at the end;
     * ``"arrays"``: the measurement's fields as numpy arrays under their own names
       (:meth:`Measurement.as_arrays`: ``positions`` (E, 2), ``visible`` (E,), ``kinds`` (E,),
-      ``radii`` (E,), ``command``, ``pref_velocity``, ``target`` (2,), the scalars 0-d), the
-      same keys, shapes and dtypes at every step, and nothing else: no episode metrics (read
-      :meth:`episode_metrics`). For consumers that build a fixed spec of every info value from
-      the reset's infos (TorchRL's ``PettingZooWrapper``);
+      ``radii`` (E,), ``command``, ``pref_velocity``, ``target`` (2,), the scalars 0-d; with
+      ``sensing_neighbors`` = K, ``positions`` (K + 1, 2), ``visible`` and ``entities`` (K + 1,)
+      instead), the same keys, shapes and dtypes at every step, and nothing else: no episode
+      metrics (read :meth:`episode_metrics`). For consumers that build a fixed spec of every
+      info value from the reset's infos (TorchRL's ``PettingZooWrapper``);
     * ``"none"``: no measurement; ``infos[agent]`` is empty but for the episode metrics at the
       end (the cheapest; TorchRL then reads no infos at all).
 
