@@ -434,6 +434,39 @@ def _insert(idx: np.ndarray, dist: np.ndarray, count: int, cap: int, j: int, d: 
     return _insert_sorted(idx, dist, count, cap, j, d)
 
 
+@compiled_inline
+def _fill_static_slots(
+    i: int,
+    ox: float,
+    oy: float,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    k_static: int,
+    static_offset: int,
+    sidx: np.ndarray,
+    sdist: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Robot i's L nearest static edges from (ox, oy): closest point relative, mask (3 values
+    from ``static_offset + 3 * slot``), nearest first (ties by index)."""
+    scount = 0
+    if k_static > 0:
+        for s in range(edge_start.shape[0]):
+            d, _, _ = _closest_on_segment(
+                ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
+            )
+            scount = _insert(sidx, sdist, scount, k_static, s, d)
+    for slot in range(scount):
+        s = sidx[slot]
+        _, cx, cy = _closest_on_segment(
+            ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
+        )
+        base = static_offset + 3 * slot
+        out[i, base] = cx - ox
+        out[i, base + 1] = cy - oy
+        out[i, base + 2] = 1.0
+
+
 @compiled
 def fill_neighbor_observations(
     measured: np.ndarray,
@@ -487,22 +520,9 @@ def fill_neighbor_observations(
             out[i, base + 4] = kinds[j]
             out[i, base + 5] = radii[j]
             out[i, base + 6] = 1.0
-        scount = 0
-        if k_static > 0:
-            for s in range(edge_start.shape[0]):
-                d, _, _ = _closest_on_segment(
-                    ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
-                )
-                scount = _insert(sidx, sdist, scount, k_static, s, d)
-        for slot in range(scount):
-            s = sidx[slot]
-            _, cx, cy = _closest_on_segment(
-                ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
-            )
-            base = static_offset + 3 * slot
-            out[i, base] = cx - ox
-            out[i, base + 1] = cy - oy
-            out[i, base + 2] = 1.0
+        _fill_static_slots(
+            i, ox, oy, edge_start, edge_end, k_static, static_offset, sidx, sdist, out
+        )
 
 
 @compiled
@@ -660,22 +680,9 @@ def fill_neighbor_observations_sparse(
             out[i, base + 4] = kinds[j]
             out[i, base + 5] = radii[j]
             out[i, base + 6] = 1.0
-        scount = 0
-        if k_static > 0:
-            for s in range(edge_start.shape[0]):
-                d, _, _ = _closest_on_segment(
-                    ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
-                )
-                scount = _insert(sidx, sdist, scount, k_static, s, d)
-        for slot in range(scount):
-            s = sidx[slot]
-            _, cx, cy = _closest_on_segment(
-                ox, oy, edge_start[s, 0], edge_start[s, 1], edge_end[s, 0], edge_end[s, 1]
-            )
-            base = static_offset + 3 * slot
-            out[i, base] = cx - ox
-            out[i, base + 1] = cy - oy
-            out[i, base + 2] = 1.0
+        _fill_static_slots(
+            i, ox, oy, edge_start, edge_end, k_static, static_offset, sidx, sdist, out
+        )
 
 
 @compiled

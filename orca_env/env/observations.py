@@ -116,9 +116,11 @@ class Measurement(NamedTuple):
         they are, the scalars as 0-d arrays (``time``, ``max_speed``, ``radius``, ``time_step``
         float64; ``robot``, ``num_robots`` int64), ``entities`` (S,) int64 only when bounded.
         The ``info_format="arrays"`` infos."""
+        # Not strict: a measurement built positionally with the thirteen values of before
+        # ``entities`` existed (tuple.__new__) is a dense one and gives the dense keys.
         return {  # np.asarray passes the arrays through as they are (no copy)
             name: np.asarray(value, _SCALAR_DTYPES.get(name))
-            for name, value in zip(self._fields, self, strict=True)
+            for name, value in zip(self._fields, self)  # noqa: B905
             if value is not None
         }
 

@@ -496,10 +496,11 @@ class OrcaParallelEnv(ParallelEnv):
             return obs, {agent: {} for agent in agents}
         # Fresh arrays per call: infos of different calls must not share memory. Within one
         # call the robots share ``kinds`` and ``radii``; every other array is a row view of
-        # an array made for this step.
+        # an array made for this step (bounded measurements: its slots and their entities).
         radii = radii.copy()
-        if entities is not None:
-            return obs, self._bounded_infos(agents, index, kinds, radii, target, pref)
+        slot_entities: Any = (
+            [None] * len(index) if entities is None else entities if full else entities[index]
+        )
         rows = zip(
             index,
             self._measured if full else self._measured[index],
@@ -509,13 +510,14 @@ class OrcaParallelEnv(ParallelEnv):
             target if full else target[index],
             self._speed_list if full else [self._speed_list[i] for i in index],
             self._radius_list if full else [self._radius_list[i] for i in index],
+            slot_entities,
             strict=True,
         )
         t, dt = world.time, scene.time_step
         new = tuple.__new__  # Measurement._make without its length check; fields in order
         measurements = [
-            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, None))
-            for i, pos, vis, cmd, pr, tg, speed, size in rows
+            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, ent))
+            for i, pos, vis, cmd, pr, tg, speed, size, ent in rows
         ]
         return obs, self._infos(agents, measurements)
 
@@ -524,42 +526,6 @@ class OrcaParallelEnv(ParallelEnv):
         if self.info_format == "arrays":
             return {a: m.as_arrays() for a, m in zip(agents, measurements, strict=True)}
         return {a: {"measurement": m} for a, m in zip(agents, measurements, strict=True)}
-
-    def _bounded_infos(
-        self,
-        agents: list[str],
-        index: list[int],
-        kinds: NDArray[np.int64],
-        radii: NDArray[np.float64],
-        target: NDArray[np.float64],
-        pref: NDArray[np.float64],
-    ) -> dict[str, dict]:
-        """The infos of bounded measurements (``sensing_neighbors``): each robot's S slots and
-        their entities (rows of arrays made for this step), the (E,) ``kinds`` and ``radii``
-        shared as in the dense form."""
-        world, scene = self.world, self.scene
-        entities = self._entities
-        assert entities is not None
-        full = len(index) == scene.num_robots
-        rows = zip(
-            index,
-            self._measured if full else self._measured[index],
-            self._visible if full else self._visible[index],
-            world.commands if full else world.commands[index],
-            pref if full else pref[index],
-            target if full else target[index],
-            self._speed_list if full else [self._speed_list[i] for i in index],
-            self._radius_list if full else [self._radius_list[i] for i in index],
-            entities if full else entities[index],
-            strict=True,
-        )
-        t, dt, n = world.time, scene.time_step, scene.num_robots
-        new = tuple.__new__  # Measurement._make without its length check; fields in order
-        measurements = [
-            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, ent))
-            for i, pos, vis, cmd, pr, tg, speed, size, ent in rows
-        ]
-        return self._infos(agents, measurements)
 
     def _agent_index(self, agents: list[str]) -> list[int]:
         """The robot indices of ``agents`` (a list of agent names, in order), cached for the
