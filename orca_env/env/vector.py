@@ -131,6 +131,11 @@ class OrcaVectorEnv:
                 "parallel_env(scene, render_mode=...) reset with its seed (episode_seed)"
             )
         template = OrcaParallelEnv(scene, **options)  # every option checked as the single env
+        if template.scene.sensing_neighbors is not None:
+            raise ValueError(
+                "sensing_neighbors: the batched env measures every entity; use parallel_env for "
+                "a bounded measurement"
+            )
         self.num_envs = e = int(num_envs)
         self.scene = template.scene
         self.k_nearest, self.k_static = template.k_nearest, template.k_static
@@ -502,7 +507,8 @@ class OrcaVectorEnv:
         new = tuple.__new__  # Measurement._make without its length check; fields in order
         measurements = [
             new(
-                Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speeds[i], sizes[i], dt)
+                Measurement,
+                (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speeds[i], sizes[i], dt, None),
             )
             for i, pos, vis, cmd, pr, tg in rows
         ]

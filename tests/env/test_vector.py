@@ -355,3 +355,8 @@ def test_orca_on_the_true_state_of_every_copy_is_the_single_envs(scene: str) -> 
             np.testing.assert_array_equal(commands[k], orca_on_true_state(single))
             single.step({a: commands[k, single.agent_name_mapping[a]] for a in single.agents})
         vec.step(commands)
+
+
+def test_a_bounded_measurement_is_refused_with_a_way_out() -> None:
+    with pytest.raises(ValueError, match=r"sensing_neighbors.*parallel_env"):
+        orca_env.vector_env("random", num_envs=2, sensing_neighbors=4)
