@@ -19,11 +19,13 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import platform
 import shlex
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +33,13 @@ import numpy as np
 
 from orca_env.bench import bench, episode_seed, format_markdown
 from orca_env.cli import add_scene_options, scene_options
-from training.residual_env import BASES, MODES, ResidualConfig, ResidualParallelEnv
+from training.residual_env import (
+    BASES,
+    MODES,
+    ResidualConfig,
+    ResidualParallelEnv,
+    RewardWeights,
+)
 
 EVAL_BASELINES = BASES
 """Baselines evaluated beside the residual: those it can sit on (:data:`BASES`)."""
@@ -121,6 +129,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--val-every", type=int, default=1_000_000, help="robot-steps between candidates"
     )
     parser.add_argument(
+        "--reward",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="the learner's reward weights that differ from the defaults (training.residual_env."
+        "RewardWeights): progress, time, done, closeness, close_distance, correction, "
+        "collision.robot, collision.static, collision.dynamic",
+    )
+    parser.add_argument(
         "--torch-threads",
         type=int,
         default=1,
@@ -139,6 +156,36 @@ VEC_ENVS = ("batched", "per-env")
 """The ``--vec-env`` choices: the residual's batched VecEnv (default) or the per-env one."""
 
 
+def reward_weights(pairs: Sequence[str]) -> RewardWeights:
+    """The reward weights of ``--reward KEY=VALUE ...`` (the others at their defaults).
+
+    Raises:
+        SystemExit: a malformed pair or an unknown key (naming ``--reward``).
+    """
+    weights = asdict(RewardWeights())
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        kind = key.removeprefix("collision.")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not math.isfinite(value):
+            raise SystemExit(f"--reward: expected KEY=NUMBER, got {pair!r}")
+        if key.startswith("collision.") and kind in weights["collision"]:
+            weights["collision"][kind] = value
+        elif key in weights and key != "collision":
+            weights[key] = value
+        else:
+            keys = [k for k in weights if k != "collision"]
+            keys += [f"collision.{k}" for k in weights["collision"]]
+            raise SystemExit(f"--reward: unknown key {key!r}; keys: {', '.join(keys)}")
+    try:
+        return RewardWeights(**weights)
+    except ValueError as error:
+        raise SystemExit(f"--reward: {error}") from None
+
+
 def make_vec_env(
     args: argparse.Namespace,
     config: ResidualConfig,
@@ -146,15 +193,16 @@ def make_vec_env(
     seeds: Callable[[int], int],
 ) -> Any:
     """The SB3 VecEnv of ``--vec-env``: ``--envs`` copies, one slot per robot, episode c seeded
-    ``seeds(c)`` (the two forms give the same slots)."""
+    ``seeds(c)``, the reward of ``--reward`` (the two forms give the same slots)."""
+    reward = reward_weights(args.reward)
     if args.vec_env == "batched":
         from training.residual_vec_env import ResidualVecEnv
 
-        return ResidualVecEnv(args.scene, args.envs, config, episode_seeds=seeds, **options)
+        return ResidualVecEnv(args.scene, args.envs, config, reward, episode_seeds=seeds, **options)
     from training.vec_env import RobotSlotVecEnv
 
     return RobotSlotVecEnv(
-        [lambda: ResidualParallelEnv(args.scene, config, **options)] * args.envs,
+        [lambda: ResidualParallelEnv(args.scene, config, reward, **options)] * args.envs,
         episode_seeds=seeds,
     )
 
@@ -448,6 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     metadata = {
         "algo": args.algo,
         "vec_env": args.vec_env,
+        "reward": asdict(reward_weights(args.reward)),
         "envs": args.envs,
         "residual": {
             "base": config.base,
