@@ -180,7 +180,8 @@ def plot_validation(runs: dict[int, dict[str, Any]], path: Path, title: str) -> 
     ax.set_ylabel("validation collision rate")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend()
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
     ax.set_title(title, fontsize=8)
     fig.savefig(path, bbox_inches="tight", dpi=120)
     plt.close(fig)
@@ -198,8 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--eval-seed", type=int, default=0, help="bench seed of the evaluation")
     parser.add_argument("--val-episodes", type=int, default=50, help="per candidate checkpoint")
     parser.add_argument("--val-seed", type=int, default=1, help="bench seed of the validation")
-    parser.add_argument("--val-every", type=int, default=1_000_000, help="robot-steps")
+    parser.add_argument("--val-every", type=int, default=2_000_000, help="robot-steps")
     parser.add_argument("--workers", type=int, default=2, help="evaluation processes")
+    parser.add_argument("--jobs", type=int, default=1, help="seeds trained at once (default 1)")
     parser.add_argument("--skip-training", action="store_true", help="evaluate existing runs")
     parser.add_argument(
         "--ship", action="store_true", help="copy the chosen model to training/models"
@@ -217,12 +219,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(args.out) / args.case
     out.mkdir(parents=True, exist_ok=True)
     runs: dict[int, dict[str, Any]] = {}
-    for seed in args.seeds:
-        run = out / f"seed{seed}"
-        if args.skip_training:
-            runs[seed] = json.loads((run / "model.json").read_text())
-        else:
-            runs[seed] = train_seed(case, seed, run, args)
+    if args.skip_training:
+        for seed in args.seeds:
+            runs[seed] = json.loads((out / f"seed{seed}" / "model.json").read_text())
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {
+                seed: pool.submit(train_seed, case, seed, out / f"seed{seed}", args)
+                for seed in args.seeds
+            }
+            runs = {seed: future.result() for seed, future in futures.items()}
     models = {seed: f"residual:{out / f'seed{seed}' / 'model'}" for seed in args.seeds}
     start = time.perf_counter()
     rows = bench(
