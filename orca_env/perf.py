@@ -308,7 +308,8 @@ def vector_steps_per_second(
     env.reset(seed=seed)
     zero = np.zeros((num_envs, env.num_robots, 2))
     if policy is not None:
-        context = PolicyContext(env.scene, env.entity_names, env.num_robots)
+        world = env.world if getattr(policy, "needs_true_state", False) else None
+        context = PolicyContext(env.scene, env.entity_names, env.num_robots, world)
         policy.reset(context, num_envs, seed=seed)
 
     def commands() -> NDArray[np.float64]:

@@ -253,13 +253,14 @@ def test_obstacle_prep_table_lists_both_tree_builds() -> None:
 
 def test_perf_env_prints_each_figure_against_r(capsys: pytest.CaptureFixture[str]) -> None:
     """``perf-env --policy --num-envs`` adds a row per policy and per copy count, with x R."""
-    args = ["perf-env", "--scene", "scene1", "--steps", "20", "--policy", "greedy"]
+    args = ["perf-env", "--scene", "scene1", "--steps", "20", "--policy", "greedy", "orca_oracle"]
     assert main([*args, "--num-envs", "2"]) == 0
     out = capsys.readouterr().out
     assert "| what | robot-steps per second | x R |" in out
     assert "driven by greedy (the bench's rollout)" in out
     assert "vector_env, 2 copies, ORCA on the true state" in out
     assert "vector_env, 2 copies, zero commands" in out
+    assert "vector_env, 2 copies, driven by orca_oracle (batched)" in out
     assert "| R: bare Python loop around pyrvo, 12 agents |" in out
 
 
