@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orca_env.bench import bench, format_markdown
+from orca_env.bench import bench
 from training.residual import machine
 from training.residual import main as train
 
@@ -160,6 +160,55 @@ def median_seed(figures: dict[int, dict[str, Any]]) -> int:
     return ranked[(len(ranked) - 1) // 2]
 
 
+def _rate(row: dict[str, Any], key: str) -> str:
+    low, high = row[f"{key}_ci95"]
+    return f"{row[key]:.3f} [{low:.3f}, {high:.3f}]"
+
+
+def format_study(study: dict[str, Any]) -> str:
+    """The markdown tables of a study: every seed's model beside the base on the case's
+    episodes (targets marked), then the chosen model on the other scenes beside its base."""
+    base = study["base"]
+    lines = [
+        "| model | collision rate [95 % CI] | > 1 mm [95 % CI] | success | mean completion (s) "
+        "| completion / base | beats the base | training wall time (s) |",
+        "|---|---|---|---:|---:|---:|---|---:|",
+    ]
+    for seed in study["seeds"]:
+        f = study["per_seed"][str(seed)]
+        ratio = f["completion_ratio_to_base"]
+        verdict = "yes" if f["beats_base"] else "no"
+        if f["beats_base"] and not f["within_completion_slack"]:
+            verdict = "no (too slow)"
+        chosen = " (chosen: median)" if seed == study["chosen_seed"] else ""
+        lines.append(
+            f"| seed {seed}{chosen} | {_rate(f, 'collision_rate')} | "
+            f"{_rate(f, 'collision_rate_1mm')} | {f['success_rate']:.3f} | "
+            f"{f['mean_completion_time']:.2f} | {'-' if ratio is None else f'{ratio:.3f}'} | "
+            f"{verdict} | {f['wall_time_s']} |"
+        )
+    lines.append(
+        f"| base `{study['base_spec']}` | {_rate(base, 'collision_rate')} | "
+        f"{_rate(base, 'collision_rate_1mm')} | {base['success_rate']:.3f} | "
+        f"{base['mean_completion_time']:.2f} | 1.000 | - | - |"
+    )
+    lines += [
+        "",
+        "| scene | policy | collision rate [95 % CI] | > 1 mm [95 % CI] | success | "
+        "mean completion (s) | stuck |",
+        "|---|---|---|---|---:|---:|---:|",
+    ]
+    for row in study["generalisation"]:
+        policy = "learned" if row["policy"].startswith("residual:") else f"`{row['policy']}`"
+        time = row["mean_completion_time"]
+        lines.append(
+            f"| {row['scene']} | {policy} | {_rate(row, 'collision_rate')} | "
+            f"{_rate(row, 'collision_rate_1mm')} | {row['success_rate']:.3f} | "
+            f"{'-' if time is None else f'{time:.2f}'} | {row['stuck_rate']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
 def plot_validation(runs: dict[int, dict[str, Any]], path: Path, title: str) -> None:
     """Each seed's validation collision rate against its robot-steps (the candidates its run
     ranked), one line per seed, to ``path``."""
@@ -273,6 +322,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "spread": {"min": min(rates), "max": max(rates)},
         "chosen_seed": chosen,
         "base": base_row,
+        "base_spec": case.base,
         "rows": rows,
         "generalisation": general,
         "evaluation_wall_time_s": round(time.perf_counter() - start, 1),
@@ -281,7 +331,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     (out / "study.json").write_text(json.dumps(study, indent=2) + "\n")
     plot_validation(runs, out / "validation_curves.png", f"{args.case}: {case.why}")
-    table = format_markdown(rows) + "\n\n" + format_markdown(general)
+    table = format_study(study)
     (out / "study.md").write_text(table + "\n")
     print(table)
     print(f"chosen seed {chosen}: {json.dumps(figures[chosen])}")
