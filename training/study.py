@@ -160,6 +160,10 @@ def median_seed(figures: dict[int, dict[str, Any]]) -> int:
     return ranked[(len(ranked) - 1) // 2]
 
 
+def _seconds(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
 def _rate(row: dict[str, Any], key: str) -> str:
     low, high = row[f"{key}_ci95"]
     return f"{row[key]:.3f} [{low:.3f}, {high:.3f}]"
@@ -184,13 +188,13 @@ def format_study(study: dict[str, Any]) -> str:
         lines.append(
             f"| seed {seed}{chosen} | {_rate(f, 'collision_rate')} | "
             f"{_rate(f, 'collision_rate_1mm')} | {f['success_rate']:.3f} | "
-            f"{f['mean_completion_time']:.2f} | {'-' if ratio is None else f'{ratio:.3f}'} | "
+            f"{_seconds(f['mean_completion_time'])} | {'-' if ratio is None else f'{ratio:.3f}'} | "
             f"{verdict} | {f['wall_time_s']} |"
         )
     lines.append(
         f"| base `{study['base_spec']}` | {_rate(base, 'collision_rate')} | "
         f"{_rate(base, 'collision_rate_1mm')} | {base['success_rate']:.3f} | "
-        f"{base['mean_completion_time']:.2f} | 1.000 | - | - |"
+        f"{_seconds(base['mean_completion_time'])} | 1.000 | - | - |"
     )
     lines += [
         "",
@@ -200,11 +204,10 @@ def format_study(study: dict[str, Any]) -> str:
     ]
     for row in study["generalisation"]:
         policy = "learned" if row["policy"].startswith("residual:") else f"`{row['policy']}`"
-        time = row["mean_completion_time"]
         lines.append(
             f"| {row['scene']} | {policy} | {_rate(row, 'collision_rate')} | "
             f"{_rate(row, 'collision_rate_1mm')} | {row['success_rate']:.3f} | "
-            f"{'-' if time is None else f'{time:.2f}'} | {row['stuck_rate']:.3f} |"
+            f"{_seconds(row['mean_completion_time'])} | {row['stuck_rate']:.3f} |"
         )
     return "\n".join(lines)
 
