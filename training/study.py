@@ -74,9 +74,11 @@ CASES: dict[str, Case] = {
     ),
     "circle": Case(
         "circle",
-        {"noise_std": 0.0},
+        {"noise_std": 0.0, "max_cycles": 400},
         base="orca:perturbation=0",
-        why="ORCA's symmetric deadlock: the antipodal swap without noise or perturbation",
+        timesteps=3_000_000,
+        why="ORCA's symmetric deadlock: the antipodal swap without noise or perturbation "
+        "(every episode the same)",
     ),
 }
 """The cases (docs/training.md): name -> :class:`Case`."""
