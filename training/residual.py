@@ -399,9 +399,9 @@ def select_checkpoint(
 
     Candidates: the checkpoints every ``--val-every`` robot-steps and the final model, each run
     on ``--val-episodes`` episodes of bench seed ``--val-seed`` (disjoint from the training and
-    the evaluation episodes). Ranked by collision rate, then the share of robots stuck at
-    truncation, then dynamic-collision rate, then collisions per robot-episode. Writes
-    ``OUT/validation.json``; returns the model's path.
+    the evaluation episodes). Ranked by collision rate, then dynamic-collision rate, then
+    collisions per robot-episode, then the share of robots stuck at truncation (a deadlocked
+    candidate has no collision). Writes ``OUT/validation.json``; returns the model's path.
     """
     import shutil
 
@@ -424,9 +424,9 @@ def select_checkpoint(
         zip(candidates, rows, strict=True),
         key=lambda c: (
             c[1]["collision_rate"],
-            c[1]["stuck_rate"],
             c[1]["dynamic_collision_rate"],
             c[1]["collisions_per_robot_episode"],
+            c[1]["stuck_rate"],
         ),
     )
     best_steps, best_row = ranked[0]
