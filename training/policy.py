@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 from baselines.base import PolicyContext
 from training.residual_env import ResidualConfig, ResidualController
 
-SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "scene3_residual"
-"""The model this project ships (trained on scene3, noise 1 cm²; see its ``.json``)."""
+SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "erratic_fast_residual"
+"""The model this project ships (the median of three seeds on its hard case; see its ``.json``)."""
 
 
 def _algorithms() -> dict[str, Any]:

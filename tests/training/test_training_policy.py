@@ -109,6 +109,7 @@ def _broken_zip(data: bytes) -> bytes:
 
 _META = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
 _ZIP = model_paths(SHIPPED_MODEL)[0].read_bytes()
+_CUT = json.dumps(_META)[: json.dumps(_META).index('"scene": "') + 12]  # inside a string
 
 
 @pytest.mark.parametrize(
@@ -118,7 +119,7 @@ _ZIP = model_paths(SHIPPED_MODEL)[0].read_bytes()
         (_ZIP[:1000], None, "zip", "not a readable zip file"),
         (b"", None, "zip", "not a readable zip file"),
         (_broken_zip(_ZIP), None, "zip", "is corrupt"),
-        (None, json.dumps(_META)[:60], "json", "invalid JSON: Unterminated string"),
+        (None, _CUT, "json", "invalid JSON: Unterminated string"),
         (None, "[1, 2]", "json", "must be a JSON object (the model's metadata), got list"),
         (None, json.dumps({**_META, "algo": "sac"}), "zip", "cannot be loaded as a SAC model"),
         (None, json.dumps({**_META, "algo": "dqn"}), "json", "field 'algo' must be one of"),
@@ -181,12 +182,18 @@ def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None
     meta = json.loads(json_path.read_text())
     for key in ("command", "seed", "wall_time_s", "machine", "timesteps", "training_episodes"):
         assert key in meta, key
-    assert meta["scene"] == "scene3_erratic" and meta["disjoint_from_eval"] is True
-    assert meta["residual"]["base"] == "orca_kf:reading=random_walk"  # what it was trained on
-    assert meta["wall_time_s"] <= 45 * 60
+    assert meta["scene"] == "scene3_erratic" and meta["options"] == {"obstacle_speed": 1.41}
+    assert meta["residual"]["base"] == "orca_cvkf" and meta["disjoint_from_eval"] is True
+    assert meta["wall_time_with_selection_s"] <= 30 * 60
+    study = meta["study"]
+    assert study["seeds"] == [0, 1, 2] and study["chosen_seed"] == meta["seed"]
+    assert set(study["per_seed"]) == {"0", "1", "2"}
     policy = make_policy("residual")
     assert isinstance(policy, ResidualPolicy) and policy.path == SHIPPED_MODEL
-    row = bench(["scene3_erratic"], ["residual"], 1, seed=0, workers=1, progress=False)[0]
+    row = bench(
+        ["scene3_erratic"], ["residual"], 1, seed=0, workers=1, options=meta["options"],
+        progress=False,
+    )[0]  # fmt: skip
     assert row["episodes"] == 1 and row["fair"] is True
 
 
@@ -222,27 +229,17 @@ def test_same_seed_trains_the_same_model(tmp_path: Path) -> None:
 
 
 def test_scripts_train_repeats_the_shipped_models_recipe() -> None:
-    """The default of scripts/train is the shipped model's command, on the scene and base that
-    it was trained on under today's names (scene 3 version 0 is scene3_erratic; orca_kf's
-    default reading then was the random walk)."""
+    """The default of scripts/train is the study that chose the shipped model (its case and
+    seeds), without --ship."""
     import shlex
+
+    from training import study
 
     root = Path(__file__).resolve().parents[2]
     script = (root / "scripts" / "train").read_text()
-    default = script[script.index("set -- ") + len("set -- ") : script.index("\nfi")]
-    default_args = shlex.split(default.replace("\\\n", " "))
+    line = script[script.index("exec python -m training.study") : script.index("\nfi")]
+    ours = study.build_parser().parse_args(shlex.split(line)[4:])
     meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
-    shipped_args = shlex.split(meta["command"])[3:]  # after "python -m training.residual"
-    parser = residual.build_parser()
-    ours, shipped = vars(parser.parse_args(default_args)), vars(parser.parse_args(shipped_args))
-    ours.pop("no_progress"), shipped.pop("no_progress")  # the progress bar only
-    shipped.update(scene=meta["scene"], base=meta["residual"]["base"], out=ours["out"])
-    assert ours == shipped
-
-
-def test_orbit_speed_script(capsys: pytest.CaptureFixture[str]) -> None:
-    from training import orbit_speed
-
-    assert orbit_speed.main(["--policies", "orca_kf", "--episodes", "1"]) == 0
-    line = capsys.readouterr().out.strip()
-    assert line == "orca_kf episode 0: median radius 0.818 m, speed 0.500 m/s"
+    shipped = study.build_parser().parse_args(shlex.split(meta["study"]["command"])[3:])
+    assert (ours.case, ours.seeds) == (shipped.case, shipped.seeds) == ("erratic_fast", [0, 1, 2])
+    assert not ours.ship and shipped.ship
