@@ -3,8 +3,8 @@
 The fast tests check that LEADERBOARD.md shows the committed JSON rows of its tables under the
 commands that made them; the slow ones (``./scripts/test -m slow``) rerun three scene-3 cells,
 the oracle's cells of every scene but blocks (and check that it is an upper bound: at most 1 %
-of episodes with an overlap deeper than 1 mm) and the shipped residual's cell, 200 episodes
-each, and compare them with the committed rows exactly.
+of episodes with an overlap deeper than 1 mm) and the shipped residual's cell on its hard case,
+200 episodes each, and compare them with the committed rows exactly.
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from orca_env.bench import bench, format_markdown
 ROOT = Path(__file__).resolve().parent.parent
 ROWS = ROOT / "docs" / "leaderboard" / "main.json"
 BLOCKS = ROOT / "docs" / "leaderboard" / "blocks.json"
-LEARNED = ROOT / "docs" / "leaderboard" / "residual.json"
+LEARNED = ROOT / "docs" / "leaderboard" / "learned.json"
 SECTIONS = {
     name: ROOT / "docs" / "leaderboard" / f"{name}.json"
-    for name in ("blocks", "residual", "oracle_before", "oracle_steps", "readings")
+    for name in ("blocks", "learned", "learned_circle", "oracle_before", "oracle_steps", "readings")
 }
 """The tables of LEADERBOARD.md below the main one, each under its own command."""
 
@@ -57,9 +57,10 @@ def test_blocks_has_every_builtin_policy_at_1_cm_noise() -> None:
     assert "--scenes blocks" in text and "--noise 0.01" in text
 
 
-@pytest.mark.parametrize("name", ["residual", "readings", "oracle_steps"])
+@pytest.mark.parametrize("name", ["readings", "oracle_steps"])
 def test_section_rows_share_the_episodes_of_the_main_table(name: str) -> None:
-    """The same seeds, so a policy that is also in the main table has the identical row."""
+    """The same seeds and options, so a policy that is also in the main table has the identical
+    row (the learned sections run their scenes with other options)."""
     section = json.loads(SECTIONS[name].read_text())
     main = {(r["scene"], r["policy"]): r for r in json.loads(ROWS.read_text())}
     shared = [r for r in section if (r["scene"], r["policy"]) in main]
@@ -103,8 +104,23 @@ def test_oracle_cells_reproduce_exactly() -> None:
     assert bench(scenes, ["orca_oracle"], 200, seed=0, workers=2, progress=False) == committed
 
 
+def test_learned_table_has_the_shipped_model_beside_its_base() -> None:
+    from training.policy import SHIPPED_MODEL, model_paths
+
+    meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
+    rows = {r["policy"]: r for r in json.loads(LEARNED.read_text())}
+    assert {"residual", meta["residual"]["base"]} <= set(rows)
+    assert {r["scene"] for r in rows.values()} == {meta["scene"]}
+    text = (ROOT / "LEADERBOARD.md").read_text()
+    assert "python -m training.study --case erratic_fast" in text
+
+
 @pytest.mark.slow
 def test_shipped_residual_cell_reproduces_exactly() -> None:
+    from training.policy import SHIPPED_MODEL, model_paths
+
+    options = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())["options"]
     committed = [r for r in json.loads(LEARNED.read_text()) if r["policy"] == "residual"]
     scene = committed[0]["scene"]
-    assert bench([scene], ["residual"], 200, seed=0, workers=2, progress=False) == committed
+    rerun = bench([scene], ["residual"], 200, seed=0, workers=2, options=options, progress=False)
+    assert rerun == committed
