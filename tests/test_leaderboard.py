@@ -22,7 +22,15 @@ BLOCKS = ROOT / "docs" / "leaderboard" / "blocks.json"
 LEARNED = ROOT / "docs" / "leaderboard" / "learned.json"
 SECTIONS = {
     name: ROOT / "docs" / "leaderboard" / f"{name}.json"
-    for name in ("blocks", "learned", "learned_circle", "oracle_before", "oracle_steps", "readings")
+    for name in (
+        "blocks",
+        "learned",
+        "learned_circle",
+        "learned_scripted",
+        "oracle_before",
+        "oracle_steps",
+        "readings",
+    )
 }
 """The tables of LEADERBOARD.md below the main one, each under its own command."""
 
