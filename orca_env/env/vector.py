@@ -1,9 +1,10 @@
 """E copies of a scene as one batched environment: arrays (E, N, ...) in and out.
 
-:func:`vector_env` builds a :class:`OrcaVectorEnv`. This first form steps the E copies (each an
-:class:`~orca_env.env.parallel.OrcaParallelEnv`) one after another in Python, through their
-public ``reset`` / ``step``, so every copy is exactly the single env; a compiled step of all
-copies at once is to replace the loop without changing what is returned.
+:func:`vector_env` builds a :class:`OrcaVectorEnv`: the copies' true state stacked
+(:class:`~orca_env.world.batch.BatchedWorld`), and every part of the single env's step (sensing,
+observations, rewards, metrics, infos) run once for all copies with the same operations, so
+copy k is bit for bit :class:`~orca_env.env.parallel.OrcaParallelEnv` with its seed and actions.
+Each copy's random numbers come from its own generator, in the single env's order.
 
 The semantics (docs/environment.md, "The batched environment"):
 
