@@ -342,7 +342,7 @@ def vmas_steps_per_second(num_envs: int = 1024, num_agents: int = 12, steps: int
     """
     try:
         import torch
-        import vmas  # type: ignore[import-untyped]
+        import vmas
     except ImportError as error:
         raise ImportError(f"perf-env --vmas needs VMAS and torch: {VMAS_INSTALL}") from error
     threads = torch.get_num_threads()
