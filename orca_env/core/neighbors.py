@@ -93,6 +93,54 @@ def _insert_sorted(
     return count
 
 
+@compiled_inline
+def ring_cells(cx: int, cy: int, r: int, nx: int, ny: int, cells: np.ndarray) -> int:
+    """Write the grid cells of square ring ``r`` around cell (cx, cy), clipped to the nx x ny
+    grid, into ``cells`` (at least 2 * (nx + ny) + 4 long), row by row, left to right; their
+    count. Ring 0 is the cell itself."""
+    count = 0
+    for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+        if gy == cy - r or gy == cy + r:  # a full row of the ring
+            for gx in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
+                cells[count] = gy * nx + gx
+                count += 1
+        else:  # its two side cells
+            if cx - r >= 0:
+                cells[count] = gy * nx + cx - r
+                count += 1
+            if cx + r < nx:
+                cells[count] = gy * nx + cx + r
+                count += 1
+    return count
+
+
+@compiled_inline
+def ring_buffer(nx: int, ny: int) -> np.ndarray:
+    """A buffer for :func:`ring_cells` on an nx x ny grid."""
+    return np.empty(2 * (nx + ny) + 4, dtype=np.int64)
+
+
+@compiled_inline
+def rings_cover_grid(cx: int, cy: int, r: int, nx: int, ny: int) -> bool:
+    """Whether the rings 0 to ``r`` around cell (cx, cy) cover the whole nx x ny grid."""
+    return cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1 and cy + r >= ny - 1
+
+
+@compiled_inline
+def ring_reach(
+    px: float, py: float, x0: float, y0: float, cell: float, cx: int, cy: int, r: int
+) -> float:
+    """m, a lower bound of the distance from (px, py) to anything outside the square of grid
+    cells within ``r`` rings of cell (cx, cy) (a little short of it, against rounding)."""
+    reach = min(
+        px - (x0 + (cx - r) * cell),
+        x0 + (cx + r + 1) * cell - px,
+        py - (y0 + (cy - r) * cell),
+        y0 + (cy + r + 1) * cell - py,
+    )
+    return reach - 1e-9 * cell
+
+
 @compiled
 def agent_neighbors(
     positions: np.ndarray, neighbor_dist: float, max_neighbors: int, only_agent: int = -1
@@ -126,6 +174,8 @@ def agent_neighbors(
         found = 0
         r = 0
         while True:
+            # ring_cells' cells, enumerated in place: its buffer would cost the solver at
+            # small N about 1 us a call (8 % at 12 agents).
             for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
                 full_row = gy == cy - r or gy == cy + r
                 gx_lo = max(cx - r, 0)
@@ -149,15 +199,9 @@ def agent_neighbors(
                             found = _insert_sorted(nbr, dist, found, max_neighbors, j, d)
                             if found == max_neighbors:
                                 range_sq = dist[found - 1]
-            if cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1 and cy + r >= ny - 1:
+            if rings_cover_grid(cx, cy, r, nx, ny):
                 break
-            reach = min(
-                px - (x0 + (cx - r) * cell),
-                x0 + (cx + r + 1) * cell - px,
-                py - (y0 + (cy - r) * cell),
-                y0 + (cy + r + 1) * cell - py,
-            )
-            reach -= 1e-9 * cell
+            reach = ring_reach(px, py, x0, y0, cell, cx, cy, r)
             if reach > 0.0 and reach * reach >= range_sq:
                 break
             r += 1

@@ -18,7 +18,14 @@ import math
 import numpy as np
 
 from orca_env.core._jit import compiled, compiled_inline
-from orca_env.core.neighbors import _insert_sorted, build_agent_grid
+from orca_env.core.neighbors import (
+    _insert_sorted,
+    build_agent_grid,
+    ring_buffer,
+    ring_cells,
+    ring_reach,
+    rings_cover_grid,
+)
 
 
 @compiled_inline
@@ -189,21 +196,6 @@ def _static_and_dynamic_contacts(
 
 
 @compiled_inline
-def _ring_reach(
-    px: float, py: float, x0: float, y0: float, cell: float, cx: int, cy: int, r: int
-) -> float:
-    """m, a lower bound of the distance from (px, py) to anything outside the square of grid
-    cells within ``r`` rings of cell (cx, cy) (a little short of it, against rounding)."""
-    reach = min(
-        px - (x0 + (cx - r) * cell),
-        x0 + (cx + r + 1) * cell - px,
-        py - (y0 + (cy - r) * cell),
-        y0 + (cy + r + 1) * cell - py,
-    )
-    return reach - 1e-9 * cell
-
-
-@compiled_inline
 def _contains(keys: np.ndarray, key: int) -> bool:
     """Whether the sorted int64 array ``keys`` holds ``key`` (binary search)."""
     lo, hi = 0, keys.shape[0]
@@ -260,6 +252,7 @@ def update_contacts_sparse(
     for i in range(n):
         r_max = max(r_max, robot_radius[i])
     x0, y0, cell, nx, ny, cell_start, order, sorted_positions = build_agent_grid(robot_pos, 0.0)
+    cells = ring_buffer(nx, ny)
     for i in range(n):
         px, py = robot_pos[i, 0], robot_pos[i, 1]
         cx = min(max(int((px - x0) / cell), 0), nx - 1)
@@ -267,50 +260,40 @@ def update_contacts_sparse(
         best = np.inf
         r = 0
         while n > 1:
-            for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
-                full_row = gy == cy - r or gy == cy + r
-                gx_lo = max(cx - r, 0)
-                n_cols = min(cx + r, nx - 1) - gx_lo + 1 if full_row else 2
-                for t in range(n_cols):
-                    if full_row:
-                        gx = gx_lo + t
-                    else:
-                        gx = cx - r if t == 0 else cx + r
-                        if gx < 0 or gx >= nx:
-                            continue
-                    c = gy * nx + gx
-                    for s in range(cell_start[c], cell_start[c + 1]):
-                        j = order[s]
-                        if j == i:
-                            continue
-                        dx = px - sorted_positions[s, 0]
-                        dy = py - sorted_positions[s, 1]
-                        gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - robot_radius[j]
-                        best = min(best, gap)
-                        if gap > 0.0:
-                            continue  # neither in contact now nor staying in contact
-                        key = i * n + j
-                        was = _contains(robot_pairs, key)
-                        now = _contact(gap, was, tolerance)
-                        if now:
-                            if not was:
-                                events[i, 0] += 1
-                            if num_pairs == new_pairs.shape[0]:
-                                new_pairs = np.concatenate((new_pairs, np.empty_like(new_pairs)))
-                            new_pairs[num_pairs] = key
-                            num_pairs += 1
-                        was_deep = _contains(deep_robot_pairs, key)
-                        deep = _contact(gap, was_deep, deep_tolerance)
-                        if deep:
-                            if not was_deep:
-                                deep_events[i, 0] += 1
-                            if num_deep == new_deep.shape[0]:
-                                new_deep = np.concatenate((new_deep, np.empty_like(new_deep)))
-                            new_deep[num_deep] = key
-                            num_deep += 1
-            if cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1 and cy + r >= ny - 1:
+            for q in range(ring_cells(cx, cy, r, nx, ny, cells)):
+                c = cells[q]
+                for s in range(cell_start[c], cell_start[c + 1]):
+                    j = order[s]
+                    if j == i:
+                        continue
+                    dx = px - sorted_positions[s, 0]
+                    dy = py - sorted_positions[s, 1]
+                    gap = math.sqrt(dx * dx + dy * dy) - robot_radius[i] - robot_radius[j]
+                    best = min(best, gap)
+                    if gap > 0.0:
+                        continue  # neither in contact now nor staying in contact
+                    key = i * n + j
+                    was = _contains(robot_pairs, key)
+                    now = _contact(gap, was, tolerance)
+                    if now:
+                        if not was:
+                            events[i, 0] += 1
+                        if num_pairs == new_pairs.shape[0]:
+                            new_pairs = np.concatenate((new_pairs, np.empty_like(new_pairs)))
+                        new_pairs[num_pairs] = key
+                        num_pairs += 1
+                    was_deep = _contains(deep_robot_pairs, key)
+                    deep = _contact(gap, was_deep, deep_tolerance)
+                    if deep:
+                        if not was_deep:
+                            deep_events[i, 0] += 1
+                        if num_deep == new_deep.shape[0]:
+                            new_deep = np.concatenate((new_deep, np.empty_like(new_deep)))
+                        new_deep[num_deep] = key
+                        num_deep += 1
+            if rings_cover_grid(cx, cy, r, nx, ny):
                 break
-            bound = _ring_reach(px, py, x0, y0, cell, cx, cy, r) - robot_radius[i] - r_max
+            bound = ring_reach(px, py, x0, y0, cell, cx, cy, r) - robot_radius[i] - r_max
             if bound > 0.0 and bound > best:
                 break
             r += 1
@@ -363,6 +346,7 @@ def nearest_entities(
     idx = np.empty(max(max_others, 1), dtype=np.int64)
     dist = np.empty(max(max_others, 1))
     x0, y0, cell, nx, ny, cell_start, order, sorted_positions = build_agent_grid(positions, 0.0)
+    cells = ring_buffer(nx, ny)
     for i in range(num_observers):
         px, py = positions[i, 0], positions[i, 1]
         cx = min(max(int((px - x0) / cell), 0), nx - 1)
@@ -371,45 +355,33 @@ def nearest_entities(
         limit = range_sq
         r = 0
         while max_others > 0 and e > 1:
-            for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
-                full_row = gy == cy - r or gy == cy + r
-                gx_lo = max(cx - r, 0)
-                n_cols = min(cx + r, nx - 1) - gx_lo + 1 if full_row else 2
-                for t in range(n_cols):
-                    if full_row:
-                        gx = gx_lo + t
-                    else:
-                        gx = cx - r if t == 0 else cx + r
-                        if gx < 0 or gx >= nx:
-                            continue
-                    c = gy * nx + gx
-                    for s in range(cell_start[c], cell_start[c + 1]):
-                        j = order[s]
-                        if j == i:
-                            continue
-                        dx = sorted_positions[s, 0] - px
-                        dy = sorted_positions[s, 1] - py
-                        d = dx * dx + dy * dy
-                        if not d <= range_sq:
-                            continue
-                        if count == max_others and not _before(
-                            d, j, dist[count - 1], idx[count - 1]
-                        ):
-                            continue
-                        if count < max_others:
-                            count += 1
-                        k = count - 1
-                        while k != 0 and _before(d, j, dist[k - 1], idx[k - 1]):
-                            idx[k] = idx[k - 1]
-                            dist[k] = dist[k - 1]
-                            k -= 1
-                        idx[k] = j
-                        dist[k] = d
-                        if count == max_others:
-                            limit = dist[count - 1]
-            if cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1 and cy + r >= ny - 1:
+            for q in range(ring_cells(cx, cy, r, nx, ny, cells)):
+                c = cells[q]
+                for s in range(cell_start[c], cell_start[c + 1]):
+                    j = order[s]
+                    if j == i:
+                        continue
+                    dx = sorted_positions[s, 0] - px
+                    dy = sorted_positions[s, 1] - py
+                    d = dx * dx + dy * dy
+                    if not d <= range_sq:
+                        continue
+                    if count == max_others and not _before(d, j, dist[count - 1], idx[count - 1]):
+                        continue
+                    if count < max_others:
+                        count += 1
+                    k = count - 1
+                    while k != 0 and _before(d, j, dist[k - 1], idx[k - 1]):
+                        idx[k] = idx[k - 1]
+                        dist[k] = dist[k - 1]
+                        k -= 1
+                    idx[k] = j
+                    dist[k] = d
+                    if count == max_others:
+                        limit = dist[count - 1]
+            if rings_cover_grid(cx, cy, r, nx, ny):
                 break
-            reach = _ring_reach(px, py, x0, y0, cell, cx, cy, r)
+            reach = ring_reach(px, py, x0, y0, cell, cx, cy, r)
             if reach > 0.0 and reach * reach > limit:
                 break
             r += 1
