@@ -6,7 +6,7 @@ import inspect
 import math
 import operator
 from collections.abc import Mapping
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -37,16 +37,15 @@ from orca_env.env.rewards import (
     REWARD_DONE,
     REWARD_PROGRESS,
     StepOutcome,
-    progress_and_travel,
+    step_outcome,
     step_rewards,
+    task_snapshot,
 )
 from orca_env.scenes import load_scene, tasks
 from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
 from orca_env.world import World
-from orca_env.world.collisions import CONTACT_KINDS
 from orca_env.world.sensing import measure, measure_nearest
-from orca_env.world.world import StepResult
 
 __all__ = [
     "DANGER_DISTANCE",
@@ -151,16 +150,6 @@ def check_reset_options(options: Any) -> None:
 
 INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
 """Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
-
-
-class _TaskSnapshot(NamedTuple):
-    """The true state a step's outcome is measured against: (N, 2) positions and targets, m,
-    and (N,) task phases and swept angles, before the step."""
-
-    positions: NDArray[np.float64]
-    target: NDArray[np.float64]
-    phase: NDArray[np.int64]
-    swept: NDArray[np.float64]
 
 
 class OrcaParallelEnv(ParallelEnv):
@@ -591,11 +580,16 @@ class OrcaParallelEnv(ParallelEnv):
         """
         self.check_can_step()
         commands = self._commands(actions)
-        before = self._task_snapshot()
-        result = self.world.step(commands, self.np_random)
+        world, scene = self.world, self.scene
+        before = task_snapshot(
+            scene.task, world.task_state, world.positions, world.starts, world.goals
+        )
+        result = world.step(commands, self.np_random)
         self.num_steps += 1
         self._sense()
-        outcome, moved, on_task = self._outcome_and_travel(before, result)
+        outcome, moved, on_task = step_outcome(
+            before, world.positions, world.task_state, scene.task.orbit_ring, result
+        )
         reward = step_rewards(outcome)
         self.last_step = outcome
         self._metrics.update(result.contacts, result.clearance, moved, on_task)
@@ -603,7 +597,7 @@ class OrcaParallelEnv(ParallelEnv):
         acting = self.agents
         obs, infos = self._observe(acting)
 
-        done, truncate = self.world.task_state.done, self.num_steps >= self.max_cycles
+        done, truncate = world.task_state.done, self.num_steps >= self.max_cycles
         index = self._agent_index(acting)
         reward_list, done_list = reward.tolist(), done.tolist()
         if len(index) != len(reward_list):
@@ -628,14 +622,6 @@ class OrcaParallelEnv(ParallelEnv):
             self.render()
         return obs, rewards, terminations, truncations, infos
 
-    def _task_snapshot(self) -> _TaskSnapshot:
-        """What the outcome of the coming step is measured against (true state)."""
-        world, scene = self.world, self.scene
-        positions = world.positions
-        target = tasks.targets(scene.task, world.task_state, positions, world.starts, world.goals)
-        state = world.task_state
-        return _TaskSnapshot(positions, target, state.phase.copy(), state.swept.copy())
-
     def _sense(self) -> None:
         """After a world step: odometry (the command as executed, newest first) and this
         step's measurements (the last step's become the previous ones)."""
@@ -645,33 +631,6 @@ class OrcaParallelEnv(ParallelEnv):
         self._previous, self._previous_visible = self._measured, self._visible
         self._previous_entities = self._entities
         self._measured, self._visible, self._entities = self._measure()
-
-    def _outcome_and_travel(
-        self, before: _TaskSnapshot, result: StepResult
-    ) -> tuple[StepOutcome, NDArray[np.float64], NDArray[np.bool_]]:
-        """What the step did to every robot: progress toward the target it had before the
-        step (arc length while orbiting), contact events by kind, clearance, completion; and
-        (N,) m each robot moved, (N,) whether it was on its task during the step."""
-        world, state = self.world, self.world.task_state
-        n = self.scene.num_robots
-        progress, moved, on_task = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
-        progress_and_travel(
-            before.target,
-            before.positions,
-            world.positions,
-            before.phase,
-            state.phase,
-            before.swept,
-            state.swept,
-            float(self.scene.task.orbit_ring),
-            state.done,
-            result.finished,
-            progress,
-            moved,
-            on_task,
-        )
-        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
-        return StepOutcome(progress, contacts, result.clearance, result.finished), moved, on_task
 
     def check_can_step(self) -> None:
         """RuntimeError unless an episode is running (reset() was called and it has not ended)."""

@@ -15,8 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core._jit import compiled_leaf
-from orca_env.scenes.tasks import ORBIT
+from orca_env.scenes import tasks
+from orca_env.scenes.spec import TaskSpec
+from orca_env.scenes.tasks import ORBIT, TaskState
+from orca_env.world.batch import BatchStepResult
 from orca_env.world.collisions import CONTACT_KINDS
+from orca_env.world.world import StepResult
 
 REWARD_PROGRESS = 1.0
 """Reward per metre of progress toward the current target (or of arc swept while orbiting)."""
@@ -84,3 +88,58 @@ def progress_and_travel(
         sx, sy = after[i, 0] - before[i, 0], after[i, 1] - before[i, 1]
         moved[i] = math.sqrt(sx * sx + sy * sy)
         on_task[i] = (not done[i]) or finished[i]
+
+
+class TaskSnapshot(NamedTuple):
+    """The true state a step's outcome is measured against, before the step: (R, 2) positions
+    and targets, m, and (R,) task phases and swept angles (R robots: one world's, or the
+    robots of several copies stacked)."""
+
+    positions: NDArray[np.float64]
+    target: NDArray[np.float64]
+    phase: NDArray[np.int64]
+    swept: NDArray[np.float64]
+
+
+def task_snapshot(
+    task: TaskSpec,
+    state: TaskState,
+    positions: NDArray[np.float64],
+    starts: NDArray[np.float64],
+    goals: NDArray[np.float64] | None,
+) -> TaskSnapshot:
+    """What the coming step's outcome is measured against, from the (R, 2) true positions."""
+    target = tasks.targets(task, state, positions, starts, goals)
+    return TaskSnapshot(positions, target, state.phase.copy(), state.swept.copy())
+
+
+def step_outcome(
+    before: TaskSnapshot,
+    positions: NDArray[np.float64],
+    state: TaskState,
+    orbit_ring: float,
+    result: StepResult | BatchStepResult,
+) -> tuple[StepOutcome, NDArray[np.float64], NDArray[np.bool_]]:
+    """What a step did to every robot, given the snapshot before it, the (R, 2) true positions
+    and task state after it and the world's step result: its :class:`StepOutcome` (progress
+    toward the target it had before, arc length while orbiting; contact events by kind;
+    clearance; completion), and (R,) m each robot moved, (R,) whether it was on its task."""
+    r = positions.shape[0]
+    progress, moved, on_task = np.empty(r), np.empty(r), np.empty(r, dtype=bool)
+    progress_and_travel(
+        before.target,
+        before.positions,
+        positions,
+        before.phase,
+        state.phase,
+        before.swept,
+        state.swept,
+        float(orbit_ring),
+        state.done,
+        result.finished,
+        progress,
+        moved,
+        on_task,
+    )
+    contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
+    return StepOutcome(progress, contacts, result.clearance, result.finished), moved, on_task

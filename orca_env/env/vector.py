@@ -50,11 +50,10 @@ from orca_env.env.parallel import (
     check_reset_options,
     check_seed,
 )
-from orca_env.env.rewards import StepOutcome, progress_and_travel, step_rewards
+from orca_env.env.rewards import StepOutcome, step_outcome, step_rewards, task_snapshot
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
 from orca_env.world.batch import BatchedWorld
-from orca_env.world.collisions import CONTACT_KINDS
 
 __all__ = [
     "FINAL_INFO_KEY",
@@ -309,9 +308,13 @@ class OrcaVectorEnv:
         world, scene = self.world, self.scene
         e, n = self.num_envs, self.num_robots
         state = world.task_state
-        before = world.positions.reshape(e * n, 2)
-        target = tasks.targets(scene.task, state, before, world.starts_rows, world.goals_rows)
-        phase, swept = state.phase.copy(), state.swept.copy()
+        before = task_snapshot(
+            scene.task,
+            state,
+            world.positions.reshape(e * n, 2),
+            world.starts_rows,
+            world.goals_rows,
+        )
         result = world.step(commands, self._rngs)
         self.num_steps += 1
         if self.history:
@@ -320,27 +323,13 @@ class OrcaVectorEnv:
         self._previous, self._previous_visible = self._measured, self._visible
         everyone = np.arange(e)
         self._measured, self._visible = self._measure(everyone)
-        progress, moved, on_task = np.empty(e * n), np.empty(e * n), np.empty(e * n, bool)
-        progress_and_travel(
-            target,
-            before,
-            world.positions.reshape(e * n, 2),
-            phase,
-            state.phase,
-            swept,
-            state.swept,
-            float(scene.task.orbit_ring),
-            state.done,
-            result.finished,
-            progress,
-            moved,
-            on_task,
+        outcome, moved, on_task = step_outcome(
+            before, world.positions.reshape(e * n, 2), state, scene.task.orbit_ring, result
         )
-        contacts = {kind: result.contacts.events(kind) for kind in CONTACT_KINDS}
-        reward = step_rewards(StepOutcome(progress, contacts, result.clearance, result.finished))
+        reward = step_rewards(outcome)
         self.last_step = StepOutcome(
-            progress.reshape(e, n),
-            {kind: c.reshape(e, n) for kind, c in contacts.items()},
+            outcome.progress.reshape(e, n),
+            {kind: c.reshape(e, n) for kind, c in outcome.contacts.items()},
             result.clearance.reshape(e, n),
             result.finished.reshape(e, n),
         )
