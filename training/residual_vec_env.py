@@ -261,10 +261,9 @@ class ResidualVecEnv(VecEnv):
         dones = ending | ~acted
         infos: list[dict[str, Any]] = []
         now = round(time.perf_counter() - self._start, 6)
+        ended = set(env.ended.tolist())
         for k in range(e):
-            metrics = (
-                env_infos[k].get(EPISODE_METRICS_KEY) if k in set(env.ended.tolist()) else None
-            )
+            metrics = env_infos[k].get(EPISODE_METRICS_KEY) if k in ended else None
             for j in range(n):
                 if not acted[k, j]:
                     info: dict[str, Any] = {
