@@ -14,7 +14,7 @@ from typing import NamedTuple, TypedDict
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from orca_env.core._jit import compiled, compiled_leaf
+from orca_env.core._jit import compiled, compiled_inline, compiled_leaf
 from orca_env.core.constants import (
     COOPERATIVE_SHARE,
     MAX_COORDINATE,
@@ -26,7 +26,14 @@ from orca_env.core.constants import (
     TINY_SPEED_SQ,
 )
 from orca_env.core.linear_programs import linear_program2, linear_program3
-from orca_env.core.neighbors import agent_neighbors, query_obstacle_neighbors
+from orca_env.core.neighbors import (
+    agent_neighbors,
+    fill_grid,
+    grid_cell_capacity,
+    grid_shape,
+    nearest_agents,
+    query_obstacle_neighbors,
+)
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.orca_lines import agent_line, obstacle_lines
 
@@ -52,6 +59,157 @@ def _stop_if_obstacles_broken(
     if worst_result > OBSTACLE_SLACK and worst_zero <= OBSTACLE_SLACK:
         return 0.0, 0.0
     return rx, ry
+
+
+@compiled_leaf
+def _solve_one(
+    i: int,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    radius: np.ndarray,
+    share: np.ndarray,
+    neighbors: np.ndarray,
+    row: int,
+    num_neighbors: int,
+    pref_x: float,
+    pref_y: float,
+    max_speed: float,
+    horizons: np.ndarray,
+    points: np.ndarray,
+    directions: np.ndarray,
+    next_vertex: np.ndarray,
+    prev_vertex: np.ndarray,
+    convex: np.ndarray,
+    tree_vertex: np.ndarray,
+    tree_left: np.ndarray,
+    tree_right: np.ndarray,
+    tree_bounds: np.ndarray,
+    hard_noncooperative: bool,
+    tree_stack: np.ndarray,
+    tree_sides: np.ndarray,
+    edge_idx: np.ndarray,
+    edge_dist: np.ndarray,
+    lines: np.ndarray,
+    scratch: np.ndarray,
+    line_agents: np.ndarray,
+) -> tuple[float, float, int, int, int]:
+    """Agent i's new velocity from its ``num_neighbors`` agent neighbours ``neighbors[row]``
+    (nearest first), its preferred velocity (``pref_x``, ``pref_y``) and ``max_speed``:
+    ``(vx, vy, num_lines, num_obstacle_lines, num_hard_lines)``.
+
+    Arguments as in :func:`_solve_all`, with its buffers (``tree_stack``, ``tree_sides``: one more
+    than the tree's nodes; ``edge_idx``, ``edge_dist``: the edges; ``lines``, ``scratch``:
+    neighbours plus edges, 4 columns; ``line_agents``: neighbours), reused from agent to agent.
+    A non-empty ``line_agents`` receives each agent line's neighbour, in line order.
+    ``horizons`` is (1 / time_step, 1 / time_horizon, time_horizon_obst, 1 / time_horizon_obst).
+
+    A leaf (no reference counting of its arrays) with at most 30 arguments, hence ``horizons``
+    as one array: measured, a call with 31 or more took about twice as long (0.25 us more per
+    view in :func:`_solve_views`), and numba refuses to inline a function of over 30.
+    """
+    n_edges = points.shape[0]
+    record = line_agents.shape[0] > 0
+    inv_time_step, inv_time_horizon = horizons[0], horizons[1]
+    time_horizon_obst, inv_time_horizon_obst = horizons[2], horizons[3]
+    px, py = positions[i, 0], positions[i, 1]
+    vx, vy = velocities[i, 0], velocities[i, 1]
+    num_obst = 0
+    if n_edges > 0:
+        reach = time_horizon_obst * max_speed + radius[i]
+        num_edges = query_obstacle_neighbors(
+            px=px,
+            py=py,
+            range_sq=reach * reach,
+            points=points,
+            next_vertex=next_vertex,
+            tree_vertex=tree_vertex,
+            tree_left=tree_left,
+            tree_right=tree_right,
+            tree_bounds=tree_bounds,
+            stack=tree_stack,
+            sides=tree_sides,
+            nbr_idx=edge_idx,
+            nbr_dist=edge_dist,
+        )
+        num_obst = obstacle_lines(
+            pos_x=px,
+            pos_y=py,
+            vel_x=vx,
+            vel_y=vy,
+            radius=radius[i],
+            inv_time_horizon_obst=inv_time_horizon_obst,
+            neighbors=edge_idx,
+            num_neighbors=num_edges,
+            points=points,
+            directions=directions,
+            next_vertex=next_vertex,
+            prev_vertex=prev_vertex,
+            convex=convex,
+            lines=lines,
+        )
+    num_lines = num_obst
+    num_hard = num_obst
+    # RVO2 order: agents nearest first. Kept hard: non-cooperative ones first (pass 0).
+    for hard_pass in range(2 if hard_noncooperative else 1):
+        for k in range(num_neighbors):
+            j = neighbors[row, k]
+            if hard_noncooperative and (share[j] >= NONCOOPERATIVE_SHARE) != (hard_pass == 0):
+                continue
+            lpx, lpy, ldx, ldy = agent_line(
+                rel_px=positions[j, 0] - px,
+                rel_py=positions[j, 1] - py,
+                rel_vx=vx - velocities[j, 0],
+                rel_vy=vy - velocities[j, 1],
+                vel_x=vx,
+                vel_y=vy,
+                combined_radius=radius[i] + radius[j],
+                inv_time_horizon=inv_time_horizon,
+                inv_time_step=inv_time_step,
+                share=share[j],
+                tie_sign=1.0 if i < j else -1.0,
+            )
+            lines[num_lines, 0] = lpx
+            lines[num_lines, 1] = lpy
+            lines[num_lines, 2] = ldx
+            lines[num_lines, 3] = ldy
+            num_lines += 1
+            if record:
+                line_agents[num_lines - num_obst - 1] = j
+        if hard_pass == 0 and hard_noncooperative:
+            num_hard = num_lines
+    fail, rx, ry = linear_program2(
+        lines=lines,
+        num_lines=num_lines,
+        radius=max_speed,
+        opt_x=pref_x,
+        opt_y=pref_y,
+        direction_opt=False,
+    )
+    if fail < num_lines:
+        rx, ry = linear_program3(
+            lines=lines,
+            num_lines=num_lines,
+            num_obstacle_lines=num_hard,
+            begin_line=fail,
+            radius=max_speed,
+            rx=rx,
+            ry=ry,
+            scratch=scratch,
+        )
+        if fail < num_obst:
+            rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
+    # linearProgram3 can leave the disc by ~1e-7 through rounding: put it back.
+    speed_sq = rx * rx + ry * ry
+    if speed_sq > max_speed * max_speed:
+        scale = max_speed / math.sqrt(speed_sq)
+        rx, ry = rx * scale, ry * scale
+    elif speed_sq < TINY_SPEED_SQ:
+        # Squares may have underflowed (see TINY_SPEED_SQ): compare the lengths themselves.
+        speed = math.hypot(rx, ry)
+        if speed > max_speed:
+            scale = max_speed / speed
+            rx, ry = rx * scale, ry * scale
+    return rx, ry, num_lines, num_obst, num_hard
 
 
 @compiled
@@ -93,7 +251,6 @@ def _solve_all(
     order are returned (for inspection); otherwise empty arrays are returned.
     """
     n = positions.shape[0]
-    n_edges = points.shape[0]
     nbr_idx, nbr_count = agent_neighbors(
         positions=positions,
         neighbor_dist=neighbor_dist,
@@ -101,127 +258,76 @@ def _solve_all(
         only_agent=only_agent,
     )
     k_cap = max(max_neighbors, 1)
-    m_cap = max(n_edges, 1)
-    tree_stack = np.empty(m_cap + 1, dtype=np.int64)
-    tree_sides = np.empty(m_cap + 1, dtype=np.float64)
-    edge_idx = np.empty(m_cap, dtype=np.int64)
-    edge_dist = np.empty(m_cap, dtype=np.float64)
-    lines = np.empty((k_cap + n_edges, 4), dtype=np.float64)
-    scratch = np.empty((k_cap + n_edges, 4), dtype=np.float64)
-    inv_tau = 1.0 / time_horizon
-    inv_dt = 1.0 / time_step
-    inv_tau_obst = 1.0 / time_horizon_obst
-    num_lines = 0
-    num_obst = 0
-    num_hard = 0
-    line_agents = np.empty(k_cap, dtype=np.int64)
+    tree_stack, tree_sides, edge_idx, edge_dist, lines, scratch = _buffers(points.shape[0], k_cap)
+    line_agents = np.empty(k_cap if only_agent >= 0 else 0, dtype=np.int64)
+    horizons = _horizons(time_step, time_horizon, time_horizon_obst)
+    num_lines = num_obst = num_hard = 0
     for i in range(n):
         if only_agent >= 0 and i != only_agent:
             continue
-        px, py = positions[i, 0], positions[i, 1]
-        vx, vy = velocities[i, 0], velocities[i, 1]
-        num_obst = 0
-        if n_edges > 0:
-            reach = time_horizon_obst * max_speed[i] + radius[i]
-            num_edges = query_obstacle_neighbors(
-                px=px,
-                py=py,
-                range_sq=reach * reach,
-                points=points,
-                next_vertex=next_vertex,
-                tree_vertex=tree_vertex,
-                tree_left=tree_left,
-                tree_right=tree_right,
-                tree_bounds=tree_bounds,
-                stack=tree_stack,
-                sides=tree_sides,
-                nbr_idx=edge_idx,
-                nbr_dist=edge_dist,
-            )
-            num_obst = obstacle_lines(
-                pos_x=px,
-                pos_y=py,
-                vel_x=vx,
-                vel_y=vy,
-                radius=radius[i],
-                inv_time_horizon_obst=inv_tau_obst,
-                neighbors=edge_idx,
-                num_neighbors=num_edges,
-                points=points,
-                directions=directions,
-                next_vertex=next_vertex,
-                prev_vertex=prev_vertex,
-                convex=convex,
-                lines=lines,
-            )
-        num_lines = num_obst
-        num_hard = num_obst
-        # RVO2 order: agents nearest first. Kept hard: non-cooperative ones first (pass 0).
-        for hard_pass in range(2 if hard_noncooperative else 1):
-            for k in range(nbr_count[i]):
-                j = nbr_idx[i, k]
-                if hard_noncooperative and (share[j] >= NONCOOPERATIVE_SHARE) != (hard_pass == 0):
-                    continue
-                lpx, lpy, ldx, ldy = agent_line(
-                    rel_px=positions[j, 0] - px,
-                    rel_py=positions[j, 1] - py,
-                    rel_vx=vx - velocities[j, 0],
-                    rel_vy=vy - velocities[j, 1],
-                    vel_x=vx,
-                    vel_y=vy,
-                    combined_radius=radius[i] + radius[j],
-                    inv_time_horizon=inv_tau,
-                    inv_time_step=inv_dt,
-                    share=share[j],
-                    tie_sign=1.0 if i < j else -1.0,
-                )
-                lines[num_lines, 0] = lpx
-                lines[num_lines, 1] = lpy
-                lines[num_lines, 2] = ldx
-                lines[num_lines, 3] = ldy
-                num_lines += 1
-                if only_agent >= 0:
-                    line_agents[num_lines - num_obst - 1] = j
-            if hard_pass == 0 and hard_noncooperative:
-                num_hard = num_lines
-        fail, rx, ry = linear_program2(
-            lines=lines,
-            num_lines=num_lines,
-            radius=max_speed[i],
-            opt_x=pref_velocities[i, 0],
-            opt_y=pref_velocities[i, 1],
-            direction_opt=False,
+        rx, ry, num_lines, num_obst, num_hard = _solve_one(
+            i,
+            positions,
+            velocities,
+            radius,
+            share,
+            nbr_idx,
+            i,
+            nbr_count[i],
+            pref_velocities[i, 0],
+            pref_velocities[i, 1],
+            max_speed[i],
+            horizons,
+            points,
+            directions,
+            next_vertex,
+            prev_vertex,
+            convex,
+            tree_vertex,
+            tree_left,
+            tree_right,
+            tree_bounds,
+            hard_noncooperative,
+            tree_stack,
+            tree_sides,
+            edge_idx,
+            edge_dist,
+            lines,
+            scratch,
+            line_agents,
         )
-        if fail < num_lines:
-            rx, ry = linear_program3(
-                lines=lines,
-                num_lines=num_lines,
-                num_obstacle_lines=num_hard,
-                begin_line=fail,
-                radius=max_speed[i],
-                rx=rx,
-                ry=ry,
-                scratch=scratch,
-            )
-            if fail < num_obst:
-                rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
-        # linearProgram3 can leave the disc by ~1e-7 through rounding: put it back.
-        speed_sq = rx * rx + ry * ry
-        if speed_sq > max_speed[i] * max_speed[i]:
-            scale = max_speed[i] / math.sqrt(speed_sq)
-            rx, ry = rx * scale, ry * scale
-        elif speed_sq < TINY_SPEED_SQ:
-            # Squares may have underflowed (see TINY_SPEED_SQ): compare the lengths themselves.
-            speed = math.hypot(rx, ry)
-            if speed > max_speed[i]:
-                scale = max_speed[i] / speed
-                rx, ry = rx * scale, ry * scale
         out[i, 0] = rx
         out[i, 1] = ry
     if only_agent < 0:
         return lines[:0].copy(), 0, line_agents[:0].copy()
     neighbors = line_agents[: num_lines - num_obst].copy()
     return lines[:num_lines].copy(), num_hard, neighbors
+
+
+@compiled_inline
+def _horizons(time_step: float, time_horizon: float, time_horizon_obst: float) -> np.ndarray:
+    """:func:`_solve_one`'s ``horizons``."""
+    return np.array(
+        [1.0 / time_step, 1.0 / time_horizon, time_horizon_obst, 1.0 / time_horizon_obst]
+    )
+
+
+@compiled_inline
+def _buffers(
+    n_edges: int, k_cap: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_solve_one`'s buffers for ``n_edges`` obstacle edges and ``k_cap`` agent
+    neighbours: ``tree_stack``, ``tree_sides``, ``edge_idx``, ``edge_dist``, ``lines``,
+    ``scratch``."""
+    m_cap = max(n_edges, 1)
+    return (
+        np.empty(m_cap + 1, dtype=np.int64),
+        np.empty(m_cap + 1, dtype=np.float64),
+        np.empty(m_cap, dtype=np.int64),
+        np.empty(m_cap, dtype=np.float64),
+        np.empty((k_cap + n_edges, 4), dtype=np.float64),
+        np.empty((k_cap + n_edges, 4), dtype=np.float64),
+    )
 
 
 class SolverInputs(NamedTuple):
@@ -798,45 +904,89 @@ def _solve_views(
     :func:`solve_agent` solves it.
     """
     num_entities = visible.shape[1]
+    # One set of buffers for every view (sized for a view of all E entities): a view is a
+    # small problem, and allocating its arrays cost about as much as solving it.
+    members = np.empty(num_entities, dtype=np.int64)
+    sub_positions = np.empty((num_entities, 2), dtype=np.float64)
+    sub_velocities = np.empty((num_entities, 2), dtype=np.float64)
+    sub_radius = np.empty(num_entities, dtype=np.float64)
+    sub_share = np.empty(num_entities, dtype=np.float64)
+    cell_of = np.empty(num_entities, dtype=np.int64)
+    cell_start = np.empty(grid_cell_capacity(num_entities) + 1, dtype=np.int64)
+    fill = np.empty(grid_cell_capacity(num_entities), dtype=np.int64)
+    order = np.empty(num_entities, dtype=np.int64)
+    sorted_positions = np.empty((num_entities, 2), dtype=np.float64)
+    k_cap = max(min(max_neighbors, num_entities - 1), 1)
+    nbr = np.empty((1, k_cap), dtype=np.int64)
+    no_line_agents = np.empty(0, dtype=np.int64)
+    horizons = _horizons(time_step, time_horizon, time_horizon_obst)
+    nbr_dist = np.empty(k_cap, dtype=np.float64)
+    tree_stack, tree_sides, edge_idx, edge_dist, lines, scratch = _buffers(points.shape[0], k_cap)
     for a in range(agents.shape[0]):
         own = agents[a]
-        members = np.empty(num_entities, dtype=np.int64)
         members[0] = own
         k = 1
         for e in range(num_entities):
             if e != own and visible[a, e]:
                 members[k] = e
                 k += 1
-        sub_positions = np.empty((k, 2), dtype=np.float64)
-        sub_velocities = np.empty((k, 2), dtype=np.float64)
-        sub_pref = np.empty((k, 2), dtype=np.float64)
-        sub_radius = np.empty(k, dtype=np.float64)
-        sub_share = np.empty(k, dtype=np.float64)
         for t in range(k):
             e = members[t]
             sub_positions[t, 0] = positions[a, e, 0]
             sub_positions[t, 1] = positions[a, e, 1]
             sub_velocities[t, 0] = velocities[a, e, 0]
             sub_velocities[t, 1] = velocities[a, e, 1]
-            sub_pref[t, 0] = velocities[a, e, 0]
-            sub_pref[t, 1] = velocities[a, e, 1]
             sub_radius[t] = radius[a, e]
             sub_share[t] = share[a, e]
-        sub_pref[0, 0] = pref_velocities[a, 0]
-        sub_pref[0, 1] = pref_velocities[a, 1]
-        sub_out = np.zeros((k, 2), dtype=np.float64)
-        _solve_all(
+        # agent_neighbors(sub_positions[:k], ..., only_agent=0), on the buffers.
+        view_neighbors = min(max_neighbors, k - 1)  # _neighbor_cap
+        found = 0
+        if view_neighbors > 0 and neighbor_dist > 0.0:
+            x0, y0, cell, nx, ny = grid_shape(sub_positions, k, neighbor_dist)
+            fill_grid(
+                sub_positions,
+                k,
+                x0,
+                y0,
+                cell,
+                nx,
+                ny,
+                cell_of,
+                cell_start,
+                fill,
+                order,
+                sorted_positions,
+            )
+            found = nearest_agents(
+                0,
+                neighbor_dist,
+                view_neighbors,
+                x0,
+                y0,
+                cell,
+                nx,
+                ny,
+                cell_start,
+                order,
+                sorted_positions,
+                sub_positions[0, 0],
+                sub_positions[0, 1],
+                nbr[0],
+                nbr_dist,
+            )
+        out[a, 0], out[a, 1], _, _, _ = _solve_one(
+            0,
             sub_positions,
             sub_velocities,
-            sub_pref,
             sub_radius,
-            np.full(k, max_speed[a]),
             sub_share,
-            time_step,
-            neighbor_dist,
-            min(max_neighbors, max(k - 1, 0)),  # _neighbor_cap
-            time_horizon,
-            time_horizon_obst,
+            nbr,
+            0,
+            found,
+            pref_velocities[a, 0],
+            pref_velocities[a, 1],
+            max_speed[a],
+            horizons,
             points,
             directions,
             next_vertex,
@@ -847,11 +997,14 @@ def _solve_views(
             tree_right,
             tree_bounds,
             hard_noncooperative,
-            0,
-            sub_out,
+            tree_stack,
+            tree_sides,
+            edge_idx,
+            edge_dist,
+            lines,
+            scratch,
+            no_line_agents,
         )
-        out[a, 0] = sub_out[0, 0]
-        out[a, 1] = sub_out[0, 1]
 
 
 def solve_views(

@@ -71,3 +71,37 @@ def test_solve_views_equals_solve_agent_on_each_view(seed: int, hard: bool) -> N
             time_horizon=2.0, time_horizon_obst=2.0, obstacles=obstacles, hard_noncooperative=hard,
         )  # fmt: skip
         assert np.array_equal(out[a], solve_agent(inputs, 0))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_solve_views_on_a_lattice_reuse_nothing_between_views(seed: int) -> None:
+    """Views share the kernel's buffers: a large view, then small ones, then large again, on
+    lattice positions (neighbours at exactly equal distances, whose order the grid decides),
+    each still bit for bit solve_agent on its own inputs."""
+    rng = np.random.default_rng(seed)
+    entities = 30
+    grid = np.stack(np.meshgrid(np.arange(6.0), np.arange(5.0)), axis=-1).reshape(-1, 2)
+    views = 9
+    agents = rng.integers(0, entities, views)
+    positions = np.broadcast_to(0.8 * grid, (views, entities, 2)).copy()
+    velocities = rng.choice([-0.5, 0.0, 0.5], (views, entities, 2))
+    prefs = rng.uniform(-1.0, 1.0, (views, 2))
+    radius = np.full((views, entities), 0.3)
+    max_speed = np.full(views, 1.0)
+    share = np.full((views, entities), 0.5)
+    fraction = np.array([1.0, 0.0, 0.1, 1.0, 0.3, 0.0, 1.0, 0.5, 1.0])
+    visible = rng.random((views, entities)) < fraction[:, None]
+    kw = dict(
+        time_step=0.1, neighbor_dist=2.5, max_neighbors=6, time_horizon=2.0,
+        time_horizon_obst=1.0, obstacles=prepare_obstacles([[(1.3, 1.3), (2.1, 1.3)]]),
+    )  # fmt: skip
+    out = solve_views(agents, positions, velocities, prefs, radius, max_speed, share, visible, **kw)
+    for a, own in enumerate(agents):
+        idx = np.array([own, *(e for e in range(entities) if e != own and visible[a, e])])
+        pref = velocities[a, idx].copy()
+        pref[0] = prefs[a]
+        inputs = SolverInputs(
+            positions=positions[a, idx], velocities=velocities[a, idx], pref_velocities=pref,
+            radius=radius[a, idx], max_speed=np.full(idx.size, 1.0), share=share[a, idx], **kw,
+        )  # fmt: skip
+        assert np.array_equal(out[a], solve_agent(inputs, 0))
