@@ -304,6 +304,7 @@ class OrcaParallelEnv(ParallelEnv):
         n = self.scene.num_robots
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
+        self._possible_set = frozenset(self.possible_agents)
         m = len(self.world.dynamic)
         self.entity_names = tuple(self.possible_agents) + tuple(f"dynamic_{k}" for k in range(m))
         self.entity_kinds = np.array([KIND_ROBOT] * n + [KIND_DYNAMIC] * m, dtype=np.int64)
@@ -538,8 +539,9 @@ class OrcaParallelEnv(ParallelEnv):
         try:
             values = list(map(actions.__getitem__, acting))
             # Only float or int arrays take the fast path; anything else is checked one by one.
+            # Actions of robots that already finished (the last step's agents) are ignored.
             fast = (
-                len(actions) == len(acting)
+                (len(actions) == len(acting) or actions.keys() <= self._possible_set)
                 and set(map(type, values)) == _NDARRAY_ONLY
                 and all(d.kind in "fiu" for d in set(map(_DTYPE, values)))
             )

@@ -164,6 +164,32 @@ def test_real_numbers_of_any_kind_are_fine() -> None:
     env.step({a: kinds[i % len(kinds)] for i, a in enumerate(env.agents)})
 
 
+def test_finished_robots_actions_are_ignored() -> None:
+    """Passing the last step's agents' actions (robots that finished since included, as a
+    policy acting on the last observations does) steps exactly as passing env.agents' only;
+    an unknown agent is still refused."""
+    from orca_env.env.single_agent import orca_on_true_state
+
+    twins = [orca_env.parallel_env("random", num_robots=8) for _ in range(2)]
+    for env in twins:
+        env.reset(seed=0)
+    extra_steps = 0
+    while twins[0].agents:
+        commands = orca_on_true_state(twins[0])
+        everyone = {a: commands[i] for i, a in enumerate(twins[0].possible_agents)}
+        extra_steps += len(twins[0].agents) < len(everyone)
+        twins[0].step(everyone)
+        twins[1].step({a: everyone[a] for a in twins[1].agents})
+        assert np.array_equal(twins[0].world.positions, twins[1].world.positions)
+        assert twins[0].agents == twins[1].agents
+    assert extra_steps > 0
+    env = small()
+    env.reset(seed=0)
+    env.step(zeros(env))
+    with pytest.raises(ValueError, match="unknown agents.*robot_99"):
+        env.step(zeros(env) | {"robot_99": np.zeros(2)})
+
+
 @pytest.mark.parametrize("huge", [1e154, 1e300, 1.7e308])
 def test_huge_actions_move_at_max_speed(huge: float) -> None:
     """[1e300, 0] is max speed along x (it was [0, 0] with an overflow warning)."""
