@@ -62,18 +62,17 @@ def _stop_if_obstacles_broken(
 
 
 @compiled_leaf
-def _solve_one(
-    i: int,
+def _solve_agents(
+    n: int,
+    only_agent: int,
     positions: np.ndarray,
     velocities: np.ndarray,
+    pref_velocities: np.ndarray,
     radius: np.ndarray,
+    max_speed: np.ndarray,
     share: np.ndarray,
-    neighbors: np.ndarray,
-    row: int,
-    num_neighbors: int,
-    pref_x: float,
-    pref_y: float,
-    max_speed: float,
+    nbr_idx: np.ndarray,
+    nbr_count: np.ndarray,
     horizons: np.ndarray,
     points: np.ndarray,
     directions: np.ndarray,
@@ -92,10 +91,11 @@ def _solve_one(
     lines: np.ndarray,
     scratch: np.ndarray,
     line_agents: np.ndarray,
-) -> tuple[float, float, int, int, int]:
-    """Agent i's new velocity from its ``num_neighbors`` agent neighbours ``neighbors[row]``
-    (nearest first), its preferred velocity (``pref_x``, ``pref_y``) and ``max_speed``:
-    ``(vx, vy, num_lines, num_obstacle_lines, num_hard_lines)``.
+    out: np.ndarray,
+) -> tuple[int, int, int]:
+    """Write the new velocity of each of the first ``n`` agents (only ``only_agent`` if >= 0)
+    into ``out``, from agent i's ``nbr_count[i]`` neighbours ``nbr_idx[i]`` (nearest first);
+    returns the last agent's ``(num_lines, num_obstacle_lines, num_hard_lines)``.
 
     Arguments as in :func:`_solve_all`, with its buffers (``tree_stack``, ``tree_sides``: one more
     than the tree's nodes; ``edge_idx``, ``edge_dist``: the edges; ``lines``, ``scratch``:
@@ -104,112 +104,117 @@ def _solve_one(
     ``horizons`` is (1 / time_step, 1 / time_horizon, time_horizon_obst, 1 / time_horizon_obst).
 
     A leaf (no reference counting of its arrays) with at most 30 arguments, hence ``horizons``
-    as one array: measured, a call with 31 or more took about twice as long (0.25 us more per
-    view in :func:`_solve_views`), and numba refuses to inline a function of over 30.
+    as one array: measured, a call with 31 or more took about twice as long.
     """
     n_edges = points.shape[0]
     record = line_agents.shape[0] > 0
     inv_time_step, inv_time_horizon = horizons[0], horizons[1]
     time_horizon_obst, inv_time_horizon_obst = horizons[2], horizons[3]
-    px, py = positions[i, 0], positions[i, 1]
-    vx, vy = velocities[i, 0], velocities[i, 1]
-    num_obst = 0
-    if n_edges > 0:
-        reach = time_horizon_obst * max_speed + radius[i]
-        num_edges = query_obstacle_neighbors(
-            px=px,
-            py=py,
-            range_sq=reach * reach,
-            points=points,
-            next_vertex=next_vertex,
-            tree_vertex=tree_vertex,
-            tree_left=tree_left,
-            tree_right=tree_right,
-            tree_bounds=tree_bounds,
-            stack=tree_stack,
-            sides=tree_sides,
-            nbr_idx=edge_idx,
-            nbr_dist=edge_dist,
-        )
-        num_obst = obstacle_lines(
-            pos_x=px,
-            pos_y=py,
-            vel_x=vx,
-            vel_y=vy,
-            radius=radius[i],
-            inv_time_horizon_obst=inv_time_horizon_obst,
-            neighbors=edge_idx,
-            num_neighbors=num_edges,
-            points=points,
-            directions=directions,
-            next_vertex=next_vertex,
-            prev_vertex=prev_vertex,
-            convex=convex,
-            lines=lines,
-        )
-    num_lines = num_obst
-    num_hard = num_obst
-    # RVO2 order: agents nearest first. Kept hard: non-cooperative ones first (pass 0).
-    for hard_pass in range(2 if hard_noncooperative else 1):
-        for k in range(num_neighbors):
-            j = neighbors[row, k]
-            if hard_noncooperative and (share[j] >= NONCOOPERATIVE_SHARE) != (hard_pass == 0):
-                continue
-            lpx, lpy, ldx, ldy = agent_line(
-                rel_px=positions[j, 0] - px,
-                rel_py=positions[j, 1] - py,
-                rel_vx=vx - velocities[j, 0],
-                rel_vy=vy - velocities[j, 1],
+    num_lines = num_obst = num_hard = 0
+    for i in range(n):
+        if only_agent >= 0 and i != only_agent:
+            continue
+        px, py = positions[i, 0], positions[i, 1]
+        vx, vy = velocities[i, 0], velocities[i, 1]
+        num_obst = 0
+        if n_edges > 0:
+            reach = time_horizon_obst * max_speed[i] + radius[i]
+            num_edges = query_obstacle_neighbors(
+                px=px,
+                py=py,
+                range_sq=reach * reach,
+                points=points,
+                next_vertex=next_vertex,
+                tree_vertex=tree_vertex,
+                tree_left=tree_left,
+                tree_right=tree_right,
+                tree_bounds=tree_bounds,
+                stack=tree_stack,
+                sides=tree_sides,
+                nbr_idx=edge_idx,
+                nbr_dist=edge_dist,
+            )
+            num_obst = obstacle_lines(
+                pos_x=px,
+                pos_y=py,
                 vel_x=vx,
                 vel_y=vy,
-                combined_radius=radius[i] + radius[j],
-                inv_time_horizon=inv_time_horizon,
-                inv_time_step=inv_time_step,
-                share=share[j],
-                tie_sign=1.0 if i < j else -1.0,
+                radius=radius[i],
+                inv_time_horizon_obst=inv_time_horizon_obst,
+                neighbors=edge_idx,
+                num_neighbors=num_edges,
+                points=points,
+                directions=directions,
+                next_vertex=next_vertex,
+                prev_vertex=prev_vertex,
+                convex=convex,
+                lines=lines,
             )
-            lines[num_lines, 0] = lpx
-            lines[num_lines, 1] = lpy
-            lines[num_lines, 2] = ldx
-            lines[num_lines, 3] = ldy
-            num_lines += 1
-            if record:
-                line_agents[num_lines - num_obst - 1] = j
-        if hard_pass == 0 and hard_noncooperative:
-            num_hard = num_lines
-    fail, rx, ry = linear_program2(
-        lines=lines,
-        num_lines=num_lines,
-        radius=max_speed,
-        opt_x=pref_x,
-        opt_y=pref_y,
-        direction_opt=False,
-    )
-    if fail < num_lines:
-        rx, ry = linear_program3(
+        num_lines = num_obst
+        num_hard = num_obst
+        # RVO2 order: agents nearest first. Kept hard: non-cooperative ones first (pass 0).
+        for hard_pass in range(2 if hard_noncooperative else 1):
+            for k in range(nbr_count[i]):
+                j = nbr_idx[i, k]
+                if hard_noncooperative and (share[j] >= NONCOOPERATIVE_SHARE) != (hard_pass == 0):
+                    continue
+                lpx, lpy, ldx, ldy = agent_line(
+                    rel_px=positions[j, 0] - px,
+                    rel_py=positions[j, 1] - py,
+                    rel_vx=vx - velocities[j, 0],
+                    rel_vy=vy - velocities[j, 1],
+                    vel_x=vx,
+                    vel_y=vy,
+                    combined_radius=radius[i] + radius[j],
+                    inv_time_horizon=inv_time_horizon,
+                    inv_time_step=inv_time_step,
+                    share=share[j],
+                    tie_sign=1.0 if i < j else -1.0,
+                )
+                lines[num_lines, 0] = lpx
+                lines[num_lines, 1] = lpy
+                lines[num_lines, 2] = ldx
+                lines[num_lines, 3] = ldy
+                num_lines += 1
+                if record:
+                    line_agents[num_lines - num_obst - 1] = j
+            if hard_pass == 0 and hard_noncooperative:
+                num_hard = num_lines
+        fail, rx, ry = linear_program2(
             lines=lines,
             num_lines=num_lines,
-            num_obstacle_lines=num_hard,
-            begin_line=fail,
-            radius=max_speed,
-            rx=rx,
-            ry=ry,
-            scratch=scratch,
+            radius=max_speed[i],
+            opt_x=pref_velocities[i, 0],
+            opt_y=pref_velocities[i, 1],
+            direction_opt=False,
         )
-        if fail < num_obst:
-            rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
-    # linearProgram3 can leave the disc by ~1e-7 through rounding: put it back.
-    speed_sq = rx * rx + ry * ry
-    if speed_sq > max_speed * max_speed:
-        scale = max_speed / math.sqrt(speed_sq)
-        rx, ry = rx * scale, ry * scale
-    elif speed_sq < TINY_SPEED_SQ:
-        # Squares may have underflowed (see TINY_SPEED_SQ): compare the lengths themselves.
-        speed = math.hypot(rx, ry)
-        if speed > max_speed:
-            scale = max_speed / speed
+        if fail < num_lines:
+            rx, ry = linear_program3(
+                lines=lines,
+                num_lines=num_lines,
+                num_obstacle_lines=num_hard,
+                begin_line=fail,
+                radius=max_speed[i],
+                rx=rx,
+                ry=ry,
+                scratch=scratch,
+            )
+            if fail < num_obst:
+                rx, ry = _stop_if_obstacles_broken(lines, num_obst, rx, ry)
+        # linearProgram3 can leave the disc by ~1e-7 through rounding: put it back.
+        speed_sq = rx * rx + ry * ry
+        if speed_sq > max_speed[i] * max_speed[i]:
+            scale = max_speed[i] / math.sqrt(speed_sq)
             rx, ry = rx * scale, ry * scale
-    return rx, ry, num_lines, num_obst, num_hard
+        elif speed_sq < TINY_SPEED_SQ:
+            # Squares may have underflowed (see TINY_SPEED_SQ): compare the lengths themselves.
+            speed = math.hypot(rx, ry)
+            if speed > max_speed[i]:
+                scale = max_speed[i] / speed
+                rx, ry = rx * scale, ry * scale
+        out[i, 0] = rx
+        out[i, 1] = ry
+    return num_lines, num_obst, num_hard
 
 
 @compiled
@@ -261,43 +266,37 @@ def _solve_all(
     tree_stack, tree_sides, edge_idx, edge_dist, lines, scratch = _buffers(points.shape[0], k_cap)
     line_agents = np.empty(k_cap if only_agent >= 0 else 0, dtype=np.int64)
     horizons = _horizons(time_step, time_horizon, time_horizon_obst)
-    num_lines = num_obst = num_hard = 0
-    for i in range(n):
-        if only_agent >= 0 and i != only_agent:
-            continue
-        rx, ry, num_lines, num_obst, num_hard = _solve_one(
-            i,
-            positions,
-            velocities,
-            radius,
-            share,
-            nbr_idx,
-            i,
-            nbr_count[i],
-            pref_velocities[i, 0],
-            pref_velocities[i, 1],
-            max_speed[i],
-            horizons,
-            points,
-            directions,
-            next_vertex,
-            prev_vertex,
-            convex,
-            tree_vertex,
-            tree_left,
-            tree_right,
-            tree_bounds,
-            hard_noncooperative,
-            tree_stack,
-            tree_sides,
-            edge_idx,
-            edge_dist,
-            lines,
-            scratch,
-            line_agents,
-        )
-        out[i, 0] = rx
-        out[i, 1] = ry
+    num_lines, num_obst, num_hard = _solve_agents(
+        n,
+        only_agent,
+        positions,
+        velocities,
+        pref_velocities,
+        radius,
+        max_speed,
+        share,
+        nbr_idx,
+        nbr_count,
+        horizons,
+        points,
+        directions,
+        next_vertex,
+        prev_vertex,
+        convex,
+        tree_vertex,
+        tree_left,
+        tree_right,
+        tree_bounds,
+        hard_noncooperative,
+        tree_stack,
+        tree_sides,
+        edge_idx,
+        edge_dist,
+        lines,
+        scratch,
+        line_agents,
+        out,
+    )
     if only_agent < 0:
         return lines[:0].copy(), 0, line_agents[:0].copy()
     neighbors = line_agents[: num_lines - num_obst].copy()
@@ -306,7 +305,7 @@ def _solve_all(
 
 @compiled_inline
 def _horizons(time_step: float, time_horizon: float, time_horizon_obst: float) -> np.ndarray:
-    """:func:`_solve_one`'s ``horizons``."""
+    """:func:`_solve_agents`'s ``horizons``."""
     return np.array(
         [1.0 / time_step, 1.0 / time_horizon, time_horizon_obst, 1.0 / time_horizon_obst]
     )
@@ -316,7 +315,7 @@ def _horizons(time_step: float, time_horizon: float, time_horizon_obst: float) -
 def _buffers(
     n_edges: int, k_cap: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_solve_one`'s buffers for ``n_edges`` obstacle edges and ``k_cap`` agent
+    """:func:`_solve_agents`'s buffers for ``n_edges`` obstacle edges and ``k_cap`` agent
     neighbours: ``tree_stack``, ``tree_sides``, ``edge_idx``, ``edge_dist``, ``lines``,
     ``scratch``."""
     m_cap = max(n_edges, 1)
@@ -918,6 +917,11 @@ def _solve_views(
     sorted_positions = np.empty((num_entities, 2), dtype=np.float64)
     k_cap = max(min(max_neighbors, num_entities - 1), 1)
     nbr = np.empty((1, k_cap), dtype=np.int64)
+    nbr_count = np.empty(1, dtype=np.int64)
+    # The view's own agent's rows: the only ones of these _solve_agents reads.
+    own_pref = np.empty((1, 2), dtype=np.float64)
+    own_max_speed = np.empty(1, dtype=np.float64)
+    own_out = np.empty((1, 2), dtype=np.float64)
     no_line_agents = np.empty(0, dtype=np.int64)
     horizons = _horizons(time_step, time_horizon, time_horizon_obst)
     nbr_dist = np.empty(k_cap, dtype=np.float64)
@@ -974,18 +978,21 @@ def _solve_views(
                 nbr[0],
                 nbr_dist,
             )
-        out[a, 0], out[a, 1], _, _, _ = _solve_one(
+        nbr_count[0] = found
+        own_pref[0, 0] = pref_velocities[a, 0]
+        own_pref[0, 1] = pref_velocities[a, 1]
+        own_max_speed[0] = max_speed[a]
+        _solve_agents(
+            1,
             0,
             sub_positions,
             sub_velocities,
+            own_pref,
             sub_radius,
+            own_max_speed,
             sub_share,
             nbr,
-            0,
-            found,
-            pref_velocities[a, 0],
-            pref_velocities[a, 1],
-            max_speed[a],
+            nbr_count,
             horizons,
             points,
             directions,
@@ -1004,7 +1011,10 @@ def _solve_views(
             lines,
             scratch,
             no_line_agents,
+            own_out,
         )
+        out[a, 0] = own_out[0, 0]
+        out[a, 1] = own_out[0, 1]
 
 
 def solve_views(
