@@ -255,6 +255,44 @@ def nearest_agents(
     return found
 
 
+@compiled_inline
+def nearest_agents_unless_tied(
+    i: int,
+    positions: np.ndarray,
+    n: int,
+    neighbor_dist: float,
+    max_neighbors: int,
+    nbr: np.ndarray,
+    dist: np.ndarray,
+) -> int:
+    """Agent i's neighbours among the first ``n`` rows of ``positions`` by a scan of all of
+    them, as :func:`nearest_agents` finds them, or -1 where the scan cannot tell.
+
+    :func:`nearest_agents` returns the ``max_neighbors`` nearest with squared distance below
+    ``neighbor_dist**2``, nearest first, equal distances in its grid's scan order. Without
+    equal distances among the ``max_neighbors + 1`` nearest that order never matters, and the
+    count k and ``nbr[:k]`` (``dist[:k]``) are its answer; with one, -1 (the caller falls back
+    to the grid). ``nbr`` and ``dist`` need ``max_neighbors + 1`` entries. For small n (a
+    robot's view), where building the grid costs more than the scan.
+    """
+    cap = max_neighbors + 1
+    range_sq = neighbor_dist * neighbor_dist
+    px, py = positions[i, 0], positions[i, 1]
+    found = 0
+    for j in range(n):
+        if j == i:
+            continue
+        dx = px - positions[j, 0]
+        dy = py - positions[j, 1]
+        d = dx * dx + dy * dy
+        if d < range_sq and (found < cap or d < dist[found - 1]):
+            found = _insert_sorted(nbr, dist, found, cap, j, d)
+    for k in range(found - 1):
+        if dist[k] == dist[k + 1]:
+            return -1
+    return min(found, max_neighbors)
+
+
 @compiled
 def agent_neighbors(
     positions: np.ndarray, neighbor_dist: float, max_neighbors: int, only_agent: int = -1

@@ -32,6 +32,7 @@ from orca_env.core.neighbors import (
     grid_cell_capacity,
     grid_shape,
     nearest_agents,
+    nearest_agents_unless_tied,
     query_obstacle_neighbors,
 )
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
@@ -916,7 +917,7 @@ def _solve_views(
     order = np.empty(num_entities, dtype=np.int64)
     sorted_positions = np.empty((num_entities, 2), dtype=np.float64)
     k_cap = max(min(max_neighbors, num_entities - 1), 1)
-    nbr = np.empty((1, k_cap), dtype=np.int64)
+    nbr = np.empty((1, k_cap + 1), dtype=np.int64)  # one more: nearest_agents_unless_tied
     nbr_count = np.empty(1, dtype=np.int64)
     # The view's own agent's rows: the only ones of these _solve_agents reads.
     own_pref = np.empty((1, 2), dtype=np.float64)
@@ -924,7 +925,7 @@ def _solve_views(
     own_out = np.empty((1, 2), dtype=np.float64)
     no_line_agents = np.empty(0, dtype=np.int64)
     horizons = _horizons(time_step, time_horizon, time_horizon_obst)
-    nbr_dist = np.empty(k_cap, dtype=np.float64)
+    nbr_dist = np.empty(k_cap + 1, dtype=np.float64)
     tree_stack, tree_sides, edge_idx, edge_dist, lines, scratch = _buffers(points.shape[0], k_cap)
     for a in range(agents.shape[0]):
         own = agents[a]
@@ -942,10 +943,15 @@ def _solve_views(
             sub_velocities[t, 1] = velocities[a, e, 1]
             sub_radius[t] = radius[a, e]
             sub_share[t] = share[a, e]
-        # agent_neighbors(sub_positions[:k], ..., only_agent=0), on the buffers.
+        # agent_neighbors(sub_positions[:k], ..., only_agent=0): a scan of the view, or its
+        # grid (on the buffers) where two neighbours are equally far.
         view_neighbors = min(max_neighbors, k - 1)  # _neighbor_cap
         found = 0
         if view_neighbors > 0 and neighbor_dist > 0.0:
+            found = nearest_agents_unless_tied(
+                0, sub_positions, k, neighbor_dist, view_neighbors, nbr[0], nbr_dist
+            )
+        if found < 0:
             x0, y0, cell, nx, ny = grid_shape(sub_positions, k, neighbor_dist)
             fill_grid(
                 sub_positions,
