@@ -186,7 +186,7 @@ def test_finished_robots_actions_are_ignored() -> None:
     env = small()
     env.reset(seed=0)
     env.step(zeros(env))
-    with pytest.raises(ValueError, match="unknown agents.*robot_99"):
+    with pytest.raises(ValueError, match=r"unknown agents.*robot_99"):
         env.step(zeros(env) | {"robot_99": np.zeros(2)})
 
 
