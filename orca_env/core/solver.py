@@ -899,9 +899,10 @@ def _solve_views(
 ) -> None:
     """Write each view's own new velocity into ``out`` (A, 2); see :func:`solve_views`.
 
-    View ``a`` is gathered into contiguous arrays (its agent first, then the visible entities in
-    index order) and solved by :func:`_solve_all` for its first agent only, as
-    :func:`solve_agent` solves it.
+    View ``a`` is gathered into buffers shared by all views (its agent first, then the visible
+    entities in index order), its agent's neighbours found as :func:`agent_neighbors` finds
+    them, and solved by :func:`_solve_agents` for that agent only: what :func:`solve_agent`
+    gives for agent 0 of the gathered inputs.
     """
     num_entities = visible.shape[1]
     # One set of buffers for every view (sized for a view of all E entities): a view is a
