@@ -22,13 +22,17 @@ import numpy as np
 from orca_env.core._jit import compiled, compiled_inline, compiled_leaf
 
 
-@compiled_inline
-def grid_shape(
-    positions: np.ndarray, n: int, neighbor_dist: float
-) -> tuple[float, float, float, int, int]:
-    """``(x0, y0, cell, nx, ny)`` of the grid of :func:`build_agent_grid` over the first ``n``
-    rows of ``positions``: nx x ny square cells of side ``cell`` (m) from (x0, y0), about two
-    agents a cell, at most ``grid_cell_capacity(n)`` cells."""
+@compiled
+def build_agent_grid(
+    positions: np.ndarray, neighbor_dist: float
+) -> tuple[float, float, float, int, int, np.ndarray, np.ndarray, np.ndarray]:
+    """Bin agents into square cells of about two agents each.
+
+    Returns ``(x0, y0, cell, nx, ny, cell_start, order, sorted_positions)``: agents of cell
+    ``c = gy * nx + gx`` are ``order[cell_start[c]:cell_start[c + 1]]``, and their positions are
+    contiguous in ``sorted_positions`` at the same slots.
+    """
+    n = positions.shape[0]
     x_min, y_min, x_max, y_max = math.inf, math.inf, -math.inf, -math.inf
     for i in range(n):
         x_min = min(x_min, positions[i, 0])
@@ -44,85 +48,32 @@ def grid_shape(
         cell = min(max(cell, neighbor_dist / 16.0), neighbor_dist)
     if not cell > 0.0:
         cell = 1.0
-    max_cells = grid_cell_capacity(n)
+    max_cells = 16 * n + 64
     # Counted in floats: a tiny neighbor_dist over a wide area would overflow int64.
     while (width / cell + 1.0) * (height / cell + 1.0) > max_cells:
         cell *= 1.5
-    return x_min, y_min, cell, int(width / cell) + 1, int(height / cell) + 1
-
-
-@compiled_inline
-def grid_cell_capacity(n: int) -> int:
-    """The most cells :func:`grid_shape` gives n agents."""
-    return 16 * n + 64
-
-
-@compiled_inline
-def fill_grid(
-    positions: np.ndarray,
-    n: int,
-    x0: float,
-    y0: float,
-    cell: float,
-    nx: int,
-    ny: int,
-    cell_of: np.ndarray,
-    cell_start: np.ndarray,
-    fill: np.ndarray,
-    order: np.ndarray,
-    sorted_positions: np.ndarray,
-) -> None:
-    """Bin the first ``n`` agents into the grid ``(x0, y0, cell, nx, ny)`` (see
-    :func:`build_agent_grid`), in buffers of at least n entries (``cell_of``, ``order``,
-    ``sorted_positions``) and nx * ny + 1 (``cell_start``; ``fill`` one fewer)."""
-    cell_start[: nx * ny + 1] = 0
+    nx = int(width / cell) + 1
+    ny = int(height / cell) + 1
+    cell_of = np.empty(n, dtype=np.int64)
+    cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
     for i in range(n):
-        gx = min(int((positions[i, 0] - x0) / cell), nx - 1)
-        gy = min(int((positions[i, 1] - y0) / cell), ny - 1)
+        gx = min(int((positions[i, 0] - x_min) / cell), nx - 1)
+        gy = min(int((positions[i, 1] - y_min) / cell), ny - 1)
         c = gy * nx + gx
         cell_of[i] = c
         cell_start[c + 1] += 1
     for c in range(nx * ny):
         cell_start[c + 1] += cell_start[c]
-        fill[c] = cell_start[c]
+    fill = cell_start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    sorted_positions = np.empty((n, 2), dtype=np.float64)
     for i in range(n):
         c = cell_of[i]
         order[fill[c]] = i
         sorted_positions[fill[c], 0] = positions[i, 0]
         sorted_positions[fill[c], 1] = positions[i, 1]
         fill[c] += 1
-
-
-@compiled
-def build_agent_grid(
-    positions: np.ndarray, neighbor_dist: float
-) -> tuple[float, float, float, int, int, np.ndarray, np.ndarray, np.ndarray]:
-    """Bin agents into square cells of about two agents each.
-
-    Returns ``(x0, y0, cell, nx, ny, cell_start, order, sorted_positions)``: agents of cell
-    ``c = gy * nx + gx`` are ``order[cell_start[c]:cell_start[c + 1]]``, and their positions are
-    contiguous in ``sorted_positions`` at the same slots.
-    """
-    n = positions.shape[0]
-    x0, y0, cell, nx, ny = grid_shape(positions, n, neighbor_dist)
-    cell_start = np.empty(nx * ny + 1, dtype=np.int64)
-    order = np.empty(n, dtype=np.int64)
-    sorted_positions = np.empty((n, 2), dtype=np.float64)
-    fill_grid(
-        positions,
-        n,
-        x0,
-        y0,
-        cell,
-        nx,
-        ny,
-        np.empty(n, dtype=np.int64),
-        cell_start,
-        np.empty(nx * ny, dtype=np.int64),
-        order,
-        sorted_positions,
-    )
-    return x0, y0, cell, nx, ny, cell_start, order, sorted_positions
+    return x_min, y_min, cell, nx, ny, cell_start, order, sorted_positions
 
 
 @compiled_inline
@@ -191,71 +142,6 @@ def ring_reach(
 
 
 @compiled_inline
-def nearest_agents(
-    i: int,
-    neighbor_dist: float,
-    max_neighbors: int,
-    x0: float,
-    y0: float,
-    cell: float,
-    nx: int,
-    ny: int,
-    cell_start: np.ndarray,
-    order: np.ndarray,
-    sorted_positions: np.ndarray,
-    px: float,
-    py: float,
-    nbr: np.ndarray,
-    dist: np.ndarray,
-) -> int:
-    """Agent i's neighbours at (px, py) in the grid of :func:`build_agent_grid`: their count k,
-    ``nbr[:k]`` nearest first (``dist[:k]`` their squared distances; both at least
-    ``max_neighbors`` >= 1 long).
-
-    Scans square rings of grid cells around the agent's cell until everything outside the
-    scanned square is at least the current search radius away.
-    """
-    cx = min(max(int((px - x0) / cell), 0), nx - 1)
-    cy = min(max(int((py - y0) / cell), 0), ny - 1)
-    range_sq = neighbor_dist * neighbor_dist
-    found = 0
-    r = 0
-    while True:
-        # ring_cells' cells, enumerated in place: its buffer would cost the solver at
-        # small N about 1 us a call (8 % at 12 agents).
-        for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
-            full_row = gy == cy - r or gy == cy + r
-            gx_lo = max(cx - r, 0)
-            n_cols = min(cx + r, nx - 1) - gx_lo + 1 if full_row else 2
-            for t in range(n_cols):
-                if full_row:
-                    gx = gx_lo + t
-                else:
-                    gx = cx - r if t == 0 else cx + r
-                    if gx < 0 or gx >= nx:
-                        continue
-                c = gy * nx + gx
-                for s in range(cell_start[c], cell_start[c + 1]):
-                    j = order[s]
-                    if j == i:
-                        continue
-                    dx = px - sorted_positions[s, 0]
-                    dy = py - sorted_positions[s, 1]
-                    d = dx * dx + dy * dy
-                    if d < range_sq:
-                        found = _insert_sorted(nbr, dist, found, max_neighbors, j, d)
-                        if found == max_neighbors:
-                            range_sq = dist[found - 1]
-        if rings_cover_grid(cx, cy, r, nx, ny):
-            break
-        reach = ring_reach(px, py, x0, y0, cell, cx, cy, r)
-        if reach > 0.0 and reach * reach >= range_sq:
-            break
-        r += 1
-    return found
-
-
-@compiled_inline
 def nearest_agents_unless_tied(
     i: int,
     positions: np.ndarray,
@@ -266,9 +152,9 @@ def nearest_agents_unless_tied(
     dist: np.ndarray,
 ) -> int:
     """Agent i's neighbours among the first ``n`` rows of ``positions`` by a scan of all of
-    them, as :func:`nearest_agents` finds them, or -1 where the scan cannot tell.
+    them, as :func:`agent_neighbors` finds them, or -1 where the scan cannot tell.
 
-    :func:`nearest_agents` returns the ``max_neighbors`` nearest with squared distance below
+    :func:`agent_neighbors` returns the ``max_neighbors`` nearest with squared distance below
     ``neighbor_dist**2``, nearest first, equal distances in its grid's scan order. Without
     equal distances among the ``max_neighbors + 1`` nearest that order never matters, and the
     count k and ``nbr[:k]`` (``dist[:k]``) are its answer; with one, -1 (the caller falls back
@@ -299,9 +185,11 @@ def agent_neighbors(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every agent's neighbours: ``(idx, count)``, ``idx[i, :count[i]]`` nearest first.
 
-    With ``only_agent >= 0`` only that agent's row is searched (the others stay empty). Each
-    agent's search is :func:`nearest_agents` (inlined: in numba a call per agent or per cell
-    that passes arrays costs more than the search itself).
+    With ``only_agent >= 0`` only that agent's row is searched (the others stay empty).
+
+    Scans square rings of grid cells around each agent's cell until everything outside the
+    scanned square is at least the current search radius away. Written as one flat loop: in numba
+    a call per agent or per cell that passes arrays costs more than the search itself.
     """
     n = positions.shape[0]
     k_cap = max(max_neighbors, 1)
@@ -317,23 +205,44 @@ def agent_neighbors(
     for i in range(n):
         if only_agent >= 0 and i != only_agent:
             continue
-        found = nearest_agents(
-            i,
-            neighbor_dist,
-            max_neighbors,
-            x0,
-            y0,
-            cell,
-            nx,
-            ny,
-            cell_start,
-            order,
-            sorted_positions,
-            positions[i, 0],
-            positions[i, 1],
-            nbr,
-            dist,
-        )
+        px, py = positions[i, 0], positions[i, 1]
+        cx = min(max(int((px - x0) / cell), 0), nx - 1)
+        cy = min(max(int((py - y0) / cell), 0), ny - 1)
+        range_sq = neighbor_dist * neighbor_dist
+        found = 0
+        r = 0
+        while True:
+            # ring_cells' cells, enumerated in place: its buffer would cost the solver at
+            # small N about 1 us a call (8 % at 12 agents).
+            for gy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+                full_row = gy == cy - r or gy == cy + r
+                gx_lo = max(cx - r, 0)
+                n_cols = min(cx + r, nx - 1) - gx_lo + 1 if full_row else 2
+                for t in range(n_cols):
+                    if full_row:
+                        gx = gx_lo + t
+                    else:
+                        gx = cx - r if t == 0 else cx + r
+                        if gx < 0 or gx >= nx:
+                            continue
+                    c = gy * nx + gx
+                    for s in range(cell_start[c], cell_start[c + 1]):
+                        j = order[s]
+                        if j == i:
+                            continue
+                        dx = px - sorted_positions[s, 0]
+                        dy = py - sorted_positions[s, 1]
+                        d = dx * dx + dy * dy
+                        if d < range_sq:
+                            found = _insert_sorted(nbr, dist, found, max_neighbors, j, d)
+                            if found == max_neighbors:
+                                range_sq = dist[found - 1]
+            if rings_cover_grid(cx, cy, r, nx, ny):
+                break
+            reach = ring_reach(px, py, x0, y0, cell, cx, cy, r)
+            if reach > 0.0 and reach * reach >= range_sq:
+                break
+            r += 1
         count[i] = found
         for k in range(found):
             idx[i, k] = nbr[k]

@@ -28,10 +28,6 @@ from orca_env.core.constants import (
 from orca_env.core.linear_programs import linear_program2, linear_program3
 from orca_env.core.neighbors import (
     agent_neighbors,
-    fill_grid,
-    grid_cell_capacity,
-    grid_shape,
-    nearest_agents,
     nearest_agents_unless_tied,
     query_obstacle_neighbors,
 )
@@ -912,11 +908,6 @@ def _solve_views(
     sub_velocities = np.empty((num_entities, 2), dtype=np.float64)
     sub_radius = np.empty(num_entities, dtype=np.float64)
     sub_share = np.empty(num_entities, dtype=np.float64)
-    cell_of = np.empty(num_entities, dtype=np.int64)
-    cell_start = np.empty(grid_cell_capacity(num_entities) + 1, dtype=np.int64)
-    fill = np.empty(grid_cell_capacity(num_entities), dtype=np.int64)
-    order = np.empty(num_entities, dtype=np.int64)
-    sorted_positions = np.empty((num_entities, 2), dtype=np.float64)
     k_cap = max(min(max_neighbors, num_entities - 1), 1)
     nbr = np.empty((1, k_cap + 1), dtype=np.int64)  # one more: nearest_agents_unless_tied
     nbr_count = np.empty(1, dtype=np.int64)
@@ -944,8 +935,8 @@ def _solve_views(
             sub_velocities[t, 1] = velocities[a, e, 1]
             sub_radius[t] = radius[a, e]
             sub_share[t] = share[a, e]
-        # agent_neighbors(sub_positions[:k], ..., only_agent=0): a scan of the view, or its
-        # grid (on the buffers) where two neighbours are equally far.
+        # agent_neighbors(sub_positions[:k], ..., only_agent=0): a scan of the view, or the
+        # grid itself where two neighbours are equally far (its scan order decides them).
         view_neighbors = min(max_neighbors, k - 1)  # _neighbor_cap
         found = 0
         if view_neighbors > 0 and neighbor_dist > 0.0:
@@ -953,38 +944,11 @@ def _solve_views(
                 0, sub_positions, k, neighbor_dist, view_neighbors, nbr[0], nbr_dist
             )
         if found < 0:
-            x0, y0, cell, nx, ny = grid_shape(sub_positions, k, neighbor_dist)
-            fill_grid(
-                sub_positions,
-                k,
-                x0,
-                y0,
-                cell,
-                nx,
-                ny,
-                cell_of,
-                cell_start,
-                fill,
-                order,
-                sorted_positions,
+            grid_idx, grid_count = agent_neighbors(
+                sub_positions[:k], neighbor_dist, view_neighbors, 0
             )
-            found = nearest_agents(
-                0,
-                neighbor_dist,
-                view_neighbors,
-                x0,
-                y0,
-                cell,
-                nx,
-                ny,
-                cell_start,
-                order,
-                sorted_positions,
-                sub_positions[0, 0],
-                sub_positions[0, 1],
-                nbr[0],
-                nbr_dist,
-            )
+            found = grid_count[0]
+            nbr[0, :found] = grid_idx[0, :found]
         nbr_count[0] = found
         own_pref[0, 0] = pref_velocities[a, 0]
         own_pref[0, 1] = pref_velocities[a, 1]
