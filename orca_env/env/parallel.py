@@ -561,7 +561,7 @@ class OrcaParallelEnv(ParallelEnv):
             return commands
         commands = np.zeros((n, 2))
         # Slow path: find what is wrong, or accept actions of robots that already finished.
-        unknown = set(actions) - set(self.possible_agents)
+        unknown = set(actions) - self._possible_set
         if unknown:
             raise ValueError(f"actions for unknown agents: {sorted(unknown)}")
         missing = [a for a in acting if a not in actions]

@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 import orca_env
 from orca_env.env.parallel import OPTIONS, OrcaParallelEnv
-from orca_env.env.single_agent import SingleAgentOrcaEnv
+from orca_env.env.single_agent import SingleAgentOrcaEnv, orca_on_true_state
 
 
 def zeros(env: OrcaParallelEnv) -> dict[str, np.ndarray]:
@@ -168,8 +168,6 @@ def test_finished_robots_actions_are_ignored() -> None:
     """Passing the last step's agents' actions (robots that finished since included, as a
     policy acting on the last observations does) steps exactly as passing env.agents' only;
     an unknown agent is still refused."""
-    from orca_env.env.single_agent import orca_on_true_state
-
     twins = [orca_env.parallel_env("random", num_robots=8) for _ in range(2)]
     for env in twins:
         env.reset(seed=0)
