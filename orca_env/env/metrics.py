@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core._jit import compiled_leaf
 from orca_env.scenes.spec import TaskSpec
 from orca_env.scenes.tasks import TaskState
 from orca_env.world.collisions import CONTACT_KINDS, DEEP_CONTACT_DEPTH, ContactCounts
@@ -263,13 +264,22 @@ class EpisodeAccumulator:
         """Add one step: its contact events and depths, the (N,) clearances after it (m), the
         (N,) distances moved (m) and which robots were on their task during it."""
         events, deep = contacts.event_table()
-        self._events += events
-        self._deep_events += deep
-        # max(0, -gap) first, as ContactCounts.penetration does (0.0, never -0.0, when touching)
-        np.maximum(self._penetration, np.maximum(0.0, -contacts.gaps), out=self._penetration)
-        self.path_length += moved * on_task
-        np.minimum(self.min_clearance, clearance, out=self.min_clearance)
-        self.danger_time += self.time_step * (clearance < DANGER_DISTANCE)
+        _accumulate_step(
+            events,
+            deep,
+            contacts.gaps,
+            clearance,
+            moved,
+            on_task,
+            float(self.time_step),
+            DANGER_DISTANCE,
+            self._events,
+            self._deep_events,
+            self._penetration,
+            self.path_length,
+            self.min_clearance,
+            self.danger_time,
+        )
 
     def episode_metrics(
         self, task_state: TaskState, time: float, optimal_path_length: NDArray[np.float64]
@@ -295,6 +305,43 @@ class EpisodeAccumulator:
             "min_clearance": float(self.min_clearance.min()),
             "danger_time": self.danger_time.tolist(),
         }
+
+
+@compiled_leaf
+def _accumulate_step(
+    events: np.ndarray,
+    deep: np.ndarray,
+    gaps: np.ndarray,
+    clearance: np.ndarray,
+    moved: np.ndarray,
+    on_task: np.ndarray,
+    time_step: float,
+    danger_distance: float,
+    event_sums: np.ndarray,
+    deep_sums: np.ndarray,
+    penetration: np.ndarray,
+    path_length: np.ndarray,
+    min_clearance: np.ndarray,
+    danger_time: np.ndarray,
+) -> None:
+    """One step into the sums, in place: (R, 3) event and deep-event counts added, (R, 3)
+    deepest overlaps max(0, -gap) kept (0.0, never -0.0, when touching), the (R,) distance
+    moved added where on task, the smallest (R,) clearance kept, ``time_step`` s added where
+    the clearance is below ``danger_distance`` m. One pass instead of seven numpy operations
+    (a step of 12 robots costs microseconds); each value is the one numpy's would give."""
+    for i in range(events.shape[0]):
+        for c in range(events.shape[1]):
+            event_sums[i, c] += events[i, c]
+            deep_sums[i, c] += deep[i, c]
+            depth = -gaps[i, c]
+            if not depth > 0.0:
+                depth = 0.0
+            if depth > penetration[i, c]:
+                penetration[i, c] = depth
+        path_length[i] += moved[i] * (1.0 if on_task[i] else 0.0)
+        if clearance[i] < min_clearance[i]:
+            min_clearance[i] = clearance[i]
+        danger_time[i] += time_step * (1.0 if clearance[i] < danger_distance else 0.0)
 
 
 def optimal_path_lengths(

@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core._jit import compiled_leaf
 from orca_env.core.proximity import (
     fill_neighbor_observations,
     fill_neighbor_observations_sparse,
@@ -255,11 +256,7 @@ def build_observations(
     else:
         own = measured[np.arange(n), own_slots(entities)]
     out = np.zeros((n, observation_size(k_nearest, k_static, h)))
-    out[:, 0:2] = targets - own
-    out[:, 2:4] = prefs
-    out[:, 4 : 4 + 2 * h] = history.reshape(n, -1)
-    out[:, 4 + 2 * h] = max_speed
-    out[:, 5 + 2 * h] = radii[:n]
+    _fill_own_fields(targets, own, prefs, history, max_speed, radii, out)
     entity_offset = 6 + 2 * h
     if entities is not None:
         assert previous_entities is not None
@@ -295,6 +292,32 @@ def build_observations(
         out,
     )
     return out.astype(np.float32)
+
+
+@compiled_leaf
+def _fill_own_fields(
+    targets: np.ndarray,
+    own: np.ndarray,
+    prefs: np.ndarray,
+    history: np.ndarray,
+    max_speed: np.ndarray,
+    radii: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The own fields of the (N, D) observations ``out`` (the layout's first 6 + 2H columns):
+    target minus own position, preferred velocity, the (N, H, 2) ``history``, max speed and
+    radius (the first N of the (E,) ``radii``)."""
+    h = history.shape[1]
+    for i in range(out.shape[0]):
+        out[i, 0] = targets[i, 0] - own[i, 0]
+        out[i, 1] = targets[i, 1] - own[i, 1]
+        out[i, 2] = prefs[i, 0]
+        out[i, 3] = prefs[i, 1]
+        for k in range(h):
+            out[i, 4 + 2 * k] = history[i, k, 0]
+            out[i, 5 + 2 * k] = history[i, k, 1]
+        out[i, 4 + 2 * h] = max_speed[i]
+        out[i, 5 + 2 * h] = radii[i]
 
 
 def own_slots(entities: NDArray[np.int64]) -> NDArray[np.int64]:

@@ -50,11 +50,40 @@ class StepOutcome(NamedTuple):
 
 def step_rewards(outcome: StepOutcome) -> NDArray[np.float64]:
     """(N,) reward of every robot for the step that had ``outcome`` (module docstring)."""
-    reward = REWARD_PROGRESS * outcome.progress - PENALTY_TIME
-    for kind, penalty in PENALTY_COLLISION.items():
-        reward -= penalty * outcome.contacts[kind]
-    reward += REWARD_DONE * outcome.finished
+    reward = np.empty(outcome.progress.shape[0])
+    _fill_rewards(
+        outcome.progress,
+        tuple(outcome.contacts[kind] for kind in PENALTY_COLLISION),
+        tuple(map(float, PENALTY_COLLISION.values())),
+        outcome.finished,
+        REWARD_PROGRESS,
+        PENALTY_TIME,
+        REWARD_DONE,
+        reward,
+    )
     return reward
+
+
+@compiled_leaf
+def _fill_rewards(
+    progress: np.ndarray,
+    contacts: tuple[np.ndarray, ...],
+    penalties: tuple[float, ...],
+    finished: np.ndarray,
+    reward_progress: float,
+    penalty_time: float,
+    reward_done: float,
+    reward: np.ndarray,
+) -> None:
+    """Into ``reward`` (N,): the module docstring's sum, term by term in its order (progress
+    and time, each kind's contact events times its penalty, completion): one pass with numpy's
+    operations and order, so its values bit for bit."""
+    for i in range(progress.shape[0]):
+        r = reward_progress * progress[i] - penalty_time
+        for k in range(len(contacts)):
+            r -= penalties[k] * contacts[k][i]
+        r += reward_done * (1.0 if finished[i] else 0.0)
+        reward[i] = r
 
 
 @compiled_leaf

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -58,6 +59,17 @@ def _done_phase(task: TaskSpec) -> int:
     return DONE
 
 
+_ArraysEntry = tuple[
+    TaskSpec, Any, Any, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+]
+_ARRAYS_CACHE: dict[tuple[int, int, int], _ArraysEntry] = {}
+"""The last :func:`_arrays` results by the identity of their arguments (kept alive by the entry,
+so an id is not reused while cached): a step asks for the same ones four times. A task's
+waypoints that needed a copy (another dtype, or tiled for several copies) are read once per
+entry: the task's arrays are not to be changed in place."""
+_ARRAYS_CACHE_SIZE = 32
+
+
 def _arrays(
     task: TaskSpec, starts: NDArray[np.float64], goals: NDArray[np.float64] | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -65,6 +77,20 @@ def _arrays(
 
     ``starts`` may stack several copies of the scene's robots (E * N rows, the batched env):
     the task's per-robot waypoints then repeat for every copy."""
+    key = (id(task), id(starts), id(goals))
+    entry = _ARRAYS_CACHE.get(key)
+    if entry is not None and entry[0] is task and entry[1] is starts and entry[2] is goals:
+        return entry[3]
+    arrays = _make_arrays(task, starts, goals)
+    if len(_ARRAYS_CACHE) >= _ARRAYS_CACHE_SIZE:
+        _ARRAYS_CACHE.clear()
+    _ARRAYS_CACHE[key] = (task, starts, goals, arrays)
+    return arrays
+
+
+def _make_arrays(
+    task: TaskSpec, starts: NDArray[np.float64], goals: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     n = starts.shape[0]
     g = starts if goals is None else np.asarray(goals, dtype=np.float64)
     wp = task.waypoints
@@ -207,8 +233,18 @@ def _advance(
     tolerance: float,
     done_phase: int,
     max_sweep: float,
+    was_done: np.ndarray,
+    done: np.ndarray,
+    finished: np.ndarray,
+    done_time: np.ndarray,
+    time: float,
+    times: np.ndarray,
 ) -> None:
+    """Phases, swept angles and last angles in place; then into ``done`` and ``finished`` (N,)
+    who is done and who finished in this step (done now, not in ``was_done``), and their
+    ``done_time``: each robot's ``times[i]`` where ``times`` has N rows, else ``time``."""
     tol_sq = tolerance * tolerance
+    per_robot = times.shape[0] > 0
     for i in range(positions.shape[0]):
         px, py = positions[i, 0], positions[i, 1]
         if kind == 0:
@@ -236,6 +272,11 @@ def _advance(
             wx, wy = waypoints[i, w, 0] - px, waypoints[i, w, 1] - py
             if wx * wx + wy * wy <= tol_sq:
                 phase[i] += 1
+    for i in range(positions.shape[0]):
+        done[i] = phase[i] >= done_phase
+        finished[i] = done[i] and not was_done[i]
+        if finished[i]:
+            done_time[i] = times[i] if per_robot else time
 
 
 def orbit_sweep_per_step(task: TaskSpec, time_step: float) -> float:
@@ -262,10 +303,12 @@ def advance(
     done as the task asks, and circling faster, or inside the ring, does not end it sooner.
     Without it the angle counts as swept (no pace).
     """
-    before = state.done.copy()
     center, g, waypoints = _arrays(task, starts, goals)
     done_phase = _done_phase(task)
     max_sweep = math.inf if time_step is None else orbit_sweep_per_step(task, time_step)
+    n = state.phase.shape[0]
+    done, finished = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+    per_robot = isinstance(time, np.ndarray)
     _advance(
         _KIND_CODE[task.kind],
         state.phase,
@@ -281,8 +324,16 @@ def advance(
         float(task.goal_tolerance),
         done_phase,
         max_sweep,
+        state.done,
+        done,
+        finished,
+        state.done_time,
+        0.0 if per_robot else float(time),
+        np.ascontiguousarray(time, float) if per_robot else _NO_ROWS,
     )
-    state.done = state.phase >= done_phase
-    finished = state.done & ~before
-    state.done_time[finished] = time[finished] if isinstance(time, np.ndarray) else time
+    state.done = done
     return finished
+
+
+_NO_ROWS = np.zeros(0)
+"""The ``times`` of :func:`_advance` when every robot has the same clock."""

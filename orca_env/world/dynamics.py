@@ -83,6 +83,65 @@ def holonomic(commands: NDArray[np.float64], max_speed: NDArray | float) -> NDAr
     return clip_to_disc(commands, max_speed)
 
 
+def holonomic_step(
+    commands: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    done: NDArray[np.bool_],
+    positions: NDArray[np.float64],
+    dt: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+    """A holonomic world step's first half in one pass: (N, 2) commands clipped to the
+    (N,) ``max_speed`` and zeroed where ``done``, the velocities :func:`holonomic` makes of
+    them, and the positions after ``dt`` s (``positions + velocities * dt``): the values of
+    those numpy operations, bit for bit. None when the inputs are not (N, 2) float64 arrays
+    or a component exceeds 1e150: the caller then takes the general path."""
+    n = positions.shape[0]
+    if not (
+        type(commands) is np.ndarray
+        and commands.dtype == np.float64
+        and commands.shape == (n, 2)
+        and max_speed.shape == (n,)
+    ):
+        return None
+    clipped, velocities, moved = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+    if not _holonomic_rows(commands, max_speed, done, positions, dt, clipped, velocities, moved):
+        return None
+    return clipped, velocities, moved
+
+
+@compiled_leaf
+def _holonomic_rows(
+    commands: np.ndarray,
+    max_speed: np.ndarray,
+    done: np.ndarray,
+    positions: np.ndarray,
+    dt: float,
+    clipped: np.ndarray,
+    velocities: np.ndarray,
+    moved: np.ndarray,
+) -> bool:
+    """:func:`holonomic_step` into its three (N, 2) outputs; False (outputs unfinished) when a
+    component exceeds 1e150. Each clip is :func:`_clip_rows`' formula."""
+    n = commands.shape[0]
+    for i in range(n):
+        if abs(commands[i, 0]) > 1e150 or abs(commands[i, 1]) > 1e150:
+            return False
+    for i in range(n):
+        limit = max_speed[i]
+        x, y = commands[i, 0], commands[i, 1]
+        scale = min(1.0, limit / max(math.sqrt(x * x + y * y), 1e-300))
+        x, y = x * scale, y * scale
+        if done[i]:
+            x, y = 0.0, 0.0
+        clipped[i, 0], clipped[i, 1] = x, y
+        scale = min(1.0, limit / max(math.sqrt(x * x + y * y), 1e-300))
+        x, y = x * scale, y * scale
+        velocities[i, 0], velocities[i, 1] = x, y
+        moved[i, 0] = positions[i, 0] + x * dt
+        moved[i, 1] = positions[i, 1] + y * dt
+    return True
+
+
 def holonomic_accel(
     commands: NDArray[np.float64],
     velocities: NDArray[np.float64],

@@ -184,6 +184,11 @@ class World:
         scene = self.scene
         dt = scene.time_step
         done = self.task_state.done
+        if scene.dynamics == "holonomic" and scene.finished_robots != "rvo2":
+            fused = dyn.holonomic_step(commands, self.max_speed, done, self.positions, dt)
+            if fused is not None:
+                self.commands, self.velocities, moved = fused
+                return self._finish_step(moved, rng)
         commands = dyn.clip_to_disc(commands, self.max_speed)
         any_done = bool(done.any())
         if any_done:
@@ -203,9 +208,16 @@ class World:
             vel, self.headings = dyn.unicycle(
                 commands, self.headings, self.max_speed, scene.max_angular_speed, dt
             )
-        robots_before = self.positions
         self.velocities = vel
-        self.positions = self.positions + vel * dt
+        return self._finish_step(self.positions + vel * dt, rng)
+
+    def _finish_step(self, moved: NDArray[np.float64], rng: np.random.Generator) -> StepResult:
+        """The step's second half, once the robots' commands and velocities are set: robots
+        to ``moved`` (N, 2), the dynamic obstacles stepped, contacts and the task updated."""
+        scene = self.scene
+        dt = scene.time_step
+        robots_before = self.positions
+        self.positions = moved
         self.dynamic.step(dt, robots_before, rng)
         self.time += dt
         contacts, clearance = self.tracker.update(
