@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from baselines.helpers import measurements_of
 from baselines.orca_common import MeasuredOrcaPolicy, orca_commands
 from baselines.perturbation import draw_angles, rotate
+from orca_env.env.observations import measurement_rows
 
 
 @njit(cache=True)
@@ -119,12 +120,22 @@ def act_bounded(
         return {}
     if measurements[0].entities is None:
         raise ValueError(f"{policy.name}: expected bounded measurements (sensing_neighbors)")
-    robots = np.array([m.robot for m in measurements], dtype=np.int64)
-    positions = np.array([m.positions for m in measurements], dtype=np.float64)
-    entities = np.array([m.entities for m in measurements], dtype=np.int64)
+    rows = measurement_rows(measurements)
+    if rows is not None and rows.entities is not None:  # the env's arrays (read only)
+        robots, positions, entities = rows.robots, rows.positions, rows.entities
+        pref_rows, command_rows, max_speeds = rows.pref_velocity, rows.command, rows.max_speed
+    else:
+        robots = np.array([m.robot for m in measurements], dtype=np.int64)
+        positions = np.array([m.positions for m in measurements], dtype=np.float64)
+        entities = np.array([m.entities for m in measurements], dtype=np.int64)
+        pref_rows = np.array([m.pref_velocity for m in measurements])
+        command_rows = np.array([m.command for m in measurements], dtype=np.float64)
+        max_speeds = np.array([m.max_speed for m in measurements], dtype=np.float64)
     visible = entities >= 0
     first = measurements[0]
-    if all(m.kinds is first.kinds and m.radii is first.radii for m in measurements):
+    if rows is not None or all(
+        m.kinds is first.kinds and m.radii is first.radii for m in measurements
+    ):
         # The env's: one (E,) table of each for every robot; one gather.
         slot = np.maximum(entities, 0)
         kinds = np.where(visible, np.asarray(first.kinds)[slot], 0)
@@ -138,7 +149,7 @@ def act_bounded(
     own = np.argmax(entities == robots[:, None], axis=1)
     velocities = tracks.step(robots, positions, entities)
     radii[views, own] += policy.margin
-    prefs = rotate(np.array([m.pref_velocity for m in measurements]), angles[robots])
+    prefs = rotate(pref_rows, angles[robots])
     commands = orca_commands(
         own,
         positions,
@@ -146,9 +157,9 @@ def act_bounded(
         visible,
         radii,
         kinds,
-        np.array([m.command for m in measurements], dtype=np.float64),
+        command_rows,
         prefs,
-        np.array([m.max_speed for m in measurements], dtype=np.float64),
+        max_speeds,
         policy.dynamic_share,
         policy.context.scene.orca,
         measurements[0].time_step,

@@ -53,9 +53,10 @@ def polygon_signed_distances(
     n = points.shape[0]
     k = solid.shape[0]
     out = np.full((n, k), np.inf)
+    crossings = np.empty(k, dtype=np.int64)
     for i in range(n):
         px, py = points[i, 0], points[i, 1]
-        crossings = np.zeros(k, dtype=np.int64)
+        crossings[:] = 0
         for s in range(edge_start.shape[0]):
             owner = edge_owner[s]
             ax, ay = edge_start[s, 0], edge_start[s, 1]

@@ -325,7 +325,8 @@ def _accumulate_step(
     danger_time: np.ndarray,
 ) -> None:
     """One step into the sums, in place: (R, 3) event and deep-event counts added, (R, 3)
-    deepest overlaps max(0, -gap) kept (0.0, never -0.0, when touching), the (R,) distance
+    deepest overlaps max(0, -gap) kept (0.0, never -0.0, when touching; numpy's maximum would
+    give -0.0 for a gap of exactly 0.0), the (R,) distance
     moved added where on task, the smallest (R,) clearance kept, ``time_step`` s added where
     the clearance is below ``danger_distance`` m. One pass instead of seven numpy operations
     (a step of 12 robots costs microseconds); each value is the one numpy's would give."""
@@ -339,7 +340,7 @@ def _accumulate_step(
             if depth > penetration[i, c]:
                 penetration[i, c] = depth
         path_length[i] += moved[i] * (1.0 if on_task[i] else 0.0)
-        if clearance[i] < min_clearance[i]:
+        if not min_clearance[i] < clearance[i]:  # numpy's minimum: the second on a tie
             min_clearance[i] = clearance[i]
         danger_time[i] += time_step * (1.0 if clearance[i] < danger_distance else 0.0)
 

@@ -23,6 +23,9 @@ robot measured, and "one step earlier" is the same entity (by index) in the last
 
 from __future__ import annotations
 
+import operator
+import weakref
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -124,6 +127,85 @@ class Measurement(NamedTuple):
             for name, value in zip(self._fields, self)  # noqa: B905
             if value is not None
         }
+
+
+class MeasurementRows:
+    """One env step's :class:`Measurement` objects and the arrays their fields are rows of.
+
+    The parallel env's measurements of a step are row views of a few stacked arrays; a policy
+    that acts for many robots at once reads these instead of stacking the rows again (about
+    half a millisecond a step at 1,000 robots). Find them with :func:`measurement_rows`. The
+    arrays are the env's own, not copies: read them, never write to them.
+
+    Attributes (A robots, those of ``measurements`` in order; S slots, or E entities when
+    dense): ``measurements`` the list of A; ``robots`` (A,) int64; ``positions`` (A, S, 2);
+    ``visible`` (A, S); ``entities`` (A, S) int64 or None (dense); ``command``,
+    ``pref_velocity``, ``target`` (A, 2); ``max_speed``, ``radius`` (A,); ``kinds`` the (E,)
+    table every measurement of the step shares.
+    """
+
+    __slots__ = (
+        "__weakref__",
+        "command",
+        "entities",
+        "kinds",
+        "max_speed",
+        "measurements",
+        "positions",
+        "pref_velocity",
+        "radius",
+        "robots",
+        "target",
+        "visible",
+    )
+
+    def __init__(
+        self,
+        measurements: list[Measurement],
+        robots: NDArray[np.int64],
+        positions: NDArray[np.float64],
+        visible: NDArray[np.bool_],
+        entities: NDArray[np.int64] | None,
+        command: NDArray[np.float64],
+        pref_velocity: NDArray[np.float64],
+        target: NDArray[np.float64],
+        max_speed: NDArray[np.float64],
+        radius: NDArray[np.float64],
+        kinds: NDArray[np.int64],
+    ) -> None:
+        self.measurements = measurements
+        self.robots, self.positions, self.visible = robots, positions, visible
+        self.entities, self.command, self.pref_velocity = entities, command, pref_velocity
+        self.target, self.max_speed, self.radius, self.kinds = target, max_speed, radius, kinds
+
+
+_STEP_ROWS: weakref.WeakValueDictionary[int, MeasurementRows] = weakref.WeakValueDictionary()
+"""The registered rows by the id of their ``kinds`` (which they keep alive, so the id is not
+reused while registered); an entry lasts as long as its env keeps it (until its next step)."""
+
+
+def register_rows(rows: MeasurementRows) -> None:
+    """Make ``rows`` findable by :func:`measurement_rows` while the caller keeps a reference to
+    it (the env keeps the rows of its last step)."""
+    _STEP_ROWS[id(rows.kinds)] = rows
+
+
+def measurement_rows(measurements: Sequence[Measurement]) -> MeasurementRows | None:
+    """The registered :class:`MeasurementRows` of exactly these measurements (the same objects,
+    in the same order: one env step's, as its infos hand them out), or None (then stack the
+    fields yourself): measurements of an earlier step, reordered, filtered or made elsewhere."""
+    if not measurements:
+        return None
+    kinds = measurements[0].kinds
+    rows = _STEP_ROWS.get(id(kinds))
+    if (
+        rows is None
+        or rows.kinds is not kinds
+        or len(rows.measurements) != len(measurements)
+        or not all(map(operator.is_, rows.measurements, measurements))
+    ):
+        return None
+    return rows
 
 
 _SCALAR_DTYPES: dict[str, type[np.generic]] = {
@@ -318,6 +400,19 @@ def _fill_own_fields(
             out[i, 5 + 2 * k] = history[i, k, 1]
         out[i, 4 + 2 * h] = max_speed[i]
         out[i, 5 + 2 * h] = radii[i]
+
+
+@compiled_leaf
+def push_history(history: np.ndarray, commands: np.ndarray) -> None:
+    """Odometry in place: each robot's (H, 2) commands of ``history`` (R, H, 2) move one slot
+    back (the oldest drops out) and the (R, 2) ``commands`` become the newest."""
+    for i in range(history.shape[0]):
+        for k in range(history.shape[1] - 1, 0, -1):
+            history[i, k, 0] = history[i, k - 1, 0]
+            history[i, k, 1] = history[i, k - 1, 1]
+        if history.shape[1] > 0:
+            history[i, 0, 0] = commands[i, 0]
+            history[i, 0, 1] = commands[i, 1]
 
 
 def own_slots(entities: NDArray[np.int64]) -> NDArray[np.int64]:

@@ -27,9 +27,12 @@ from orca_env.env.observations import (
     KIND_PARKED,
     KIND_ROBOT,
     Measurement,
+    MeasurementRows,
     build_observations,
     observation_size,
     own_slots,
+    push_history,
+    register_rows,
 )
 from orca_env.env.rewards import (
     PENALTY_COLLISION,
@@ -76,6 +79,8 @@ _API_PROBE_KEYS = frozenset({"options"})
 _NOT_REAL = (bool, np.bool_, str, bytes, complex, np.complexfloating)
 _NDARRAY_ONLY = {np.ndarray}
 _DTYPE = operator.attrgetter("dtype")
+_REAL_DTYPES = frozenset(np.dtype(code) for code in "efdgbhilqpBHILQP")
+"""The native-byte-order int and float dtypes, those of actions the fast path stacks."""
 
 
 def check_action(agent: str, action: Any, what: str = "action") -> NDArray[np.float64]:
@@ -147,6 +152,10 @@ def check_reset_options(options: Any) -> None:
             f"(valid reset options: {list(RESET_OPTIONS)}){hint}"
         )
 
+
+ROWS_FROM = 64
+"""Robots acting in a step from which the env registers its :class:`MeasurementRows` (below,
+stacking the rows costs a policy less than registering them costs every step)."""
 
 INFO_FORMATS: tuple[str, ...] = ("measurement", "arrays", "none")
 """Values of the ``info_format`` option (see :class:`OrcaParallelEnv`, Arguments)."""
@@ -317,6 +326,8 @@ class OrcaParallelEnv(ParallelEnv):
         self._renderer: Any = None
         self._index_of: list[str] = []
         self._index: list[int] = []
+        self._index_rows = np.zeros(0, dtype=np.int64)  # _index as an array
+        self._rows: MeasurementRows | None = None  # the last step's, see _observe
         self._all_index = list(range(n))
         # Frames since reset and their ring buffers (T, N, 2) / (T, M, 2), see _record_frame.
         self._frames = 0
@@ -491,19 +502,25 @@ class OrcaParallelEnv(ParallelEnv):
         # call the robots share ``kinds`` and ``radii``; every other array is a row view of
         # an array made for this step (bounded measurements: its slots and their entities).
         radii = radii.copy()
-        slot_entities: Any = (
-            [None] * len(index) if entities is None else entities if full else entities[index]
-        )
+        if full:
+            measured, visible, commands = self._measured, self._visible, world.commands
+            speeds, sizes, slot_entities = self._speed_list, self._radius_list, entities
+        else:
+            measured, visible = self._measured[index], self._visible[index]
+            commands, pref, target = world.commands[index], pref[index], target[index]
+            speeds = [self._speed_list[i] for i in index]
+            sizes = [self._radius_list[i] for i in index]
+            slot_entities = None if entities is None else entities[index]
         rows = zip(
             index,
-            self._measured if full else self._measured[index],
-            self._visible if full else self._visible[index],
-            world.commands if full else world.commands[index],
-            pref if full else pref[index],
-            target if full else target[index],
-            self._speed_list if full else [self._speed_list[i] for i in index],
-            self._radius_list if full else [self._radius_list[i] for i in index],
-            slot_entities,
+            measured,
+            visible,
+            commands,
+            pref,
+            target,
+            speeds,
+            sizes,
+            [None] * len(index) if slot_entities is None else slot_entities,
             strict=True,
         )
         t, dt = world.time, scene.time_step
@@ -512,6 +529,24 @@ class OrcaParallelEnv(ParallelEnv):
             new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, ent))
             for i, pos, vis, cmd, pr, tg, speed, size, ent in rows
         ]
+        if info_format == "measurement" and len(index) >= ROWS_FROM:
+            # Kept until the next step: policies find these rows of the step's measurements.
+            self._rows = MeasurementRows(
+                measurements,
+                self._index_rows,
+                measured,
+                visible,
+                slot_entities,
+                commands,
+                pref,
+                target,
+                world.max_speed if full else world.max_speed[index],
+                world.radius if full else world.radius[index],
+                kinds,
+            )
+            register_rows(self._rows)
+        else:
+            self._rows = None
         return obs, self._infos(agents, measurements)
 
     def _infos(self, agents: list[str], measurements: list[Measurement]) -> dict[str, dict]:
@@ -526,6 +561,7 @@ class OrcaParallelEnv(ParallelEnv):
         if agents == self._index_of:
             return self._index
         self._index_of, self._index = list(agents), [self.agent_name_mapping[a] for a in agents]
+        self._index_rows = np.array(self._index, dtype=np.int64)
         return self._index
 
     def _commands(self, actions: dict[str, Any]) -> NDArray[np.float64]:
@@ -543,7 +579,7 @@ class OrcaParallelEnv(ParallelEnv):
             fast = (
                 (len(actions) == len(acting) or actions.keys() <= self._possible_set)
                 and set(map(type, values)) == _NDARRAY_ONLY
-                and all(d.kind in "fiu" for d in set(map(_DTYPE, values)))
+                and set(map(_DTYPE, values)) <= _REAL_DTYPES
             )
             if fast:
                 stacked = np.array(values, dtype=np.float64)
@@ -627,9 +663,7 @@ class OrcaParallelEnv(ParallelEnv):
     def _sense(self) -> None:
         """After a world step: odometry (the command as executed, newest first) and this
         step's measurements (the last step's become the previous ones)."""
-        if self.history:
-            self._history[:, 1:] = self._history[:, :-1].copy()
-            self._history[:, 0] = self.world.commands
+        push_history(self._history, self.world.commands)
         self._previous, self._previous_visible = self._measured, self._visible
         self._previous_entities = self._entities
         self._measured, self._visible, self._entities = self._measure()

@@ -43,6 +43,7 @@ from orca_env.env.observations import (
     KIND_PARKED,
     BatchMeasurement,
     Measurement,
+    push_history,
 )
 from orca_env.env.parallel import (
     OrcaParallelEnv,
@@ -317,9 +318,10 @@ class OrcaVectorEnv:
         )
         result = world.step(commands, self._rngs)
         self.num_steps += 1
-        if self.history:
-            self._history[:, :, 1:] = self._history[:, :, :-1].copy()
-            self._history[:, :, 0] = world.commands
+        # (E, N, H, 2) made by np.zeros: the reshape is a view.
+        push_history(
+            self._history.reshape(e * n, self.history, 2), world.commands.reshape(e * n, 2)
+        )
         self._previous, self._previous_visible = self._measured, self._visible
         everyone = np.arange(e)
         self._measured, self._visible = self._measure(everyone)

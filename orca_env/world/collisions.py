@@ -139,8 +139,9 @@ class ContactCounts:
         return events
 
     def penetration(self, kind: str) -> NDArray[np.float64]:
-        """(N,) m, each robot's deepest overlap with ``kind`` after the step (0 when none)."""
-        return np.maximum(0.0, -self.gaps[:, CONTACT_KINDS.index(kind)])
+        """(N,) m, each robot's deepest overlap with ``kind`` after the step (0.0 when none;
+        + 0.0 turns the -0.0 numpy's maximum gives for a gap of exactly 0.0 into 0.0)."""
+        return np.maximum(0.0, -self.gaps[:, CONTACT_KINDS.index(kind)]) + 0.0
 
 
 class CollisionTracker:

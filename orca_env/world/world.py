@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core._jit import compiled_leaf
 from orca_env.core.constants import COOPERATIVE_SHARE
 from orca_env.core.obstacles import prepare_obstacles
 from orca_env.core.solver import SolverInputs, solve
@@ -35,6 +36,38 @@ from orca_env.world.collisions import (
     StaticMap,
 )
 from orca_env.world.dynamic_obstacles import DynamicObstacles
+
+
+@compiled_leaf
+def _fill_entity_rows(
+    robot_positions: np.ndarray,
+    obstacle_positions: np.ndarray,
+    robot_velocities: np.ndarray,
+    obstacle_velocities: np.ndarray,
+    robot_prefs: np.ndarray,
+    done: np.ndarray,
+    park: bool,
+    parked_share: float,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    prefs: np.ndarray,
+    share: np.ndarray,
+) -> None:
+    """:meth:`World.orca_inputs`' (E, 2) rows, robots then obstacles (whose velocity is also
+    their preference), in one pass instead of three concatenations; with ``park`` the done
+    robots' ``share`` entries set to ``parked_share``."""
+    n = robot_positions.shape[0]
+    for i in range(n):
+        positions[i, 0], positions[i, 1] = robot_positions[i, 0], robot_positions[i, 1]
+        velocities[i, 0], velocities[i, 1] = robot_velocities[i, 0], robot_velocities[i, 1]
+        prefs[i, 0], prefs[i, 1] = robot_prefs[i, 0], robot_prefs[i, 1]
+        if park and done[i]:
+            share[i] = parked_share
+    for k in range(obstacle_positions.shape[0]):
+        positions[n + k, 0] = obstacle_positions[k, 0]
+        positions[n + k, 1] = obstacle_positions[k, 1]
+        velocities[n + k, 0] = prefs[n + k, 0] = obstacle_velocities[k, 0]
+        velocities[n + k, 1] = prefs[n + k, 1] = obstacle_velocities[k, 1]
 
 
 @dataclass
@@ -162,12 +195,34 @@ class World:
             template[: self.num_robots] = COOPERATIVE_SHARE
             self._share[dynamic_share] = template
         share = template.copy()
-        if self.scene.finished_robots == "parked":
-            share[: self.num_robots][self.task_state.done] = dynamic_share
+        n, e = self.num_robots, len(template)
+        pref = np.asarray(pref_velocities, dtype=np.float64)
+        dyn_vel = np.asarray(dyn_vel, dtype=np.float64)
+        if pref.shape != (n, 2):
+            raise ValueError(f"pref_velocities must have shape ({n}, 2), got {pref.shape}")
+        if dyn_vel.shape != (e - n, 2):
+            raise ValueError(
+                f"dynamic_velocities must have shape ({e - n}, 2), got {dyn_vel.shape}"
+            )
+        positions, velocities, prefs = np.empty((e, 2)), np.empty((e, 2)), np.empty((e, 2))
+        _fill_entity_rows(
+            self.positions,
+            dyn_obst.positions,
+            self.velocities,
+            dyn_vel,
+            pref,
+            self.task_state.done,
+            self.scene.finished_robots == "parked",
+            dynamic_share,
+            positions,
+            velocities,
+            prefs,
+            share,
+        )
         return SolverInputs(
-            positions=np.concatenate([self.positions, dyn_obst.positions]),
-            velocities=np.concatenate([self.velocities, dyn_vel]),
-            pref_velocities=np.concatenate([pref_velocities, dyn_vel]),
+            positions=positions,
+            velocities=velocities,
+            pref_velocities=prefs,
             radius=self._entity_radius.copy(),
             max_speed=self._entity_max_speed.copy(),
             share=share,

@@ -11,6 +11,8 @@ import orca_env
 from baselines.registry import make_policy
 from baselines.rollout import run_episode
 from orca_env.bench import to_json
+from orca_env.env.observations import measurement_rows
+from orca_env.env.parallel import ROWS_FROM
 from orca_env.env.policy import context_of
 
 
@@ -93,3 +95,23 @@ def test_greedy_and_the_oracle_take_bounded_measurements() -> None:
     for spec in ("greedy", "orca_oracle"):
         metrics = run_episode(_env("scene1", sensing_neighbors=2, max_cycles=20), make_policy(spec))
         assert metrics["steps"] == 20
+
+
+def test_the_env_rows_give_the_commands_of_stacked_measurements() -> None:
+    """From ``ROWS_FROM`` robots the policy reads the env's rows of the measurements instead of
+    stacking them: the same commands, step after step, as from rebuilt measurements (which
+    have no rows)."""
+    env = _env("random", num_robots=ROWS_FROM, sensing_neighbors=6, max_cycles=40)
+    observations, infos = env.reset(seed=3)
+    with_rows, stacked = make_policy("orca"), make_policy("orca")
+    for policy in (with_rows, stacked):
+        policy.reset(context_of(env, policy), seed=4)
+    while env.agents:
+        rebuilt = {a: {"measurement": i["measurement"]._replace()} for a, i in infos.items()}
+        assert measurement_rows([i["measurement"] for i in infos.values()]) is not None
+        assert measurement_rows([i["measurement"] for i in rebuilt.values()]) is None
+        want = stacked.act(observations, rebuilt)
+        got = with_rows.act(observations, infos)
+        for agent in want:
+            assert got[agent].tobytes() == want[agent].tobytes()
+        observations, _, _, _, infos = env.step(got)

@@ -164,6 +164,19 @@ def test_real_numbers_of_any_kind_are_fine() -> None:
     env.step({a: kinds[i % len(kinds)] for i, a in enumerate(env.agents)})
 
 
+@pytest.mark.parametrize("dtype", ["float16", "float32", ">f8", "int8", "uint8", "int64"])
+def test_every_robot_with_one_real_dtype_steps_as_float64(dtype: str) -> None:
+    """Actions that are all arrays of one int or float dtype (the fast path; another byte
+    order takes the checked path) step exactly as the same values in float64."""
+    twins = [small(noise_std=0.0) for _ in range(2)]
+    for env in twins:
+        env.reset(seed=0)
+    values = np.array([[1, 0], [0, 1], [2, 1]] * 4)[: len(twins[0].agents)]
+    twins[0].step({a: v.astype(dtype) for a, v in zip(twins[0].agents, values, strict=True)})
+    twins[1].step({a: v.astype(np.float64) for a, v in zip(twins[1].agents, values, strict=True)})
+    assert twins[0].world.positions.tobytes() == twins[1].world.positions.tobytes()
+
+
 def test_finished_robots_actions_are_ignored() -> None:
     """Passing the last step's agents' actions (robots that finished since included, as a
     policy acting on the last observations does) steps exactly as passing env.agents' only;

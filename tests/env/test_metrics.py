@@ -8,6 +8,8 @@ from typing import Literal
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import orca_env
 from orca_env.env.metrics import (
@@ -129,3 +131,50 @@ def test_optimal_path_lengths() -> None:
     waypoints = np.array([[[0.0, 1.0], [1.0, 1.0]], [[1.0, 1.0], [1.0, 1.0]]])
     task = TaskSpec(kind="waypoints", waypoints=waypoints)
     np.testing.assert_array_equal(optimal_path_lengths(task, starts, None), [2.0, 0.0])
+
+
+def _numpy_update(acc: EpisodeAccumulator, contacts: ContactCounts, clearance, moved, on_task):
+    """The accumulator's step as numpy operations (the reference of the compiled pass)."""
+    events, deep = contacts.event_table()
+    acc._events += events
+    acc._deep_events += deep
+    # + 0.0: numpy's maximum(0.0, -0.0) is -0.0; an overlap of nothing is +0.0
+    np.maximum(acc._penetration, np.maximum(0.0, -contacts.gaps) + 0.0, out=acc._penetration)
+    acc.path_length += moved * on_task
+    np.minimum(acc.min_clearance, clearance, out=acc.min_clearance)
+    acc.danger_time += acc.time_step * (clearance < DANGER_DISTANCE)
+
+
+gap = st.sampled_from([0.0, -0.0, np.inf, DANGER_DISTANCE, -1e-3]) | st.floats(-0.05, 0.5)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.tuples(gap, gap, gap), min_size=3, max_size=3),
+            st.lists(st.integers(0, 2), min_size=6, max_size=6),
+            st.lists(st.floats(0.0, 1.0), min_size=3, max_size=3),
+            st.lists(st.booleans(), min_size=3, max_size=3),
+        ),
+        min_size=1,
+        max_size=4,
+    )
+)
+def test_accumulator_update_is_the_numpy_update_bit_for_bit(steps: list) -> None:
+    """Sums, deepest overlaps (0.0, not -0.0, when touching), path length, clearance and
+    danger time: the compiled pass leaves what numpy's operations leave, bit for bit."""
+    compiled, reference = EpisodeAccumulator(3, 0.1), EpisodeAccumulator(3, 0.1)
+    for gaps, ev, moved, on_task in steps:
+        g = np.array(gaps)
+        table = np.array(ev, dtype=np.int64).reshape(3, 2)
+        events = np.column_stack([table[:, 0], table[:, 1], table[:, 0]])
+        contacts = ContactCounts.from_tables(events, events[:, ::-1].copy(), g)
+        clearance = g.min(axis=1)
+        args = (clearance, np.array(moved), np.array(on_task))
+        compiled.update(contacts, *args)
+        _numpy_update(reference, contacts, *args)
+    for name in ("_events", "_deep_events", "_penetration", "path_length", "min_clearance"):
+        assert getattr(compiled, name).tobytes() == getattr(reference, name).tobytes(), name
+    assert compiled.danger_time.tobytes() == reference.danger_time.tobytes()
+    assert not np.signbit(compiled._penetration).any()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from orca_env.env import parallel, rewards
 from orca_env.env.rewards import (
@@ -44,3 +46,34 @@ def test_reward_terms() -> None:
         REWARD_PROGRESS * -0.02 - PENALTY_TIME + REWARD_DONE,
     ]
     np.testing.assert_allclose(step_rewards(outcome), expected, rtol=0, atol=1e-12)
+
+
+counts = st.lists(st.integers(0, 3), min_size=5, max_size=5).map(
+    lambda c: np.array(c, dtype=np.int64)
+)
+finite = st.floats(-10.0, 10.0, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(finite, min_size=5, max_size=5),
+    st.tuples(counts, counts, counts),
+    st.lists(st.booleans(), min_size=5, max_size=5),
+)
+def test_rewards_are_the_numpy_sum_bit_for_bit(
+    progress: list[float], events: tuple, finished: list[bool]
+) -> None:
+    """The compiled pass gives the module docstring's sum as numpy forms it, term by term
+    (zeros of either sign included)."""
+    contacts = dict(zip(CONTACT_KINDS, events, strict=True))
+    outcome = StepOutcome(
+        progress=np.array(progress),
+        contacts=contacts,
+        clearance=np.zeros(5),
+        finished=np.array(finished),
+    )
+    expected = REWARD_PROGRESS * outcome.progress - PENALTY_TIME
+    for kind, penalty in PENALTY_COLLISION.items():
+        expected -= penalty * contacts[kind]
+    expected += REWARD_DONE * outcome.finished
+    assert step_rewards(outcome).tobytes() == expected.tobytes()

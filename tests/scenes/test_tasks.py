@@ -10,6 +10,7 @@ import pytest
 
 import orca_env
 from orca_env.scenes import load_scene, tasks
+from orca_env.scenes.spec import TaskSpec
 from orca_env.scenes.tasks import ORBIT, RETURN
 
 
@@ -66,3 +67,36 @@ def test_a_robot_orbiting_too_fast_in_the_env_does_not_finish_sooner() -> None:
     fast = _completion_times("scene1", 1.8)
     assert None not in asked and None not in fast
     assert all(f >= a - 1e-9 for f, a in zip(fast, asked, strict=True))
+
+
+@pytest.mark.parametrize("per_robot", [False, True])
+def test_advance_marks_who_finished_now_and_when(per_robot: bool) -> None:
+    """goto: done within the tolerance; ``finished`` only for the step it happens; the done
+    time is the step's time (each robot's own clock when given per robot); a new done array,
+    the earlier one left as it was."""
+    goals = np.array([[0.0, 0.0], [5.0, 0.0], [9.0, 9.0]])
+    task = TaskSpec(kind="goto", goals=goals)
+    state = tasks.new_state(task, np.zeros((3, 2)))
+    clock = np.array([1.0, 2.0, 3.0]) if per_robot else 1.5
+    earlier = state.done
+    positions = np.array([[0.01, 0.0], [4.0, 0.0], [9.0, 9.0]])
+    finished = tasks.advance(task, state, positions, np.zeros((3, 2)), goals, clock)
+    assert finished.tolist() == [True, False, True] and state.done.tolist() == finished.tolist()
+    assert earlier.tolist() == [False, False, False]
+    want = [1.0, np.inf, 3.0] if per_robot else [1.5, np.inf, 1.5]
+    assert state.done_time.tolist() == want
+    again = tasks.advance(task, state, positions, np.zeros((3, 2)), goals, 7.0)
+    assert not again.any() and state.done_time.tolist() == want
+
+
+def test_kernel_arrays_are_cached_by_identity() -> None:
+    """The same task, starts and goals objects give the same arrays; new starts new ones."""
+    task = load_scene("scene3").task
+    starts = np.zeros((3, 2))
+    first = tasks._arrays(task, starts, None)
+    assert tasks._arrays(task, starts, None) is first
+    other = tasks._arrays(task, starts.copy(), None)
+    assert other is not first and other[1] is not first[1]
+    waypoints = TaskSpec(kind="waypoints", waypoints=np.ones((2, 3, 2)))
+    tiled = tasks._arrays(waypoints, np.zeros((6, 2)), None)[2]  # three copies of two robots
+    assert tiled.shape == (6, 3, 2) and (tiled == 1.0).all()

@@ -12,7 +12,13 @@ from numpy.typing import NDArray
 
 from orca_env.scenes import load_scene
 from orca_env.world import World
-from orca_env.world.dynamics import clip_to_disc, holonomic, holonomic_accel, unicycle
+from orca_env.world.dynamics import (
+    clip_to_disc,
+    holonomic,
+    holonomic_accel,
+    holonomic_step,
+    unicycle,
+)
 
 EPS = 1e-9
 MAX_STEPS = 64
@@ -264,3 +270,52 @@ def test_world_unicycle_starts_facing_its_target() -> None:
     np.testing.assert_allclose(
         wrap(world.headings - np.arctan2(inward[:, 1], inward[:, 0])), 0.0, atol=1e-12
     )
+
+
+big_coord = st.floats(-1e200, 1e200, allow_nan=False) | coord
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(big_coord, big_coord), min_size=1, max_size=6),
+    st.lists(speed, min_size=6, max_size=6),
+    st.lists(st.booleans(), min_size=6, max_size=6),
+    step,
+)
+def test_holonomic_step_is_clip_zero_clip_integrate(
+    commands: list, speeds: list, done: list, dt: float
+) -> None:
+    """The fused pass gives what its numpy form gives, bit for bit: commands clipped and zeroed
+    where done, velocities clipped again, positions + velocities * dt; None (the general path)
+    when a component exceeds 1e150."""
+    c = np.array(commands)
+    n = c.shape[0]
+    max_speed, finished = np.array(speeds[:n]), np.array(done[:n])
+    positions = np.arange(2 * n, dtype=np.float64).reshape(n, 2)
+    fused = holonomic_step(c, max_speed, finished, positions, dt)
+    if np.abs(c).max() > 1e150:
+        assert fused is None
+        return
+    assert fused is not None
+    clipped = np.where(finished[:, None], 0.0, clip_to_disc(c, max_speed))
+    velocities = holonomic(clipped, max_speed)
+    for got, want in zip(fused, (clipped, velocities, positions + velocities * dt), strict=True):
+        assert got.tobytes() == want.tobytes()
+
+
+def test_holonomic_step_leaves_other_inputs_to_the_general_path() -> None:
+    ones, done = np.ones(2), np.zeros(2, dtype=bool)
+    positions = np.zeros((2, 2))
+    assert holonomic_step(np.ones((2, 2), np.float32), ones, done, positions, 0.1) is None
+    assert holonomic_step(np.ones((3, 2)), ones, done, positions, 0.1) is None
+    assert holonomic_step([[1.0, 0.0]] * 2, ones, done, positions, 0.1) is None  # type: ignore[arg-type]
+
+
+def test_world_takes_huge_commands_at_max_speed() -> None:
+    """A command of 1e300 m/s leaves the fused path and moves the robot at max speed along it."""
+    world = World(load_scene("circle", num_robots=2))
+    world.reset(np.random.default_rng(0))
+    start = world.positions.copy()
+    world.step(np.array([[1e300, 0.0], [0.0, -1e300]]), np.random.default_rng(0))
+    step_length = world.scene.max_speed * world.scene.time_step
+    np.testing.assert_allclose(world.positions - start, [[step_length, 0.0], [0.0, -step_length]])
