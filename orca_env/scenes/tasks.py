@@ -52,6 +52,10 @@ class TaskState:
 
 _KIND_CODE = {"approach_orbit_return": 0, "goto": 1, "waypoints": 2}
 
+# Compiled without numba's runtime (the kernels allocate nothing): a call then costs about half
+# (no reference-counted wrapper per array argument); cached in scenes/__pycache__.
+_leaf = njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt: not in stubs
+
 
 def _done_phase(task: TaskSpec) -> int:
     if task.kind == "waypoints":
@@ -100,7 +104,7 @@ def _make_arrays(
     return np.asarray(task.center, dtype=np.float64), g, waypoints
 
 
-@njit(cache=True)
+@_leaf
 def _targets_and_prefs(
     kind: int,
     phase: np.ndarray,
@@ -114,10 +118,11 @@ def _targets_and_prefs(
     orbit_ring: float,
     orbit_speed: float,
     arrival_time: float,
-) -> tuple[np.ndarray, np.ndarray]:
+    target: np.ndarray,
+    pref: np.ndarray,
+) -> None:
+    """Into ``target`` and ``pref`` (N, 2), the latter zeros on entry (left so where done)."""
     n = positions.shape[0]
-    target = np.empty((n, 2))
-    pref = np.zeros((n, 2))
     for i in range(n):
         px, py = positions[i, 0], positions[i, 1]
         if kind == 1:
@@ -151,7 +156,6 @@ def _targets_and_prefs(
         speed = min(max_speed[i], dist / arrival_time)
         scale = speed / max(dist, 1e-12)
         pref[i, 0], pref[i, 1] = ox * scale, oy * scale
-    return target, pref
 
 
 def targets_and_preferred(
@@ -164,7 +168,9 @@ def targets_and_preferred(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(:func:`targets`, :func:`preferred_velocities`) in one compiled pass."""
     center, g, waypoints = _arrays(task, starts, goals)
-    return _targets_and_prefs(
+    n = positions.shape[0]
+    target, pref = np.empty((n, 2)), np.zeros((n, 2))
+    _targets_and_prefs(
         _KIND_CODE[task.kind],
         state.phase,
         state.done,
@@ -177,7 +183,10 @@ def targets_and_preferred(
         float(task.orbit_ring),
         float(task.orbit_speed),
         ARRIVAL_TIME,
+        target,
+        pref,
     )
+    return target, pref
 
 
 def new_state(task: TaskSpec, starts: NDArray[np.float64]) -> TaskState:
@@ -217,7 +226,7 @@ def preferred_velocities(
     return targets_and_preferred(task, state, positions, max_speed, starts, goals)[1]
 
 
-@njit(cache=True)
+@_leaf
 def _advance(
     kind: int,
     phase: np.ndarray,
