@@ -325,11 +325,11 @@ def _accumulate_step(
     danger_time: np.ndarray,
 ) -> None:
     """One step into the sums, in place: (R, 3) event and deep-event counts added, (R, 3)
-    deepest overlaps max(0, -gap) kept (0.0, never -0.0, when touching; numpy's maximum would
-    give -0.0 for a gap of exactly 0.0), the (R,) distance
-    moved added where on task, the smallest (R,) clearance kept, ``time_step`` s added where
-    the clearance is below ``danger_distance`` m. One pass instead of seven numpy operations
-    (a step of 12 robots costs microseconds); each value is the one numpy's would give."""
+    deepest overlaps max(0, -gap) kept, the (R,) distance moved added where on task, the
+    smallest (R,) clearance kept, ``time_step`` s added where the clearance is below
+    ``danger_distance`` m. One pass instead of seven numpy operations (each a microsecond at
+    12 robots), with numpy's values bit for bit but one: an overlap of a gap of exactly 0.0
+    is 0.0, where numpy's ``maximum(0.0, -0.0)`` gives -0.0."""
     for i in range(events.shape[0]):
         for c in range(events.shape[1]):
             event_sums[i, c] += events[i, c]

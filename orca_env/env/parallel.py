@@ -720,11 +720,13 @@ class OrcaParallelEnv(ParallelEnv):
             self._renderer = None
 
     def __getstate__(self) -> dict[str, Any]:
-        """Everything but the renderer (matplotlib state does not pickle), so the env pickles,
+        """Everything but the renderer (matplotlib state does not pickle) and the registered
+        measurement rows (:class:`MeasurementRows`), so the env pickles,
         deep-copies and crosses process boundaries at any time; the copy draws anew on its
         first ``render``."""
         state = self.__dict__.copy()
         state["_renderer"] = None
+        state["_rows"] = None  # registered for this env only (and a step's worth of arrays)
         return state
 
 

@@ -100,8 +100,8 @@ def test_rows_only_for_exactly_one_steps_measurements() -> None:
     _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
     assert measurement_rows(first) is None  # an earlier step's
     assert measurement_rows([infos[a]["measurement"] for a in env.agents]) is not None
-    copy = pickle.loads(pickle.dumps(env))  # the copy's rows are not registered
-    assert copy._rows is not None and measurement_rows(copy._rows.measurements) is None
+    copy = pickle.loads(pickle.dumps(env))  # the rows stay with the env
+    assert env._rows is not None and copy._rows is None
 
 
 @pytest.mark.parametrize(
