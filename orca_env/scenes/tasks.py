@@ -27,9 +27,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
+from orca_env.core._jit import compiled_leaf
 from orca_env.scenes.spec import TaskSpec
 
 ARRIVAL_TIME = 1.0
@@ -51,10 +51,6 @@ class TaskState:
 
 
 _KIND_CODE = {"approach_orbit_return": 0, "goto": 1, "waypoints": 2}
-
-# Compiled without numba's runtime (the kernels allocate nothing): a call then costs about half
-# (no reference-counted wrapper per array argument); cached in scenes/__pycache__.
-_leaf = njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # _nrt: not in stubs
 
 
 def _done_phase(task: TaskSpec) -> int:
@@ -104,7 +100,7 @@ def _make_arrays(
     return np.asarray(task.center, dtype=np.float64), g, waypoints
 
 
-@_leaf
+@compiled_leaf
 def _targets_and_prefs(
     kind: int,
     phase: np.ndarray,
@@ -226,7 +222,7 @@ def preferred_velocities(
     return targets_and_preferred(task, state, positions, max_speed, starts, goals)[1]
 
 
-@_leaf
+@compiled_leaf
 def _advance(
     kind: int,
     phase: np.ndarray,

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core._jit import compiled_leaf
+from orca_env.core._jit import compiled_inline, compiled_leaf
 
 
 def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
@@ -48,6 +48,14 @@ def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDA
     return vectors * scale[:, None]
 
 
+@compiled_inline
+def _clip_vector(x: float, y: float, limit: float) -> tuple[float, float]:
+    """(x, y) scaled down onto the disc of radius ``limit`` if longer: the plain formula of
+    :func:`clip_to_disc` for one finite vector."""
+    scale = min(1.0, limit / max(math.sqrt(x * x + y * y), 1e-300))
+    return x * scale, y * scale
+
+
 @compiled_leaf
 def _clip_rows(vectors: np.ndarray, limits: np.ndarray, out: np.ndarray) -> bool:
     """:func:`clip_to_disc`'s plain formula, row by row into ``out`` (the same operations, so
@@ -59,12 +67,8 @@ def _clip_rows(vectors: np.ndarray, limits: np.ndarray, out: np.ndarray) -> bool
             return False
     shared = limits.shape[0] == 1
     for i in range(n):
-        x, y = vectors[i, 0], vectors[i, 1]
-        norm = math.sqrt(x * x + y * y)
         limit = limits[0] if shared else limits[i]
-        scale = min(1.0, limit / max(norm, 1e-300))
-        out[i, 0] = x * scale
-        out[i, 1] = y * scale
+        out[i, 0], out[i, 1] = _clip_vector(vectors[i, 0], vectors[i, 1], limit)
     return True
 
 
@@ -121,21 +125,15 @@ def _holonomic_rows(
     moved: np.ndarray,
 ) -> bool:
     """:func:`holonomic_step` into its three (N, 2) outputs; False (outputs unfinished) when a
-    component exceeds 1e150. Each clip is :func:`_clip_rows`' formula."""
+    component exceeds 1e150. Each clip is :func:`_clip_vector`, as in :func:`_clip_rows`."""
     n = commands.shape[0]
     for i in range(n):
         if abs(commands[i, 0]) > 1e150 or abs(commands[i, 1]) > 1e150:
             return False
     for i in range(n):
-        limit = max_speed[i]
-        x, y = commands[i, 0], commands[i, 1]
-        scale = min(1.0, limit / max(math.sqrt(x * x + y * y), 1e-300))
-        x, y = x * scale, y * scale
-        if done[i]:
-            x, y = 0.0, 0.0
+        x, y = (0.0, 0.0) if done[i] else _clip_vector(commands[i, 0], commands[i, 1], max_speed[i])
         clipped[i, 0], clipped[i, 1] = x, y
-        scale = min(1.0, limit / max(math.sqrt(x * x + y * y), 1e-300))
-        x, y = x * scale, y * scale
+        x, y = _clip_vector(x, y, max_speed[i])
         velocities[i, 0], velocities[i, 1] = x, y
         moved[i, 0] = positions[i, 0] + x * dt
         moved[i, 1] = positions[i, 1] + y * dt
