@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from itertools import compress
 from typing import Any, ClassVar
 
 import numpy as np
@@ -244,7 +245,7 @@ class OrcaVectorEnv:
         self._target, self._pref = np.empty((e, n, 2)), np.empty((e, n, 2))
         obs = self._observe(copies)
         obs[self.idle] = 0.0
-        return obs, [self._copy_infos(k, self.active[k]) for k in range(e)]
+        return obs, self._step_infos(self.active)
 
     # -- one step ---------------------------------------------------------------------------
 
@@ -343,7 +344,7 @@ class OrcaVectorEnv:
         truncations = (self.num_steps >= self.max_cycles)[:, None] & ~done & acting
         obs[~acting] = 0.0
         self.active = acting & ~terminations & ~truncations
-        infos = [self._copy_infos(k, acting[k]) for k in range(e)]
+        infos = self._step_infos(acting)
         ended = np.flatnonzero(~self.active.any(axis=1) & ~self.idle)
         self.ended, self.final_measurements = ended, None
         if ended.size:
@@ -401,9 +402,10 @@ class OrcaVectorEnv:
         c, ent = true.shape[0], true.shape[1]
         if scene.noise_std > 0.0:
             measured = np.empty((c, n, ent, 2))
-            rngs, std = self._rngs, scene.noise_std
+            rngs = self._rngs
             for j, k in enumerate(copies.tolist()):
-                measured[j] = rngs[k].normal(0.0, std, size=(n, ent, 2))
+                rngs[k].standard_normal(out=measured[j])
+            measured *= scene.noise_std
             measured += true[:, None]
         else:
             measured = np.broadcast_to(true[:, None], (c, n, ent, 2)).copy()
@@ -474,6 +476,13 @@ class OrcaVectorEnv:
         else:
             self._kinds[copies], self._target[copies], self._pref[copies] = kinds, target, pref
         return out.astype(np.float32)
+
+    def _step_infos(self, acting: NDArray[np.bool_]) -> list[dict[str, Any]]:
+        """Every copy's infos (:meth:`_copy_infos`) for its ``acting`` (E, N) robots."""
+        if self.info_format == "none":  # one pass over the flags, an empty dict per robot
+            agents = self.possible_agents
+            return [{agent: {} for agent in compress(agents, row)} for row in acting.tolist()]
+        return [self._copy_infos(k, acting[k]) for k in range(self.num_envs)]
 
     def _copy_infos(self, k: int, acting: NDArray[np.bool_]) -> dict[str, Any]:
         """Copy k's infos (agent -> info dict) for its ``acting`` (N,) robots, in the single

@@ -46,8 +46,11 @@ def measure(
     """
     e = true_positions.shape[0]
     if noise_std > 0.0:
-        # noise + position, one pass: the same draws and sums as position + noise.
-        measured = rng.normal(0.0, noise_std, size=(num_observers, e, 2))
+        # rng.normal(0.0, std) returns 0.0 + std x a standard normal draw: the same numbers
+        # (an exact zero draw aside, whose sign 0.0 + would drop), filled as the batched env
+        # fills its copies' rows. Then noise + position, the same sums as position + noise.
+        measured = rng.standard_normal(size=(num_observers, e, 2))
+        measured *= noise_std
         measured += true_positions
     else:
         measured = np.broadcast_to(true_positions, (num_observers, e, 2)).copy()

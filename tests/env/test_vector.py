@@ -174,6 +174,8 @@ def test_options_go_to_every_copy_and_shapes_follow() -> None:
     assert env.action_space.shape == (3, n, 2) and env.single_observation_space.shape == (d,)
     assert env.k_nearest == 2 and env.info_format == "none"
     assert infos == [{a: {} for a in env.possible_agents}] * 3
+    values = [info for copy_infos in infos for info in copy_infos.values()]
+    assert len({id(info) for info in values}) == 3 * n  # a wrapper may write into one of them
     with pytest.raises(TypeError, match="unknown option"):
         orca_env.vector_env("scene3", num_envs=2, not_an_option=1)
 
