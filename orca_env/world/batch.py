@@ -238,8 +238,16 @@ class BatchedWorld:
         robots_before = self.positions
         self.velocities = vel.reshape(e, n, 2)
         self.positions = self.positions + self.velocities * dt
-        for c, world in enumerate(self.copies):
-            world.dynamic.step(dt, robots_before[c], rngs[c])
+        if self.dynamic_positions.shape[1]:  # every copy's obstacles, their arrays written once
+            before = self.dynamic_positions.tolist()
+            after = np.array(
+                [
+                    world.dynamic.advance(before[c], dt, robots_before[c], rngs[c])
+                    for c, world in enumerate(self.copies)
+                ]
+            )
+            self.dynamic_velocities[...] = (after - self.dynamic_positions) / dt
+            self.dynamic_positions[...] = after
         self.time += dt
         static = self.static_map
         signed = static.signed_distances(self.positions.reshape(e * n, 2))

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.scenes.motions import motion_for
+from orca_env.scenes.motions import Position, motion_for
 from orca_env.scenes.spec import DynamicObstacleSpec
 
 
@@ -55,6 +55,21 @@ class DynamicObstacles:
             nx, ny = motion.step((px, py), dt, robot_positions, rng)
             self.velocities[k] = ((nx - px) / dt, (ny - py) / dt)
             self.positions[k] = (nx, ny)
+
+    def advance(
+        self,
+        positions: list[list[float]],
+        dt: float,
+        robot_positions: NDArray[np.float64],
+        rng: np.random.Generator,
+    ) -> list[Position]:
+        """Each obstacle's position after ``dt`` seconds from ``positions`` (M lists [x, y], m),
+        in obstacle order; only the motions' own state changes (the batched world writes the
+        positions of every copy at once)."""
+        return [
+            motion.step((px, py), dt, robot_positions, rng)
+            for motion, (px, py) in zip(self.motions, positions, strict=True)
+        ]
 
     def next_velocities(
         self,

@@ -15,6 +15,7 @@ import orca_env
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.observations import BatchMeasurement
 from orca_env.env.vector import FINAL_INFO_KEY, FINAL_OBS_KEY, OrcaVectorEnv
+from orca_env.scenes.spec import DynamicObstacleSpec, Scene
 
 Actions = NDArray[np.float64]
 
@@ -36,7 +37,7 @@ def _preferred_actions(env: OrcaVectorEnv, infos: list[dict[str, Any]]) -> Actio
 
 
 def _check_against_single_envs(
-    scene: str,
+    scene: str | Scene,
     num_envs: int,
     seed: int,
     steps: int,
@@ -249,6 +250,50 @@ def test_every_model_and_option_reproduces_the_single_env(
         return pref + rng.normal(0.0, 0.05, pref.shape)
 
     _check_against_single_envs(scene, 2, 5, 60, choose, max_cycles=50, **options)
+
+
+def test_every_motion_reproduces_the_single_env() -> None:
+    """One obstacle of each built-in motion in every copy (the random one drawing from the
+    copy's generator, the pursuer reading the copy's robots): the batched world steps them
+    all and writes their arrays once, the single env one by one."""
+    base = orca_env.scenes.load_scene("scene3")
+    area = np.array([-0.5, -0.5, 2.5, 1.5])
+
+    def obstacle(motion: str, start: tuple[float, float], **fields: Any) -> DynamicObstacleSpec:
+        values: dict[str, Any] = {k: np.asarray(v, dtype=np.float64) for k, v in fields.items()}
+        return DynamicObstacleSpec(
+            motion=motion, radius=0.1, max_speed=0.8, start=np.array(start), **values
+        )
+
+    obstacles = (
+        obstacle("bounce", (0.2, 0.2), velocity=(0.6, 0.4), area=area),
+        obstacle("back_and_forth", (0.0, 1.2), points=((0.0, 1.2), (2.0, 1.2))),
+        obstacle("waypoints", (1.0, -0.3), points=((1.0, -0.3), (2.0, 0.0), (1.5, 1.0))),
+        obstacle("random_waypoints", (1.8, 0.4), area=area),
+        obstacle("pursue", (2.4, 1.4)),
+    )
+    scene = dataclasses.replace(base, dynamic_obstacles=obstacles, max_cycles=40)
+
+    def choose(env: OrcaVectorEnv, _: Any) -> Actions:
+        return env.measurements.pref_velocity
+
+    assert _check_against_single_envs(scene, 3, 2, 90, choose) >= 3
+    vec = orca_env.vector_env(scene, num_envs=3)
+    singles = [orca_env.parallel_env(scene) for _ in range(3)]
+    vec.reset(seed=5)
+    for k, single in enumerate(singles):
+        single.reset(seed=5 + k)
+    for _ in range(scene.max_cycles - 1):  # the obstacles' velocities are not observed
+        actions = choose(vec, None).copy()
+        vec.step(actions)
+        for k, single in enumerate(singles):
+            single.step({a: actions[k, single.agent_name_mapping[a]] for a in single.agents})
+            np.testing.assert_array_equal(
+                vec.world.dynamic_velocities[k], single.world.dynamic.velocities
+            )
+            np.testing.assert_array_equal(
+                vec.world.dynamic_positions[k], single.world.dynamic.positions
+            )
 
 
 def test_waypoint_tasks_reproduce_the_single_env() -> None:
