@@ -367,7 +367,7 @@ class BatchedOracle:
         pref = rotate(pref, angles)
         upcoming = None
         if policy.preview:
-            upcoming = np.stack([world.copy_world(k).next_dynamic_velocities() for k in range(e)])
+            upcoming = world.next_dynamic_velocities()
         inputs = world.orca_inputs(pref, dynamic_share=1.0, dynamic_velocities=upcoming)
         radius = inputs.radius.copy()
         radius[:, :n] += policy.margin

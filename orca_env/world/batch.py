@@ -118,6 +118,14 @@ class BatchedWorld:
         state.done_time[rows] = fresh.done_time
         self.time[copy] = 0.0
 
+    def next_dynamic_velocities(self) -> NDArray[np.float64]:
+        """(E, M, 2) m/s: :meth:`World.next_dynamic_velocities` of every copy (for the oracle;
+        no random number drawn)."""
+        dt = self.scene.time_step
+        return np.stack(
+            [w.dynamic.next_velocities(dt, self.positions[c]) for c, w in enumerate(self.copies)]
+        )
+
     def copy_world(self, copy: int) -> World:
         """A :class:`World` of copy ``copy`` whose state is (views of) this batch's now: for
         what reads one world's true state (``World.orca_inputs``, the oracle). The same object

@@ -285,6 +285,9 @@ def test_every_motion_reproduces_the_single_env() -> None:
         single.reset(seed=5 + k)
     for _ in range(scene.max_cycles - 1):  # the obstacles' velocities are not observed
         actions = choose(vec, None).copy()
+        upcoming = vec.world.next_dynamic_velocities()  # the oracle's preview
+        for k, single in enumerate(singles):
+            np.testing.assert_array_equal(upcoming[k], single.world.next_dynamic_velocities())
         vec.step(actions)
         for k, single in enumerate(singles):
             single.step({a: actions[k, single.agent_name_mapping[a]] for a in single.agents})
