@@ -49,7 +49,10 @@ class DynamicObstacles:
     def step(
         self, dt: float, robot_positions: NDArray[np.float64], rng: np.random.Generator
     ) -> None:
-        """Advance every obstacle by ``dt`` seconds (robot positions are the true ones)."""
+        """Advance every obstacle by ``dt`` seconds (robot positions are the true ones).
+
+        The motions of :meth:`advance`, each obstacle's row written in turn (at a few obstacles
+        this beats building the arrays, measured)."""
         for k, motion in enumerate(self.motions):
             px, py = self.positions[k].tolist()
             nx, ny = motion.step((px, py), dt, robot_positions, rng)
