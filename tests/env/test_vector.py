@@ -69,7 +69,7 @@ def _check_against_single_envs(
                 {a: actions[k, single.agent_name_mapping[a]] for a in acting[k]}
             )
             boundary = not single.agents
-            step_obs = infos[k][FINAL_OBS_KEY] if boundary else obs[k]
+            step_obs = np.asarray(infos[k][FINAL_OBS_KEY]) if boundary else obs[k]
             inactive = np.setdiff1d(np.arange(vec.num_robots), rows)
             for a, j in zip(acting[k], rows, strict=True):
                 np.testing.assert_array_equal(step_obs[j], ref_obs[a])
