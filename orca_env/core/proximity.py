@@ -209,6 +209,31 @@ def _contains(keys: np.ndarray, key: int) -> bool:
     return lo < keys.shape[0] and keys[lo] == key
 
 
+@compiled_inline
+def _track_pair(
+    key: int,
+    gap: float,
+    old_pairs: np.ndarray,
+    tolerance: float,
+    events: np.ndarray,
+    i: int,
+    pairs: np.ndarray,
+    count: int,
+) -> tuple[np.ndarray, int]:
+    """Pair ``key`` (gap ``gap``, m) at one tolerance: counts a new contact of robot i in
+    ``events[i, 0]`` and appends the key to ``pairs[:count]`` (doubled when full) if the pair
+    is in contact after this step. Returns the pairs buffer and its new count."""
+    was = _contains(old_pairs, key)
+    if not _contact(gap, was, tolerance):
+        return pairs, count
+    if not was:
+        events[i, 0] += 1
+    if count == pairs.shape[0]:
+        pairs = np.concatenate((pairs, np.empty_like(pairs)))
+    pairs[count] = key
+    return pairs, count + 1
+
+
 @compiled
 def update_contacts_sparse(
     robot_pos: np.ndarray,
@@ -274,24 +299,19 @@ def update_contacts_sparse(
                     if gap > 0.0:
                         continue  # neither in contact now nor staying in contact
                     key = i * n + j
-                    was = _contains(robot_pairs, key)
-                    now = _contact(gap, was, tolerance)
-                    if now:
-                        if not was:
-                            events[i, 0] += 1
-                        if num_pairs == new_pairs.shape[0]:
-                            new_pairs = np.concatenate((new_pairs, np.empty_like(new_pairs)))
-                        new_pairs[num_pairs] = key
-                        num_pairs += 1
-                    was_deep = _contains(deep_robot_pairs, key)
-                    deep = _contact(gap, was_deep, deep_tolerance)
-                    if deep:
-                        if not was_deep:
-                            deep_events[i, 0] += 1
-                        if num_deep == new_deep.shape[0]:
-                            new_deep = np.concatenate((new_deep, np.empty_like(new_deep)))
-                        new_deep[num_deep] = key
-                        num_deep += 1
+                    new_pairs, num_pairs = _track_pair(
+                        key, gap, robot_pairs, tolerance, events, i, new_pairs, num_pairs
+                    )
+                    new_deep, num_deep = _track_pair(
+                        key,
+                        gap,
+                        deep_robot_pairs,
+                        deep_tolerance,
+                        deep_events,
+                        i,
+                        new_deep,
+                        num_deep,
+                    )
             if rings_cover_grid(cx, cy, r, nx, ny):
                 break
             bound = ring_reach(px, py, x0, y0, cell, cx, cy, r) - robot_radius[i] - r_max

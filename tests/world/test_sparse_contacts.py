@@ -66,3 +66,21 @@ def test_one_robot_has_no_robot_gap() -> None:
         np.zeros((1, 2)), np.full(1, 0.1), static, np.zeros((0, 2)), np.zeros(0)
     )
     assert counts.gaps[0, 0] == np.inf and clearance[0] == np.inf
+
+
+def test_a_packed_crowd_grows_the_pair_buffers() -> None:
+    """200 discs on a lattice closer than a diameter: about 730 pairs in contact, far past the
+    first buffers of 64 keys, the same pairs and counts as the dense tracker."""
+    lattice = np.stack(np.meshgrid(np.arange(20), np.arange(10)), axis=-1).reshape(-1, 2) * 0.19
+    radius, static, none = np.full(200, 0.1), StaticMap([]), np.zeros((0, 2))
+    dense, sparse = CollisionTracker(200, 0, 0), SparseCollisionTracker(200, 0, 0)
+    for step in range(3):
+        pos = lattice + np.random.default_rng(step).normal(0.0, 0.003, lattice.shape)
+        want, _ = dense.update(pos, radius, static, none, np.zeros(0))
+        got, _ = sparse.update(pos, radius, static, none, np.zeros(0))
+        for got_table, want_table in zip(got.event_table(), want.event_table(), strict=True):
+            np.testing.assert_array_equal(got_table, want_table)
+        pairs, deep_pairs = sparse.robot_pairs
+        assert pairs.size > 64 * 8
+        assert pairs.tolist() == np.flatnonzero(dense.flags[0].ravel()).tolist()
+        assert deep_pairs.tolist() == np.flatnonzero(dense.flags[3].ravel()).tolist()
