@@ -45,9 +45,11 @@ class PerCopyPolicies:
     copy's before every call). Needs the env's ``"measurement"`` infos.
     """
 
-    def __init__(self, make: Callable[[], Policy], env: OrcaVectorEnv) -> None:
+    def __init__(
+        self, make: Callable[[], Policy], env: OrcaVectorEnv, first: Policy | None = None
+    ) -> None:
         self.env = env
-        self.policies = [make() for _ in range(env.num_envs)]
+        self.policies = [make() if k or first is None else first for k in range(env.num_envs)]
         self._contexts: list[PolicyContext] = []
         for k, policy in enumerate(self.policies):
             world = env.world.copy_world(k) if policy.needs_true_state else None
@@ -86,13 +88,19 @@ class PerCopyPolicies:
 
 
 class BatchedPolicies:
-    """Drives every copy of a batched env with one batched policy (the policies of
-    :data:`baselines.batched.BATCHED_POLICIES`), acting on the env's ``measurements``: the
-    same commands as :class:`PerCopyPolicies` of that spec."""
+    """Drives every copy of a batched env with one batched policy, acting on the env's
+    ``measurements`` (and its observations, for a policy with ``takes_observations``): the
+    same commands as :class:`PerCopyPolicies` of that spec.
 
-    def __init__(self, spec: str, env: OrcaVectorEnv) -> None:
+    ``policy`` is a spec of :data:`baselines.batched.BATCHED_POLICIES` or a batched policy
+    already built (``reset(context, num_envs)``, ``reset_copy(k, seed)``, ``act(batch,
+    active[, observations])``), e.g. what a policy's ``batched()`` method gives.
+    """
+
+    def __init__(self, policy: str | Any, env: OrcaVectorEnv) -> None:
         self.env = env
-        self.policy = make_batched_policy(spec)
+        self.policy = make_batched_policy(policy) if isinstance(policy, str) else policy
+        self._observations = bool(getattr(self.policy, "takes_observations", False))
         world = env.world if getattr(self.policy, "needs_true_state", False) else None
         context = PolicyContext(env.scene, env.entity_names, env.num_robots, world)
         self.policy.reset(context, env.num_envs)
@@ -105,6 +113,8 @@ class BatchedPolicies:
         self, observations: NDArray[np.float32], infos: list[dict[str, Any]]
     ) -> NDArray[np.float64]:
         """(E, N, 2) commands of every active robot (zeros else)."""
+        if self._observations:
+            return self.policy.act(self.env.measurements, self.env.active, observations)
         return self.policy.act(self.env.measurements, self.env.active)
 
 
@@ -120,8 +130,9 @@ def run_episodes(
     seed with a new policy object, bit for bit (the batched env is the single env copy by copy,
     and a batched policy the single policies).
 
-    A policy with a batched form (:func:`baselines.batched.has_batched_form`) acts for every
-    copy in one call (:class:`BatchedPolicies`); any other has an object per copy
+    A policy with a batched form (:func:`baselines.batched.has_batched_form`, or a policy
+    object with a ``batched()`` method, as the learned residual has) acts for every copy in one
+    call (:class:`BatchedPolicies`); any other has an object per copy
     (:class:`PerCopyPolicies`). Copies take the next episode of ``seeds`` when theirs ends and
     idle when none is left. ``options`` are the env's (``info_format`` must stay
     ``"measurement"`` for a policy without a batched form).
@@ -135,11 +146,16 @@ def run_episodes(
         return seeds[c] if c < total else None
 
     env = vector_env(scene, min(num_envs, total), seed_schedule=schedule, **options)
-    driver: BatchedPolicies | PerCopyPolicies = (
-        BatchedPolicies(policy, env)
-        if has_batched_form(policy)
-        else PerCopyPolicies(lambda: make_policy(policy), env)
-    )
+    driver: BatchedPolicies | PerCopyPolicies
+    if has_batched_form(policy):
+        driver = BatchedPolicies(policy, env)
+    else:
+        first = make_policy(policy)
+        batched = getattr(first, "batched", None)
+        if callable(batched):
+            driver = BatchedPolicies(batched(), env)
+        else:
+            driver = PerCopyPolicies(lambda: make_policy(policy), env, first)
     observations, infos = env.reset()
     running = list(range(env.num_envs))  # the episode index each copy plays
     for k in range(env.num_envs):

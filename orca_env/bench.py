@@ -23,10 +23,11 @@ import numpy as np
 
 from baselines.registry import (
     BUILTIN_POLICIES,
+    is_residual,
     make_policy,
     parse_policy_spec,
+    policy_class,
     reads_true_state,
-    takes_path,
     with_policy_options,
 )
 from baselines.rollout import run_episode as rollout
@@ -114,14 +115,15 @@ def run_batch(batch: EpisodeBatch) -> list[dict[str, Any]]:
 def _tasks(jobs: list[EpisodeJob], workers: int) -> list[EpisodeJob | EpisodeBatch]:
     """The jobs as worker tasks, in order: the episodes of a built-in policy's pair in batches
     (enough of them to keep ``workers`` busy, at most :data:`BATCH_COPIES` x 4 episodes each),
-    a policy loaded from a file (``residual:PATH``) one episode a task."""
+    a learned residual's (``residual[:PATH]``, whose policy has a batched form) in batches too,
+    any other policy loaded from a file or an entry point one episode a task."""
     pairs: dict[tuple[str, str], list[EpisodeJob]] = {}
     for job in jobs:
         pairs.setdefault((job.scene, job.policy), []).append(job)
     parts = max(1, math.ceil(workers / len(pairs))) if pairs else 1
     tasks: list[EpisodeJob | EpisodeBatch] = []
     for (scene, policy), pair in pairs.items():
-        if takes_path(policy) or parse_policy_spec(policy)[0] not in BUILTIN_POLICIES:
+        if not _runs_batched(policy):
             tasks.extend(pair)
             continue
         size = min(math.ceil(len(pair) / parts), 4 * BATCH_COPIES)
@@ -130,6 +132,17 @@ def _tasks(jobs: list[EpisodeJob], workers: int) -> list[EpisodeJob | EpisodeBat
             seeds = tuple(j.seed for j in chunk)
             tasks.append(EpisodeBatch(scene, policy, seeds, chunk[0].options))
     return tasks
+
+
+def _runs_batched(spec: str) -> bool:
+    """Whether the episodes of ``spec`` run in batches: a built-in policy, or one whose class
+    has a batched form (a ``batched`` method, as ``training.policy.ResidualPolicy``)."""
+    name = parse_policy_spec(spec)[0]
+    if name in BUILTIN_POLICIES:
+        return True
+    if not is_residual(spec):
+        return False
+    return callable(getattr(policy_class(spec), "batched", None))
 
 
 def _run_task(task: EpisodeJob | EpisodeBatch) -> list[dict[str, Any]]:

@@ -719,9 +719,7 @@ def build_parser() -> argparse.ArgumentParser:
         "and success rates (Newcombe 95 %% CI, exact McNemar p) and of completion time "
         "(bootstrap CI, Wilcoxon p) against a reference",
     )
-    compare_cmd.add_argument(
-        "--scene", nargs="+", required=True, help="scene(s); one table each"
-    )
+    compare_cmd.add_argument("--scene", nargs="+", required=True, help="scene(s); one table each")
     compare_cmd.add_argument(
         "--policies",
         nargs="+",
@@ -730,8 +728,9 @@ def build_parser() -> argparse.ArgumentParser:
         f"{RESIDUAL_HELP}",
     )
     compare_cmd.add_argument(
-        "--reference", default=None, help="the policy the others are compared with (default: "
-        "the first of --policies)"
+        "--reference",
+        default=None,
+        help="the policy the others are compared with (default: the first of --policies)",
     )
     compare_cmd.add_argument(
         "--records",

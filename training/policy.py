@@ -226,3 +226,91 @@ class ResidualPolicy:
             )
         actions, _ = self.model.predict(batch, deterministic=True)
         return self.controller.commands(dict(zip(agents, actions, strict=True)))
+
+    def batched(self) -> BatchedResidualPolicy:
+        """This model acting for every robot of E copies at once (the batched env's episodes
+        of ``orca_env.bench``), bit for bit as one :class:`ResidualPolicy` per copy."""
+        return BatchedResidualPolicy(self)
+
+
+class BatchedResidualPolicy:
+    """A trained residual for every active robot of E copies of a scene in one call per step.
+
+    The base runs batched (:class:`~baselines.batched.BatchedOrcaPolicy`: its filters on every
+    track, one solver call), the commands are :func:`~training.residual_vec_env.residual_commands`,
+    and the network is asked once per copy for that copy's acting robots, in robot order. The
+    single policy asks it for every robot of its observation dict, which holds, the step after
+    a robot finished, that robot too: a copy's rows are padded to that many (zero rows, their
+    answers dropped), because a float32 matrix product may round differently with another
+    number of rows, and with the same number the actions are the single policy's bit for bit.
+
+    Args:
+        policy: the single policy whose model, metadata and residual config this one uses.
+    """
+
+    takes_observations: ClassVar[bool] = True
+    """Its ``act`` needs the (E, N, D) learning observations as well as the measurements."""
+
+    def __init__(self, policy: ResidualPolicy) -> None:
+        from baselines.batched import make_batched_policy
+
+        self.policy = policy
+        self.config = policy.config
+        self.base = make_batched_policy(self.config.base)
+        self.needs_true_state = False
+
+    @property
+    def name(self) -> str:
+        return self.policy.name
+
+    def reset(self, context: PolicyContext, num_envs: int, seed: int | None = None) -> None:
+        self.base.reset(context, num_envs, seed=seed)
+        self._robots = context.num_robots
+        self._observed = np.full(num_envs, self._robots, dtype=np.int64)
+
+    def reset_copy(self, copy: int, seed: int | None = None) -> None:
+        self.base.reset_copy(copy, seed)
+        self._observed[copy] = self._robots  # a new episode's dict holds every robot
+
+    def act(
+        self,
+        batch: Any,
+        active: NDArray[np.bool_],
+        observations: NDArray[np.float32] | None = None,
+    ) -> NDArray[np.float64]:
+        """(E, N, 2) m/s: the command of every active robot (zero rows for the others), from
+        the step's measurements ``batch`` and the env's (E, N, D) ``observations``."""
+        from training.residual_vec_env import residual_commands
+
+        if observations is None:
+            raise ValueError("BatchedResidualPolicy.act needs the observations")
+        estimates = self.base.track(batch, active)
+        base_velocity = self.base.solve(estimates)
+        max_speed = np.asarray(batch.max_speed, dtype=np.float64)
+        scaled = (base_velocity / max_speed[:, None]).astype(np.float32)
+        learning = np.concatenate((np.asarray(observations, dtype=np.float32), scaled), axis=-1)
+        if learning.shape[-1] != self.policy.size:
+            raise ValueError(
+                f"residual model {self.policy.path} takes observations of {self.policy.size} "
+                f"floats, this environment gives {learning.shape[-1]} (another k_nearest, "
+                "k_static or history?)"
+            )
+        actions = np.zeros((*active.shape, 2))
+        acting = active.any(axis=1)
+        for k in np.flatnonzero(acting).tolist():
+            rows = np.flatnonzero(active[k])
+            x = np.zeros((max(int(self._observed[k]), rows.size), learning.shape[-1]), np.float32)
+            x[: rows.size] = learning[k, rows]
+            predicted, _ = self.policy.model.predict(x, deterministic=True)
+            actions[k, rows] = predicted[: rows.size]
+        self._observed = np.where(acting, active.sum(axis=1), self._observed)
+        if not np.isfinite(actions).all():
+            k, j = (int(x) for x in np.argwhere(~np.isfinite(actions).all(axis=2))[0])
+            raise ValueError(
+                f"residual model {self.policy.path} gave a non-finite action "
+                f"for robot {j} of copy {k}"
+            )
+        commands, _ = residual_commands(
+            self.config, self.base, estimates, base_velocity, actions, active
+        )
+        return commands

@@ -49,9 +49,13 @@ TRAINING_STREAM = 0x7472
 """Mixed into every training episode's seed: a stream of its own, apart from bench seeds'."""
 
 
-def training_seed(seed: int, episode: int) -> int:
-    """Seed of training episode ``episode`` of a run seeded with ``seed``."""
-    state = np.random.SeedSequence([TRAINING_STREAM, seed, episode]).generate_state(1, np.uint32)
+def training_seed(seed: int, episode: int, component: int | None = None) -> int:
+    """Seed of training episode ``episode`` of a run seeded with ``seed`` (of mixture component
+    ``component``: a stream per component)."""
+    entropy = [TRAINING_STREAM, seed, episode]
+    if component is not None:
+        entropy = [TRAINING_STREAM, seed, 1 + component, episode]
+    state = np.random.SeedSequence(entropy).generate_state(1, np.uint32)
     return int(state[0])
 
 
@@ -70,14 +74,17 @@ def held_out_seeds() -> set[int]:
     }
 
 
-def training_seeds(seed: int, exclude: set[int]) -> Callable[[int], int]:
-    """Seed of the c-th training episode: :func:`training_seed` values, skipping ``exclude``."""
+def training_seeds(
+    seed: int, exclude: set[int], component: int | None = None
+) -> Callable[[int], int]:
+    """Seed of the c-th training episode (of mixture component ``component``):
+    :func:`training_seed` values, skipping ``exclude``."""
     drawn: list[int] = []
     cursor = [0]
 
     def seed_of(c: int) -> int:
         while len(drawn) <= c:
-            s = training_seed(seed, cursor[0])
+            s = training_seed(seed, cursor[0], component)
             cursor[0] += 1
             if s not in exclude:
                 drawn.append(s)
@@ -92,6 +99,14 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train a residual correction on top of an ORCA baseline, then evaluate it.",
     )
     parser.add_argument("--scene", default="scene3", help="scene name or file (default scene3)")
+    parser.add_argument(
+        "--mixture",
+        default=None,
+        help="train on a mixture of worlds instead of one scene: a name "
+        f"({', '.join(MIXTURE_NAMES)}) or a TOML file (training.mixture); --envs is then "
+        "unused (each component has its copies) and validation and evaluation run on the "
+        "leaderboard's cells",
+    )
     parser.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="default ppo")
     parser.add_argument(
         "--timesteps", type=int, default=12_000_000, help="robot-steps to train (default 12M)"
@@ -173,6 +188,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+MIXTURE_NAMES = ("generalist", "generalist_no_crossing")
+"""The shipped mixtures (``training.mixture.MIXTURES``), named here so ``--help`` needs no
+SB3 import."""
+
+LEADERBOARD_CELLS: tuple[tuple[str, dict[str, Any]], ...] = (
+    *((scene, {}) for scene in (
+        "scene1", "scene2", "scene3", "scene3_erratic", "circle", "crossing", "random"
+    )),
+    ("scene3_erratic", {"obstacle_speed": 1.41}),
+)  # fmt: skip
+"""The cells a mixture's model is validated and evaluated on: every leaderboard scene at its
+defaults, and the hard case (scene3_erratic with obstacles at 1.41 m/s)."""
+
 VEC_ENVS = ("batched", "per-env")
 """The ``--vec-env`` choices: the residual's batched VecEnv (default) or the per-env one."""
 
@@ -216,6 +244,10 @@ def make_vec_env(
     """The SB3 VecEnv of ``--vec-env``: ``--envs`` copies, one slot per robot, episode c seeded
     ``seeds(c)``, the reward of ``--reward`` (the two forms give the same slots)."""
     reward = reward_weights(args.reward)
+    if args.mixture is not None:
+        from training.mixture import MixtureVecEnv, load_mixture
+
+        return MixtureVecEnv(load_mixture(args.mixture), config, reward, seeds, **options)
     if args.vec_env == "batched":
         from training.residual_vec_env import ResidualVecEnv
 
@@ -235,7 +267,9 @@ def make_model(args: argparse.Namespace, venv: Any, tb_dir: Path) -> Any:
     net = {"net_arch": [64, 64], "log_std_init": -1.0}
     if args.algo == "ppo":
         rollout = args.n_steps * venv.num_envs
-        batch = rollout // max(1, round(rollout / 1024))  # about 1024, dividing the rollout
+        batch = min(  # the divisor of the rollout nearest 1024
+            (d for d in range(1, rollout + 1) if rollout % d == 0), key=lambda d: abs(d - 1024)
+        )
         return PPO(
             "MlpPolicy",
             venv,
@@ -390,6 +424,13 @@ def machine() -> dict[str, Any]:
     }
 
 
+def cell_label(scene: str, options: dict[str, Any]) -> str:
+    """``scene`` or ``scene@key=value,...``: a bench cell's name in tables and metadata."""
+    if not options:
+        return scene
+    return scene + "@" + ",".join(f"{k}={v}" for k, v in options.items())
+
+
 def _bench(
     args: argparse.Namespace,
     policies: list[str],
@@ -397,16 +438,34 @@ def _bench(
     seed: int,
     options: dict[str, Any],
 ) -> list[dict[str, Any]]:
-    """Bench rows of ``policies`` on ``args.scene`` (``--eval-workers`` processes)."""
-    return bench(
-        [args.scene],
-        policies,
-        episodes,
-        seed=seed,
-        workers=args.eval_workers,
-        options=options,
-        progress=not args.no_progress,
-    )
+    """Bench rows of ``policies`` (``--eval-workers`` processes) on ``args.scene``, or with
+    ``--mixture`` on every cell of :data:`LEADERBOARD_CELLS` (each row's ``cell`` names it;
+    ``options`` under each cell's own)."""
+    cells = [(args.scene, {})] if args.mixture is None else list(LEADERBOARD_CELLS)
+    groups: dict[str, list[str]] = {}
+    for scene, extra in cells:
+        groups.setdefault(json.dumps(extra, sort_keys=True), []).append(scene)
+    rows = []
+    for key, scenes in groups.items():
+        extra = json.loads(key)
+        for row in bench(
+            scenes,
+            policies,
+            episodes,
+            seed=seed,
+            workers=args.eval_workers,
+            options={**options, **extra},
+            progress=not args.no_progress,
+        ):
+            rows.append({"cell": cell_label(row["scene"], extra), **row})
+    return rows
+
+
+def selection_score(rows: Sequence[dict[str, Any]]) -> float:
+    """A mixture's checkpoint score on its validation rows (one per cell; lower is better):
+    the mean over the cells of the > 1 mm collision rate plus the share of episodes not
+    completed in time, so a collision and a failed task weigh the same."""
+    return float(np.mean([r["collision_rate_1mm"] + 1.0 - r["success_rate"] for r in rows]))
 
 
 def select_checkpoint(
@@ -422,7 +481,9 @@ def select_checkpoint(
     on ``--val-episodes`` episodes of bench seed ``--val-seed`` (disjoint from the training and
     the evaluation episodes). Ranked by collision rate, then dynamic-collision rate, then
     collisions per robot-episode, then the share of robots stuck at truncation (a deadlocked
-    candidate has no collision). Writes ``OUT/validation.json``; returns the model's path.
+    candidate has no collision). With ``--mixture`` every candidate runs on every cell of
+    :data:`LEADERBOARD_CELLS` and the lowest :func:`selection_score` wins. Writes
+    ``OUT/validation.json``; returns the model's path.
     """
     import shutil
 
@@ -441,33 +502,51 @@ def select_checkpoint(
             model_paths(zip_path)[1].write_text(json.dumps(sidecar, indent=2) + "\n")
     policies = [f"residual:{zip_path}" for zip_path in candidates.values()]
     rows = _bench(args, policies, args.val_episodes, args.val_seed, options)
-    ranked = sorted(
-        zip(candidates, rows, strict=True),
-        key=lambda c: (
-            c[1]["collision_rate"],
-            c[1]["dynamic_collision_rate"],
-            c[1]["collisions_per_robot_episode"],
-            c[1]["stuck_rate"],
-        ),
-    )
-    best_steps, best_row = ranked[0]
+    by_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
+    if args.mixture is None:
+        scores = {
+            steps: (
+                r["collision_rate"],
+                r["dynamic_collision_rate"],
+                r["collisions_per_robot_episode"],
+                r["stuck_rate"],
+            )
+            for steps, (r,) in zip(candidates, by_policy.values(), strict=True)
+        }
+    else:
+        scores = {
+            steps: (selection_score(cell_rows),)
+            for steps, cell_rows in zip(candidates, by_policy.values(), strict=True)
+        }
+    best_steps = min(candidates, key=lambda steps: scores[steps])
     chosen = candidates[best_steps]
     print(format_markdown(rows))
     print(f"selected the model after {best_steps} robot-steps")
     if chosen != final:
         shutil.copyfile(final, out / "model_final.zip")
         shutil.copyfile(chosen, final)
+    best_rows = by_policy[f"residual:{chosen}"]
+    validation: dict[str, Any] = {"seed": args.val_seed, "episodes": args.val_episodes}
+    if args.mixture is None:
+        validation["collision_rate"] = best_rows[0]["collision_rate"]
+        validation["candidates"] = {str(s): v[0] for s, v in scores.items()}
+    else:
+        validation["rule"] = (
+            "lowest mean over the cells of the > 1 mm collision rate + (1 - success rate)"
+        )
+        validation["score"] = scores[best_steps][0]
+        validation["cells"] = {
+            r["cell"]: {
+                "collision_rate_1mm": r["collision_rate_1mm"],
+                "success_rate": r["success_rate"],
+            }
+            for r in best_rows
+        }
+        validation["candidates"] = {str(s): round(v[0], 6) for s, v in scores.items()}
     metadata = {
         **metadata,
         "selected_timesteps": best_steps,
-        "validation": {
-            "seed": args.val_seed,
-            "episodes": args.val_episodes,
-            "collision_rate": best_row["collision_rate"],
-            "candidates": {
-                str(s): r["collision_rate"] for s, r in zip(candidates, rows, strict=True)
-            },
-        },
+        "validation": validation,
         "wall_time_with_selection_s": round(time.perf_counter() - start, 1),
     }
     model_paths(final)[1].write_text(json.dumps(metadata, indent=2) + "\n")
@@ -495,7 +574,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     if eval_seeds & val_seeds:
         raise SystemExit("--val-seed and --eval-seed give overlapping episodes: pick another")
     test_seeds = held_out_seeds()
-    seeds = training_seeds(args.seed, eval_seeds | val_seeds | test_seeds)
+    if args.mixture is not None:
+        eval_seeds = val_seeds = set()  # every cell's episodes come from the held-out seeds
+        if args.eval_seed not in (TEST_SEED, VALIDATION_SEED) and args.eval_episodes:
+            eval_seeds = {episode_seed(args.eval_seed, k) for k in range(args.eval_episodes)}
+        if args.val_seed not in (TEST_SEED, VALIDATION_SEED) and args.val_episodes:
+            val_seeds = {episode_seed(args.val_seed, k) for k in range(args.val_episodes)}
+    excluded = eval_seeds | val_seeds | test_seeds
+    streams: dict[int | None, Callable[[int], int]] = {}
+
+    def stream(component: int | None) -> Callable[[int], int]:
+        if component not in streams:
+            streams[component] = training_seeds(args.seed, excluded, component)
+        return streams[component]
+
+    seeds: Any = stream(None)
+    if args.mixture is not None:
+        seeds = lambda i, c: stream(i)(c)  # noqa: E731  (component i's c-th episode)
     venv = make_vec_env(args, config, options, seeds)
     model = make_model(args, venv, out / "tb")
     slots = venv.num_envs
@@ -503,9 +598,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     checkpoints = CheckpointCallback(
         max(args.checkpoint_every // slots, 1), str(out / "checkpoints"), name_prefix="residual"
     )
+    if args.mixture is None:
+        where = f"{args.scene}: {args.envs} environments x {venv.robots} robots"
+    else:
+        parts = len(venv.mixture.components)
+        where = f"mixture {venv.mixture.name}: {parts} components"
     print(
-        f"training {args.algo} on {args.scene}: {args.envs} environments x {venv.robots} robots "
-        f"= {slots} slots, {args.timesteps} robot-steps, base {config.base}, mode {config.mode}"
+        f"training {args.algo} on {where} = {slots} slots, {args.timesteps} robot-steps, "
+        f"base {config.base}, mode {config.mode}"
     )
     start = time.perf_counter()
     model.learn(
@@ -516,7 +616,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     wall = time.perf_counter() - start
     episodes = venv.episodes_started
-    used = {seeds(c) for c in range(episodes)}
+    if args.mixture is None:
+        used = {seeds(c) for c in range(episodes)}
+    else:
+        used = {
+            seeds(i, c) for i, part in enumerate(venv.parts) for c in range(part.episodes_started)
+        }
     metadata = {
         "algo": args.algo,
         "vec_env": args.vec_env,
@@ -527,13 +632,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             "mode": config.mode,
             "max_correction": config.max_correction,
         },
-        "scene": args.scene,
+        "scene": args.scene if args.mixture is None else f"mixture:{venv.mixture.name}",
         "options": options,
+        "mixture": None if args.mixture is None else venv.mixture.as_dict(),
         "command": "python -m training.residual " + " ".join(shlex.quote(a) for a in argv),
         "seed": args.seed,
         "timesteps": int(model.num_timesteps),
         "training_episodes": episodes,
-        "training_episode_seeds": f"training_seed({args.seed}, c), c = 0 .. (eval's skipped)",
+        "training_episode_seeds": (
+            f"training_seed({args.seed}, c), c = 0 .. (eval's skipped)"
+            if args.mixture is None
+            else f"training_seed({args.seed}, c, i) for component i, c = 0 .. (held-out skipped)"
+        ),
         "eval_seed": args.eval_seed,
         "disjoint_from_eval": not used & eval_seeds,
         "disjoint_from_validation": not used & val_seeds,
@@ -543,7 +653,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     path = save_residual(model, out / "model", metadata)
     venv.close()
-    write_curve(curve.rows, out, f"{args.algo} residual on {args.scene} ({config.mode} mode)")
+    world = args.scene if args.mixture is None else f"mixture {venv.mixture.name}"
+    write_curve(curve.rows, out, f"{args.algo} residual on {world} ({config.mode} mode)")
     print(f"trained in {wall / 60:.1f} min ({episodes} episodes); wrote {path}")
     if args.val_episodes:
         path = select_checkpoint(args, out, metadata, options, start)

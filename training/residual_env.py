@@ -14,6 +14,10 @@ c = a * ``max_correction`` * max_speed (m/s), and the ``mode`` says where it goe
   to v_pref + c: it stays inside ORCA's collision-free set for the robot's cooperative
   neighbours, and the learner only chooses where to go within it. Costs a second ORCA solve per
   robot and step (the base velocity in the observation is still the unshifted one).
+* ``direct``: no residual: the command is c itself, scaled onto the max-speed disc (use
+  ``max_correction`` 1 for the whole disc). The base still runs, for v_base in the
+  observation only, so an end-to-end learner sees exactly what a residual sees; it is the
+  comparison that tells whether the residual structure is what helps.
 
 The learner's reward per robot and step (:class:`RewardWeights`, documented defaults) is built
 from the environment's true-state step outcome (``env.last_step``):
@@ -51,7 +55,7 @@ from orca_env.env.parallel import OrcaParallelEnv, check_action, parallel_env
 from orca_env.scenes.spec import Scene
 from orca_env.world.collisions import CONTACT_KINDS
 
-MODES = ("output", "preferred")
+MODES = ("output", "preferred", "direct")
 """Where the correction goes (see the module docstring)."""
 BASES = tuple(n for n, cls in BUILTIN_POLICIES.items() if issubclass(cls, MeasuredOrcaPolicy))
 """Baselines a residual can sit on: the built-in policies of the measured-state ORCA family
@@ -103,7 +107,7 @@ class ResidualConfig:
     Attributes:
         base: the baseline giving v_base: a policy spec whose name is one of :data:`BASES`,
             with options if any (``orca_kf:reading=random_walk``, ``orca_cvkf:margin=0.02``).
-        mode: ``output`` or ``preferred``.
+        mode: ``output``, ``preferred`` or ``direct``.
         max_correction: the largest correction per axis, as a fraction of the robot's max speed.
     """
 
@@ -187,9 +191,10 @@ class ResidualController:
         corrections = {a: checked[a] * (scale * speeds[a]) for a in checked}
         if self.config.mode == "preferred":
             return self.base.solve(self._estimates, pref_shift=corrections)
+        direct = self.config.mode == "direct"
         out = {}
         for agent, c in corrections.items():
-            v = self._base_velocities[agent] + c
+            v = c if direct else self._base_velocities[agent] + c
             speed = float(np.hypot(v[0], v[1]))
             out[agent] = v * (speeds[agent] / speed) if speed > speeds[agent] else v
         return out

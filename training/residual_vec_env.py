@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 
 from baselines.base import PolicyContext
-from baselines.batched import BatchedEstimates, make_batched_policy
+from baselines.batched import BatchedEstimates, BatchedOrcaPolicy, make_batched_policy
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.observations import BatchMeasurement
 from orca_env.env.parallel import check_action
@@ -46,7 +46,7 @@ from orca_env.env.vector import FINAL_OBS_KEY, OrcaVectorEnv, vector_env
 from orca_env.scenes.spec import Scene
 from training.residual_env import ResidualConfig, RewardWeights
 
-__all__ = ["ResidualVecEnv"]
+__all__ = ["ResidualVecEnv", "residual_commands"]
 
 
 class ResidualVecEnv(VecEnv):
@@ -90,7 +90,6 @@ class ResidualVecEnv(VecEnv):
         super().__init__(env.num_envs * self.robots, observation_space, action_space)
         self._context = PolicyContext(env.scene, env.entity_names, env.num_robots)
         self._max_speed = env.world.max_speed  # (N,) m/s
-        self._correction = self.config.max_correction * self._max_speed  # (N,) m/s per unit
         self._zero_obs = np.zeros(size, dtype=np.float32)
         self._returns = np.zeros((env.num_envs, self.robots))
         self._lengths = np.zeros((env.num_envs, self.robots), dtype=np.int64)
@@ -166,23 +165,17 @@ class ResidualVecEnv(VecEnv):
 
     def _commands(self, actions: NDArray[Any], active: NDArray[np.bool_]) -> NDArray[np.float64]:
         """(E, N, 2) m/s velocity commands from the (E, N, 2) residual actions of the active
-        robots (``ResidualController.commands``, every robot at once); the clipped actions
-        are kept in ``self._clipped`` for the reward."""
+        robots (:func:`residual_commands`); the clipped actions are kept in ``self._clipped``
+        for the reward."""
         a = np.asarray(actions, dtype=np.float64)
         if not np.isfinite(a[active]).all():
             k, j = (int(x) for x in np.argwhere(active & ~np.isfinite(a).all(axis=2))[0])
             check_action(f"{self.agent_names[j]} of copy {k}", a[k, j], "residual action")
-        a = np.where(active[:, :, None], np.clip(a, -1.0, 1.0), 0.0)
-        self._clipped = a
-        corrections = a * self._correction[:, None]
-        if self.config.mode == "preferred":
-            assert self._estimates is not None
-            return self.base.solve(self._estimates, pref_shift=corrections)
-        v = self._base_velocity + corrections
-        speed = np.hypot(v[..., 0], v[..., 1])
-        too_fast = speed > self._max_speed
-        scale = np.where(too_fast, self._max_speed / np.where(too_fast, speed, 1.0), 1.0)
-        return np.where(too_fast[..., None], v * scale[..., None], v)
+        assert self._estimates is not None
+        commands, self._clipped = residual_commands(
+            self.config, self.base, self._estimates, self._base_velocity, a, active
+        )
+        return commands
 
     def step_wait(self) -> tuple[NDArray[Any], NDArray[np.float32], NDArray[np.bool_], list]:
         if self._actions is None:
@@ -319,6 +312,33 @@ class ResidualVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[NDArray[np.uint8] | None]:
         return [None for _ in range(self.num_envs)]
+
+
+def residual_commands(
+    config: ResidualConfig,
+    base: BatchedOrcaPolicy,
+    estimates: BatchedEstimates,
+    base_velocity: NDArray[np.float64],
+    actions: NDArray[np.float64],
+    active: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The (E, N, 2) m/s commands of the (E, N, 2) finite ``actions`` of the ``active`` (E, N)
+    robots, and the actions clipped to [-1, 1] (zeros for the others): what
+    ``ResidualController.commands`` gives, every robot of every copy at once.
+
+    ``base_velocity`` (E, N, 2) m/s is ``base.solve(estimates)``; the base's own max speeds
+    (m/s, per robot) scale the corrections and bound the commands.
+    """
+    max_speed = np.asarray(estimates.batch.max_speed, dtype=np.float64)  # (N,) m/s
+    a = np.where(active[:, :, None], np.clip(actions, -1.0, 1.0), 0.0)
+    corrections = a * (config.max_correction * max_speed)[:, None]
+    if config.mode == "preferred":
+        return base.solve(estimates, pref_shift=corrections), a
+    v = corrections if config.mode == "direct" else base_velocity + corrections
+    speed = np.hypot(v[..., 0], v[..., 1])
+    too_fast = speed > max_speed
+    scale = np.where(too_fast, max_speed / np.where(too_fast, speed, 1.0), 1.0)
+    return np.where(too_fast[..., None], v * scale[..., None], v), a
 
 
 _PER_COPY_FIELDS = ("time", "positions", "visible", "kinds", "command", "pref_velocity", "target")
