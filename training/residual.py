@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from orca_env.bench import TEST_SEED, VALIDATION_SEED, bench, episode_seed, format_markdown
+from orca_env.bench import TEST_SEED, VALIDATION_SEED, episode_seed, format_markdown, run_bench
 from orca_env.cli import add_scene_options, scene_options
 from training.residual_env import (
     BASES,
@@ -431,6 +431,39 @@ def cell_label(scene: str, options: dict[str, Any]) -> str:
     return scene + "@" + ",".join(f"{k}={v}" for k, v in options.items())
 
 
+def bench_cells(
+    cells: Sequence[tuple[str, dict[str, Any]]],
+    policies: list[str],
+    episodes: int,
+    seed: int,
+    workers: int,
+    options: dict[str, Any],
+    progress: bool = False,
+) -> list[tuple[dict[str, Any], Any]]:
+    """``policies`` on the same episodes of every cell (scene, options under ``options``):
+    one :func:`orca_env.bench.run_bench` per distinct set of options, as ``[(options,
+    BenchResult)]``; every row gets its ``cell`` (:func:`cell_label`)."""
+    groups: dict[str, list[str]] = {}
+    for scene, extra in cells:
+        groups.setdefault(json.dumps(extra, sort_keys=True), []).append(scene)
+    results = []
+    for key, scenes in groups.items():
+        extra = json.loads(key)
+        result = run_bench(
+            scenes,
+            policies,
+            episodes,
+            seed=seed,
+            workers=workers,
+            options={**options, **extra},
+            progress=progress,
+        )
+        for row in result.rows:
+            row["cell"] = cell_label(row["scene"], extra)
+        results.append((extra, result))
+    return results
+
+
 def _bench(
     args: argparse.Namespace,
     policies: list[str],
@@ -442,23 +475,10 @@ def _bench(
     ``--mixture`` on every cell of :data:`LEADERBOARD_CELLS` (each row's ``cell`` names it;
     ``options`` under each cell's own)."""
     cells = [(args.scene, {})] if args.mixture is None else list(LEADERBOARD_CELLS)
-    groups: dict[str, list[str]] = {}
-    for scene, extra in cells:
-        groups.setdefault(json.dumps(extra, sort_keys=True), []).append(scene)
-    rows = []
-    for key, scenes in groups.items():
-        extra = json.loads(key)
-        for row in bench(
-            scenes,
-            policies,
-            episodes,
-            seed=seed,
-            workers=args.eval_workers,
-            options={**options, **extra},
-            progress=not args.no_progress,
-        ):
-            rows.append({"cell": cell_label(row["scene"], extra), **row})
-    return rows
+    results = bench_cells(
+        cells, policies, episodes, seed, args.eval_workers, options, not args.no_progress
+    )
+    return [row for _, result in results for row in result.rows]
 
 
 def selection_score(rows: Sequence[dict[str, Any]]) -> float:

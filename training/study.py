@@ -59,6 +59,11 @@ class Case:
         base: the policy spec under the residual (the best fair scripted baseline there).
         timesteps: robot-steps per training run.
         why: one line for the tables.
+        mixture: a mixture name (``training.mixture.MIXTURES``): trained on every world of it,
+            validated and tested on every cell of ``training.residual.LEADERBOARD_CELLS``
+            (``scene`` and ``options`` are then unused).
+        mode: the residual's mode (``direct``: the end-to-end learner).
+        extra: more flags of ``training.residual`` (e.g. ``--max-correction 1``).
     """
 
     scene: str
@@ -66,6 +71,9 @@ class Case:
     base: str = "orca_cvkf"
     timesteps: int = 12_000_000
     why: str = ""
+    mixture: str | None = None
+    mode: str = "output"
+    extra: tuple[str, ...] = ()
 
 
 CASES: dict[str, Case] = {
@@ -74,6 +82,26 @@ CASES: dict[str, Case] = {
         {"obstacle_speed": 1.41},
         why="obstacles at 1.5x the robots' speed that turn beside them: orca_cvkf collides in "
         "84 % of episodes",
+    ),
+    "generalist": Case(
+        "mixture",
+        mixture="generalist",
+        timesteps=10_000_000,
+        why="one residual for every leaderboard scene, trained on the generalist mixture",
+    ),
+    "generalist_no_crossing": Case(
+        "mixture",
+        mixture="generalist_no_crossing",
+        timesteps=10_000_000,
+        why="the generalist's recipe without crossing in training (generalisation to it)",
+    ),
+    "end_to_end": Case(
+        "mixture",
+        mixture="generalist",
+        timesteps=10_000_000,
+        mode="direct",
+        extra=("--max-correction", "1", "--reward", "correction=0"),
+        why="the same PPO, observation, mixture and budget acting without a base",
     ),
     "erratic": Case(
         "scene3_erratic",
@@ -104,12 +132,16 @@ def _flags(options: dict[str, Any]) -> list[str]:
 
 def train_seed(case: Case, seed: int, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     """Train one seed of ``case`` into ``out`` (``training.residual``); its model.json."""
+    where = ["--scene", case.scene, *_flags(case.options)]
+    if case.mixture is not None:
+        where = ["--mixture", case.mixture]
     argv = [
-        "--scene",
-        case.scene,
-        *_flags(case.options),
+        *where,
         "--base",
         case.base,
+        "--mode",
+        case.mode,
+        *case.extra,
         "--timesteps",
         str(args.timesteps or case.timesteps),
         "--envs",
@@ -248,14 +280,148 @@ def plot_validation(runs: dict[int, dict[str, Any]], path: Path, title: str) -> 
                 [p[0] / 1e6 for p in points], [p[1] for p in points], "o-", label=f"seed {seed}"
             )
     ax.set_xlabel("robot-steps (millions)")
-    ax.set_ylabel("validation collision rate")
-    ax.set_ylim(-0.02, 1.02)
+    mixture = any(m.get("mixture") for m in runs.values())
+    ax.set_ylabel("validation score (lower is better)" if mixture else "validation collision rate")
+    if not mixture:
+        ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend()
     ax.set_title(title, fontsize=8)
     fig.savefig(path, bbox_inches="tight", dpi=120)
     plt.close(fig)
+
+
+NEVER_WORSE_SLACK = 0.05
+"""A generalist is not worse than its base in a cell when its mean completion time is at most
+this fraction longer (and neither its > 1 mm rate higher nor its success lower at p < 0.05)."""
+BETTER_P = 0.01
+"""A generalist is better than its base in a cell at a paired p below this (collisions at
+> 1 mm or success by McNemar, completion time by Wilcoxon) in the better direction."""
+
+
+def cell_verdict(paired: dict[str, Any]) -> dict[str, Any]:
+    """Against the base in one cell (an entry of ``compare_cells``'s ``comparisons``): whether
+    it is worse (and how), better (and how), by the rules of :data:`NEVER_WORSE_SLACK` and
+    :data:`BETTER_P`."""
+    deep, success, time_ = paired["collision_1mm"], paired["success"], paired["completion_time"]
+    worse, better = [], []
+    if deep["difference"] > 0 and deep["mcnemar_p"] < SIGNIFICANCE:
+        worse.append("collisions")
+    if success["difference"] < 0 and success["mcnemar_p"] < SIGNIFICANCE:
+        worse.append("success")
+    relative = time_.get("relative")
+    if relative is not None and relative > NEVER_WORSE_SLACK:
+        worse.append("time")
+    if deep["difference"] < 0 and deep["mcnemar_p"] < BETTER_P:
+        better.append("collisions")
+    if success["difference"] > 0 and success["mcnemar_p"] < BETTER_P:
+        better.append("success")
+    wilcoxon = time_.get("wilcoxon_p")
+    if relative is not None and relative < 0 and wilcoxon is not None and wilcoxon < BETTER_P:
+        better.append("time")
+    return {"worse": worse, "better": better}
+
+
+def mixture_study(
+    args: argparse.Namespace, case: Case, out: Path, runs: dict[int, dict[str, Any]]
+) -> dict[str, Any]:
+    """A mixture case's selection and test figures: every seed's model on every cell of
+    ``LEADERBOARD_CELLS``; the median seed by the validation score
+    (``training.residual.selection_score``); on the test episodes, each seed against the base,
+    paired, cell by cell (:func:`cell_verdict`)."""
+    from training.residual import LEADERBOARD_CELLS, bench_cells, selection_score
+
+    models = {seed: f"residual:{out / f'seed{seed}' / 'model'}" for seed in args.seeds}
+    chosen_rows = bench_cells(
+        LEADERBOARD_CELLS, list(models.values()), args.select_episodes, args.val_seed,
+        args.workers, {},
+    )  # fmt: skip
+    rows = [row for _, result in chosen_rows for row in result.rows]
+    selection = {}
+    for seed, model in models.items():
+        mine = [r for r in rows if r["policy"] == model]
+        selection[seed] = {
+            "score": selection_score(mine),
+            "cells": {
+                r["cell"]: {k: r[k] for k in ("collision_rate_1mm", "success_rate")} for r in mine
+            },
+        }
+    ranked = sorted(args.seeds, key=lambda s: selection[s]["score"])
+    chosen = ranked[(len(ranked) - 1) // 2]
+    per_seed: dict[str, Any] = {str(s): {"cells": {}} for s in args.seeds}
+    test_rows: list[dict[str, Any]] = []
+    if args.eval_episodes:
+        policies = [case.base, *models.values()]
+        for _, result in bench_cells(
+            LEADERBOARD_CELLS, policies, args.eval_episodes, args.eval_seed, args.workers, {}
+        ):
+            test_rows += result.rows
+            for scene in dict.fromkeys(row["scene"] for row in result.rows):
+                cell = next(r["cell"] for r in result.rows if r["scene"] == scene)
+                paired = compare_cells(result.cells, scene, policies, seed=args.eval_seed)
+                for seed, entry in zip(args.seeds, paired["comparisons"], strict=True):
+                    row = next(
+                        r
+                        for r in result.rows
+                        if r["scene"] == scene and r["policy"] == models[seed]
+                    )
+                    per_seed[str(seed)]["cells"][cell] = {
+                        "collision_rate_1mm": row["collision_rate_1mm"],
+                        "success_rate": row["success_rate"],
+                        "mean_completion_time": row["mean_completion_time"],
+                        "stuck_rate": row["stuck_rate"],
+                        "collision_1mm_difference": entry["collision_1mm"]["difference"],
+                        "collision_1mm_p": entry["collision_1mm"]["mcnemar_p"],
+                        "success_difference": entry["success"]["difference"],
+                        "success_p": entry["success"]["mcnemar_p"],
+                        "completion_relative": entry["completion_time"].get("relative"),
+                        **cell_verdict(entry),
+                    }
+        for seed in args.seeds:
+            cells = per_seed[str(seed)]["cells"]
+            per_seed[str(seed)]["never_worse"] = not any(c["worse"] for c in cells.values())
+            per_seed[str(seed)]["better_cells"] = [k for k, c in cells.items() if c["better"]]
+    for seed in args.seeds:
+        per_seed[str(seed)]["wall_time_s"] = runs[seed].get(
+            "wall_time_with_selection_s", runs[seed].get("wall_time_s")
+        )
+    scores = [selection[s]["score"] for s in args.seeds]
+    return {
+        "seeds": args.seeds,
+        "selection": {str(s): selection[s] for s in args.seeds},
+        "selection_rule": "median seed by the validation score: mean over the cells of the "
+        "> 1 mm collision rate + (1 - success rate)",
+        "spread": {"min": min(scores), "max": max(scores)},
+        "chosen_seed": chosen,
+        "per_seed": per_seed,
+        "rows": test_rows,
+        "selection_rows": rows,
+    }
+
+
+def format_mixture_study(study: dict[str, Any]) -> str:
+    """The markdown table of a mixture study: per seed its validation score and, on the test
+    episodes, the cells where it is worse or better than the base."""
+    lines = [
+        "| model | validation score | test: cells worse than the base | test: cells better "
+        "(p < 0.01) | training wall time (s) |",
+        "|---|---:|---|---|---:|",
+    ]
+    for seed in study["seeds"]:
+        f = study["per_seed"][str(seed)]
+        chosen = " (chosen: median on validation)" if seed == study["chosen_seed"] else ""
+        cells = f["cells"]
+        worse = ", ".join(f"{k} ({'/'.join(c['worse'])})" for k, c in cells.items() if c["worse"])
+        better = ", ".join(
+            f"{k} ({'/'.join(c['better'])})" for k, c in cells.items() if c["better"]
+        )
+        lines.append(
+            f"| seed {seed}{chosen} | {study['selection'][str(seed)]['score']:.4f} | "
+            f"{worse or ('none' if cells else '-')} | {better or ('none' if cells else '-')} | "
+            f"{f['wall_time_s']} |"
+        )
+    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -315,6 +481,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 for seed in args.seeds
             }
             runs = {seed: future.result() for seed, future in futures.items()}
+    if case.mixture is not None:
+        start = time.perf_counter()
+        study = {
+            "case": args.case,
+            **asdict(case),
+            "command": "python -m training.study " + " ".join(shlex.quote(a) for a in argv),
+            **mixture_study(args, case, out, runs),
+            "selection_seed": args.val_seed,
+            "selection_episodes": args.select_episodes,
+            "test_seed": args.eval_seed,
+            "evaluation_wall_time_s": round(time.perf_counter() - start, 1),
+            "machine": machine(),
+            "training_commands": {str(s): runs[s]["command"] for s in args.seeds},
+        }
+        table = format_mixture_study(study)
+        return _finish(args, out, runs, study, table, study["chosen_seed"], case)
     models = {seed: f"residual:{out / f'seed{seed}' / 'model'}" for seed in args.seeds}
     start = time.perf_counter()
     selection_rows = bench(
@@ -386,33 +568,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         "machine": machine(),
         "training_commands": {str(s): runs[s]["command"] for s in args.seeds},
     }
+    print(f"chosen seed {chosen}: {json.dumps(figures[chosen])}")
+    return _finish(args, out, runs, study, format_study(study), chosen, case)
+
+
+def _finish(
+    args: argparse.Namespace,
+    out: Path,
+    runs: dict[int, dict[str, Any]],
+    study: dict[str, Any],
+    table: str,
+    chosen: int,
+    case: Case,
+) -> int:
+    """Write ``study.json``, ``study.md`` and the validation picture; with ``--ship`` copy the
+    chosen model and its metadata (with the study's figures) to ``training/models``."""
     (out / "study.json").write_text(json.dumps(study, indent=2) + "\n")
     plot_validation(runs, out / "validation_curves.png", f"{args.case}: {case.why}")
-    table = format_study(study)
     (out / "study.md").write_text(table + "\n")
     print(table)
-    print(f"chosen seed {chosen}: {json.dumps(figures[chosen])}")
     if args.ship:
         MODELS.mkdir(exist_ok=True)
         target = MODELS / f"{args.case}_residual"
         shutil.copyfile(out / f"seed{chosen}" / "model.zip", target.with_suffix(".zip"))
-        metadata = {
-            **runs[chosen],
-            "study": {
-                k: study[k]
-                for k in (
-                    "case",
-                    "command",
-                    "seeds",
-                    "selection_seed",
-                    "selection",
-                    "chosen_seed",
-                    "test_seed",
-                    "per_seed",
-                    "spread",
-                )
-            },
-        }
+        keys = ("case", "command", "seeds", "selection_seed", "selection", "chosen_seed")
+        keys += ("test_seed", "per_seed", "spread")
+        metadata = {**runs[chosen], "study": {k: study[k] for k in keys if k in study}}
         target.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
         print(f"wrote {target}.zip and .json")
     return 0

@@ -24,6 +24,7 @@ def _seeds(c: int) -> int:
         ("scene3", "orca_kf", "output", 25, 60),
         ("scene3", "orca_cvkf:margin=0.02", "preferred", 20, 45),
         ("random", "orca", "output", 160, 170),
+        ("scene1", "orca_cvkf", "direct", 30, 40),
     ],
 )
 def test_slots_match_the_per_environment_form(

@@ -66,3 +66,55 @@ def test_a_tiny_study_trains_evaluates_and_ships(
     assert shipped["scene"] == "circle" and shipped["residual"]["base"] == "orca:perturbation=0"
     assert shipped["study"]["chosen_seed"] == result["chosen_seed"]
     assert (tmp_path / "circle" / "validation_curves.png").is_file()
+
+
+def test_cell_verdicts() -> None:
+    def paired(deep: tuple, success: tuple, relative: float | None, wilcoxon: float | None):
+        return {
+            "collision_1mm": {"difference": deep[0], "mcnemar_p": deep[1]},
+            "success": {"difference": success[0], "mcnemar_p": success[1]},
+            "completion_time": {"relative": relative, "wilcoxon_p": wilcoxon},
+        }
+
+    assert study.cell_verdict(paired((0.0, 1.0), (0.0, 1.0), 0.01, 0.3)) == {
+        "worse": [],
+        "better": [],
+    }
+    got = study.cell_verdict(paired((0.1, 0.01), (-0.2, 0.001), 0.06, 0.0))
+    assert got == {"worse": ["collisions", "success", "time"], "better": []}
+    got = study.cell_verdict(paired((-0.1, 0.005), (0.5, 1e-6), -0.02, 0.001))
+    assert got == {"worse": [], "better": ["collisions", "success", "time"]}
+    # lower at p = 0.03: not better at 0.01; 5 % longer exactly is not worse
+    assert study.cell_verdict(paired((-0.1, 0.03), (0.0, 1.0), 0.05, 0.2))["better"] == []
+    assert study.cell_verdict(paired((-0.1, 0.03), (0.0, 1.0), 0.05, 0.2))["worse"] == []
+
+
+def test_a_tiny_mixture_study_selects_on_every_cell_and_ships(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from training import mixture, residual
+
+    tiny = mixture.parse_mixture(
+        {"component": [{"scene": "scene1"}, {"scene": "random", "options": {"num_robots": 4}}]},
+        "tiny",
+    )
+    monkeypatch.setitem(mixture.MIXTURES, "tiny", tiny)
+    cells = (("random", {}), ("scene1", {"noise_std": 0.02}))
+    monkeypatch.setattr(residual, "LEADERBOARD_CELLS", cells)
+    monkeypatch.setitem(study.CASES, "tiny", study.Case("mixture", mixture="tiny", timesteps=640))
+    monkeypatch.setattr(study, "MODELS", tmp_path / "models")
+    args = ["--case", "tiny", "--seeds", "0", "1", "2", "--eval-episodes", "2"]
+    args += ["--val-episodes", "0", "--select-episodes", "1", "--workers", "1"]
+    assert study.main([*args, "--out", str(tmp_path), "--ship"]) == 0
+    result = json.loads((tmp_path / "tiny" / "study.json").read_text())
+    scores = {int(s): v["score"] for s, v in result["selection"].items()}
+    assert result["chosen_seed"] == sorted(scores, key=scores.get)[1]  # the median
+    assert set(result["per_seed"]["0"]["cells"]) == {"random", "scene1@noise_std=0.02"}
+    for seed in ("0", "1", "2"):
+        entry = result["per_seed"][seed]
+        assert isinstance(entry["never_worse"], bool)
+        assert set(entry["better_cells"]) <= set(entry["cells"])
+    shipped = json.loads((tmp_path / "models" / "tiny_residual.json").read_text())
+    assert shipped["mixture"]["name"] == "tiny" and shipped["study"]["chosen_seed"] in (0, 1, 2)
+    assert "training.residual --mixture tiny" in shipped["command"]
+    assert (tmp_path / "tiny" / "study.md").read_text().count("| seed ") == 3

@@ -199,6 +199,38 @@ def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None
     assert row["episodes"] == 1 and row["fair"] is True
 
 
+def test_batched_residual_gives_the_single_policys_episodes() -> None:
+    """bench runs a residual's episodes in a batched env (its ``batched()`` form): every episode
+    bit for bit what one ResidualPolicy per episode gives, also after robots finished at
+    different steps (their rows leave the network's batch)."""
+    from orca_env.bench import EpisodeBatch, EpisodeJob, run_batch, run_episode
+
+    seeds = tuple(episode_seed(5, k) for k in range(3))
+    batched = run_batch(EpisodeBatch("scene2", "residual", seeds))
+    singles = [run_episode(EpisodeJob("scene2", "residual", s)) for s in seeds]
+    assert [e["success"] for e in singles] == [e["success"] for e in batched]
+    finish = [e["completion_time"] for e in singles]
+    assert all(len({t for t in times if t is not None}) > 1 for times in finish)  # apart
+    for single, many in zip(singles, batched, strict=True):
+        np.testing.assert_equal(many, single)
+
+
+def test_direct_mode_commands_are_the_actions() -> None:
+    from baselines.base import context_of
+    from orca_env.env.parallel import parallel_env
+    from training.residual_env import ResidualConfig, ResidualController
+
+    env = parallel_env("scene1")
+    observations, infos = env.reset(seed=3)
+    controller = ResidualController(ResidualConfig("orca_cvkf", "direct", 1.0))
+    controller.reset(context_of(env, controller.base), seed=3)
+    controller.observe(observations, infos)
+    speed = env.scene.max_speed
+    commands = controller.commands({"robot_0": [0.5, -0.25], "robot_1": [1.0, 1.0]})
+    np.testing.assert_array_equal(commands["robot_0"], [0.5 * speed, -0.25 * speed])
+    np.testing.assert_allclose(commands["robot_1"], [speed / np.sqrt(2)] * 2)
+
+
 def test_supersuit_tutorial_path_trains() -> None:
     """The route users take from the PettingZoo + SB3 tutorial (docs/design.md, SuperSuit)."""
     import supersuit as ss
