@@ -66,7 +66,7 @@ from orca_env.perf import (
     vmas_steps_per_second,
 )
 from orca_env.plotting import plot_front, plot_trajectories
-from orca_env.records import read_records, records_document, records_to_json
+from orca_env.records import merge_records, records_document, records_to_json
 from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, run_example
 from orca_env.scenes import list_scenes, load_scene
 from orca_env.scenes.loader import NeighborCountWarning
@@ -493,7 +493,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
     if args.records is not None:
-        document = read_records(args.records)
+        document = merge_records(args.records)
         if options:
             raise CliError(
                 "compare --records: the episodes ran with the file's options "
@@ -734,9 +734,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare_cmd.add_argument(
         "--records",
+        nargs="+",
         default=None,
-        help="read the episodes from this file of 'orca-env bench --episodes-json' instead of "
-        "running them",
+        metavar="PATH",
+        help="read the episodes from these files of 'orca-env bench --episodes-json' instead "
+        "of running them (several: benches of the same seed, episodes and options)",
     )
     compare_cmd.add_argument(
         "--episodes", type=_POSITIVE, default=200, help="episodes per policy (>= 1)"

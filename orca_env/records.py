@@ -163,3 +163,42 @@ def read_records(path: str | Path) -> dict[str, Any]:
                 "differ from another policy's of the same scene, so they are not pairs"
             )
     return document
+
+
+def merge_records(paths: Sequence[str | Path]) -> dict[str, Any]:
+    """The records documents of ``paths`` (each read by :func:`read_records`) as one: their
+    cells in order, for comparing policies that ran in separate benches on the same episodes.
+
+    Raises:
+        ValueError: a file with another bench seed, episode count or options than the first,
+            a scene x policy cell in two files, or cells of one scene whose episode seeds
+            differ (the message names the file).
+    """
+    if not paths:
+        raise ValueError("merge_records: no files")
+    first_path, *rest = paths
+    merged = read_records(first_path)
+    merged = {**merged, "cells": list(merged["cells"])}
+    seen = {(c["scene"], c["policy"]) for c in merged["cells"]}
+    seeds = {c["scene"]: [r["seed"] for r in c["episodes"]] for c in merged["cells"]}
+    for path in rest:
+        document = read_records(path)
+        for key in ("seed", "episodes", "options"):
+            if document[key] != merged[key]:
+                raise ValueError(
+                    f"{path}: field {key!r} is {document[key]!r}, {first_path} has "
+                    f"{merged[key]!r}: the episodes are not the same, so they are not pairs"
+                )
+        for cell in document["cells"]:
+            pair = (cell["scene"], cell["policy"])
+            if pair in seen:
+                raise ValueError(f"{path}: {pair[0]} x {pair[1]} is in an earlier file too")
+            mine = [r["seed"] for r in cell["episodes"]]
+            if seeds.setdefault(cell["scene"], mine) != mine:
+                raise ValueError(
+                    f"{path}: {pair[0]} x {pair[1]}: its episode seeds differ from an earlier "
+                    "file's, so they are not pairs"
+                )
+            seen.add(pair)
+            merged["cells"].append(cell)
+    return merged

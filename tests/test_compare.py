@@ -16,6 +16,7 @@ from orca_env.compare import compare, compare_cells, compare_records, format_com
 from orca_env.records import (
     RECORD_FIELDS,
     episode_record,
+    merge_records,
     read_records,
     records_document,
     records_to_json,
@@ -240,6 +241,33 @@ def test_cli_compare_errors_are_one_line(
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith("orca-env: ") and message in err and len(err.splitlines()) == 1
+
+
+def test_records_of_two_benches_merge_into_one_comparison(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Policies benched apart on the same episodes compare as if benched together; files of
+    other episodes or a cell given twice are refused, naming the file."""
+    both = run_bench(["scene1"], ["orca", "greedy"], 3, 6, options=SMALL, progress=False)
+    one = run_bench(["scene1"], ["orca"], 3, 6, options=SMALL, progress=False)
+    two = run_bench(["scene1"], ["greedy"], 3, 6, options=SMALL, progress=False)
+    paths = []
+    for name, result in (("one", one), ("two", two)):
+        paths.append(_write(tmp_path / f"{name}.json", records_document(
+            result.cells, 6, 3, SMALL, "test")))  # fmt: skip
+    together = records_document(both.cells, 6, 3, SMALL, "test")
+    assert merge_records(paths)["cells"] == together["cells"]
+    out = tmp_path / "cmp.json"
+    args = ["compare", "--scene", "scene1", "--records", *map(str, paths), "--json", str(out)]
+    assert main(args) == 0
+    assert json.loads(out.read_text())[0] == compare_records(together, "scene1")
+    capsys.readouterr()
+    other = run_bench(["scene1"], ["greedy"], 3, 7, options=SMALL, progress=False)
+    seven = _write(tmp_path / "seven.json", records_document(other.cells, 7, 3, SMALL, "test"))
+    with pytest.raises(ValueError, match=r"seven\.json: field 'seed' is 7"):
+        merge_records([paths[0], seven])
+    with pytest.raises(ValueError, match=r"one\.json: scene1 x orca is in an earlier file"):
+        merge_records([paths[0], paths[0]])
 
 
 def test_cli_compare_records_refuses_new_options(

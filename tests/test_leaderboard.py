@@ -18,7 +18,7 @@ import pytest
 
 from orca_env.bench import TEST_SEED, bench, format_markdown
 from orca_env.compare import compare_records, format_comparison
-from orca_env.records import read_records
+from orca_env.records import merge_records, read_records
 
 ROOT = Path(__file__).resolve().parent.parent
 ROWS = ROOT / "docs" / "leaderboard" / "main.json"
@@ -98,8 +98,9 @@ def test_comparisons_are_what_the_records_give_and_are_shown(path: Path) -> None
     assert tables in text
     command = _command_of(text, tables)
     assert f"--json docs/leaderboard/{path.name}" in command
-    records = command.split("--records ")[1].split()[0]
-    document = read_records(ROOT / records)
+    after = command.split("--records ")[1].split()
+    records = after[: next((i for i, a in enumerate(after) if a.startswith("--")), len(after))]
+    document = merge_records([ROOT / r for r in records])
     for result in results:
         policies = [p["policy"] for p in result["policies"]]
         again = compare_records(document, result["scene"], policies, result["reference"])

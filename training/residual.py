@@ -180,6 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads for the network (default 1; the environment runs on one core)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--progress-lines",
+        action="store_true",
+        help="print one line per tenth of the training (robot-steps, minutes, the collision "
+        "rate so far) instead of a progress bar: for logs and runs side by side",
+    )
     parser.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
     parser.add_argument(
         "--n-steps", type=int, default=128, help="PPO rollout steps per robot slot (default 128)"
@@ -304,11 +310,12 @@ def make_model(args: argparse.Namespace, venv: Any, tb_dir: Path) -> Any:
     )
 
 
-def _curve_callback(every: int) -> Any:
+def _curve_callback(every: int, lines: str | None = None, total: int = 0) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class CurveCallback(BaseCallback):
-        """Every ``every`` robot-steps: mean robot return and episode collision rates so far."""
+        """Every ``every`` robot-steps: mean robot return and episode collision rates so far;
+        with ``lines`` (a label), a printed line per tenth of ``total`` robot-steps."""
 
         def __init__(self) -> None:
             super().__init__()
@@ -316,6 +323,8 @@ def _curve_callback(every: int) -> Any:
             self._returns: list[float] = []
             self._episodes: list[dict[str, Any]] = []
             self._next = every
+            self._next_line = total / 10
+            self._start = time.perf_counter()
 
         def _on_step(self) -> bool:
             ended = {}  # every slot of an environment carries its episode's metrics: once each
@@ -329,6 +338,15 @@ def _curve_callback(every: int) -> Any:
             if self.num_timesteps >= self._next and self._episodes:
                 self._next += every
                 self._record()
+            if lines is not None and self.num_timesteps >= self._next_line:
+                self._next_line += total / 10
+                last = self.rows[-1]["collision_rate"] if self.rows else float("nan")
+                minutes = (time.perf_counter() - self._start) / 60
+                print(
+                    f"{lines}: {self.num_timesteps / 1e6:.1f}M of {total / 1e6:.1f}M robot-steps, "
+                    f"{minutes:.1f} min, episodes with a contact lately {last:.2f}",
+                    flush=True,
+                )
             return True
 
         def _on_training_end(self) -> None:
@@ -614,7 +632,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     venv = make_vec_env(args, config, options, seeds)
     model = make_model(args, venv, out / "tb")
     slots = venv.num_envs
-    curve = _curve_callback(max(slots * args.n_steps, 10_000))
+    label = f"seed {args.seed}" if args.progress_lines else None
+    curve = _curve_callback(max(slots * args.n_steps, 10_000), label, args.timesteps)
     checkpoints = CheckpointCallback(
         max(args.checkpoint_every // slots, 1), str(out / "checkpoints"), name_prefix="residual"
     )
@@ -631,7 +650,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     model.learn(
         args.timesteps,
         callback=CallbackList([curve, checkpoints]),
-        progress_bar=not args.no_progress,
+        progress_bar=not (args.no_progress or args.progress_lines),
         tb_log_name=args.algo,
     )
     wall = time.perf_counter() - start

@@ -165,6 +165,7 @@ def train_seed(case: Case, seed: int, out: Path, args: argparse.Namespace) -> di
         "--out",
         str(out),
         "--no-progress",
+        "--progress-lines",
     ]
     train(argv)
     metadata: dict[str, Any] = json.loads((out / "model.json").read_text())
