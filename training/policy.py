@@ -151,6 +151,7 @@ def _load(zip_path: Path, json_path: Path, mtime: float) -> tuple[Any, dict[str,
     algo = metadata["algo"]
     try:
         model = _algorithms()[algo].load(zip_path, device="cpu")
+        model.policy.set_training_mode(False)  # as predict() sets it, once
     except Exception as err:  # SB3 asserts, KeyErrors, unpickling errors: a bad file
         detail = " ".join(f"{type(err).__name__}: {err}".split())
         raise ValueError(
@@ -158,6 +159,34 @@ def _load(zip_path: Path, json_path: Path, mtime: float) -> tuple[Any, dict[str,
             f"algo {algo!r}; a model of another algorithm, or a damaged file?): {detail}"
         ) from err
     return model, metadata
+
+
+def deterministic_actions(model: Any, rows: NDArray[np.float32]) -> NDArray[np.float32]:
+    """(B, 2) the deterministic actions of ``model`` (an SB3 algorithm) for the (B, D) float32
+    observation ``rows``: ``model.predict(rows, deterministic=True)[0]`` bit for bit. For PPO's
+    Gaussian policy (every model this project trains) the same torch operations are called
+    directly: ``predict`` spends most of its time, with a batch this small, on switching the
+    network's mode and building the action distribution; any other model goes through
+    ``predict``."""
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+
+    policy = model.policy
+    if not (
+        isinstance(policy, ActorCriticPolicy)
+        and isinstance(policy.action_dist, DiagGaussianDistribution)
+        and not policy.squash_output
+        and not policy.training
+    ):
+        return model.predict(rows, deterministic=True)[0]
+    import torch
+
+    with torch.no_grad():
+        obs = torch.as_tensor(rows, device=policy.device)
+        features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
+        mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+    actions = mean.cpu().numpy().reshape((-1, *policy.action_space.shape))
+    return np.clip(actions, policy.action_space.low, policy.action_space.high)
 
 
 def load_residual(path: str | Path) -> tuple[Any, dict[str, Any]]:
@@ -224,7 +253,7 @@ class ResidualPolicy:
                 f"residual model {self.path} takes observations of {self.size} floats, this "
                 f"environment gives {batch.shape[1]} (another k_nearest, k_static or history?)"
             )
-        actions, _ = self.model.predict(batch, deterministic=True)
+        actions = deterministic_actions(self.model, batch)
         return self.controller.commands(dict(zip(agents, actions, strict=True)))
 
     def batched(self) -> BatchedResidualPolicy:
@@ -301,7 +330,7 @@ class BatchedResidualPolicy:
             rows = np.flatnonzero(active[k])
             x = np.zeros((max(int(self._observed[k]), rows.size), learning.shape[-1]), np.float32)
             x[: rows.size] = learning[k, rows]
-            predicted, _ = self.policy.model.predict(x, deterministic=True)
+            predicted = deterministic_actions(self.policy.model, x)
             actions[k, rows] = predicted[: rows.size]
         self._observed = np.where(acting, active.sum(axis=1), self._observed)
         if not np.isfinite(actions).all():
