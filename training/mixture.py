@@ -181,8 +181,8 @@ MIXTURE_TABLES["generalist_no_crossing"] = {
 MIXTURES: dict[str, Mixture] = {
     name: parse_mixture(table, name) for name, table in MIXTURE_TABLES.items()
 }
-"""The mixtures shipped by name: ``generalist`` (every leaderboard scene, 11 components, 42
-copies, 478 slots; obstacles at 0.5, 1 and 1.5 times the robots' 0.94 m/s in scene3_erratic, 1
+"""The mixtures shipped by name: ``generalist`` (every leaderboard scene, 13 components, 34
+copies, 380 slots; obstacles at 0.5, 1 and 1.5 times the robots' 0.94 m/s in scene3_erratic, 1
 and 1.5 times in scene3; measurement noise 0 and 2 cm in scene1, 1 and 2 cm in scene2, 1 cm
 elsewhere; 16 robots in circle, 8 in crossing, 8 and 16 in random, where the leaderboard has
 12) and ``generalist_no_crossing`` (the same without ``crossing``, to measure generalisation

@@ -272,10 +272,12 @@ def test_scripts_train_repeats_the_shipped_models_recipe() -> None:
     root = Path(__file__).resolve().parents[2]
     script = (root / "scripts" / "train").read_text()
     line = script[script.index("exec python -m training.study") : script.index("\nfi")]
-    ours = study.build_parser().parse_args(shlex.split(line)[4:])
+    ours = study.build_parser().parse_args(shlex.split(line.replace("\\\n", " "))[4:])
     meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
     shipped = study.build_parser().parse_args(shlex.split(meta["study"]["command"])[3:])
-    assert (ours.case, ours.seeds) == (shipped.case, shipped.seeds) == ("erratic_fast", [0, 1, 2])
+    assert (ours.case, ours.seeds) == (shipped.case, shipped.seeds) == ("generalist", [0, 1, 2])
+    for key in ("val_episodes", "val_every", "select_episodes"):
+        assert getattr(ours, key) == getattr(shipped, key), key
     assert not ours.ship and shipped.ship
 
 
