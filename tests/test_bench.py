@@ -568,8 +568,14 @@ def test_batched_episodes_equal_one_episode_at_a_time(workers: int) -> None:
     assert bench_module.to_json(batched) == bench_module.to_json(alone)
 
 
-def test_a_policy_from_a_file_runs_one_episode_a_task() -> None:
+def test_a_residual_runs_in_batches_and_another_file_policy_one_episode_a_task() -> None:
+    """A learned residual's policy has a batched form (training.policy.ResidualPolicy.batched),
+    so its episodes run in batches; an RLlib checkpoint's run one a task."""
     import orca_env.bench as bench_module
 
+    pytest.importorskip("stable_baselines3")
     jobs = [bench_module.EpisodeJob("scene1", "residual:model.zip", s) for s in range(3)]
-    assert bench_module._tasks(jobs, 2) == jobs
+    (task,) = bench_module._tasks(jobs, 1)
+    assert isinstance(task, bench_module.EpisodeBatch) and task.seeds == (0, 1, 2)
+    rllib = [bench_module.EpisodeJob("scene1", "rllib:checkpoint", s) for s in range(3)]
+    assert bench_module._tasks(rllib, 2) == rllib

@@ -23,15 +23,18 @@ from orca_env.records import merge_records, read_records
 ROOT = Path(__file__).resolve().parent.parent
 ROWS = ROOT / "docs" / "leaderboard" / "main.json"
 BLOCKS = ROOT / "docs" / "leaderboard" / "blocks.json"
-LEARNED = ROOT / "docs" / "leaderboard" / "learned.json"
+LEARNED = ROOT / "docs" / "leaderboard" / "generalist_learned.json"
 SECTIONS = {
     name: ROOT / "docs" / "leaderboard" / f"{name}.json"
     for name in (
         "ablation",
         "blocks",
-        "learned",
+        "generalist_fast_grid",
+        "generalist_fast_learned",
+        "generalist_grid",
+        "generalist_learned",
+        "generalist_others",
         "learned_circle",
-        "learned_general",
         "margins",
         "oracle_before",
         "oracle_lp3",
@@ -117,7 +120,7 @@ def test_blocks_has_every_builtin_policy_at_1_cm_noise() -> None:
     assert "--scenes blocks" in text and "--noise 0.01" in text
 
 
-@pytest.mark.parametrize("name", ["readings", "oracle_steps"])
+@pytest.mark.parametrize("name", ["readings", "oracle_steps", "generalist_grid"])
 def test_section_rows_share_the_episodes_of_the_main_table(name: str) -> None:
     """The same seeds and options, so a policy that is also in the main table has the identical
     row (the learned sections run their scenes with other options)."""
@@ -165,23 +168,45 @@ def test_oracle_cells_reproduce_exactly() -> None:
     assert rerun == committed
 
 
-def test_learned_table_has_the_shipped_model_beside_its_base() -> None:
-    from training.policy import SHIPPED_MODEL, model_paths
+def test_learned_tables_have_every_model_and_the_whole_grid_on_every_cell() -> None:
+    """The generalist (the default ``residual``) and its other seeds, the hard-case model and
+    the end-to-end learner meet the scripted grid and the oracle on the same test episodes of
+    every leaderboard cell."""
+    from training.policy import GENERALIST_SEEDS, SHIPPED_MODEL, model_paths
+    from training.residual import LEADERBOARD_CELLS
+    from training.study import SCRIPTED_GRID
 
     meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
-    rows = {r["policy"]: r for r in json.loads(LEARNED.read_text())}
-    assert {"residual", meta["residual"]["base"]} <= set(rows)
-    assert {r["scene"] for r in rows.values()} == {meta["scene"]}
+    others = [f"residual:training/models/generalist/seed{s}" for s in (0, 1, 2)]
+    others.remove(f"residual:training/models/generalist/seed{meta['seed']}")
+    assert len(list(GENERALIST_SEEDS.glob("seed*.zip"))) == 3
+    learned = ["residual:training/models/erratic_fast_residual",
+               "residual:training/models/end_to_end_residual"]  # fmt: skip
+    scenes = [scene for scene, options in LEADERBOARD_CELLS if not options]
+    tables = {
+        "": (["residual", *others], learned, [*SCRIPTED_GRID, "orca_oracle"]),
+        "fast_": (["residual", *others], [], [*SCRIPTED_GRID, "orca_oracle", *learned]),
+    }
+    for prefix, (generalist, extra, grid) in tables.items():
+        files = {"learned": generalist, "grid": grid, **({"others": extra} if extra else {})}
+        for name, policies in files.items():
+            rows = json.loads(SECTIONS[f"generalist_{prefix}{name}"].read_text())
+            want = scenes if not prefix else ["scene3_erratic"]
+            assert [(r["scene"], r["policy"]) for r in rows] == [
+                (scene, p) for scene in want for p in policies
+            ], name
+            document = read_records(SECTIONS[f"generalist_{prefix}{name}"].with_name(
+                f"generalist_{prefix}{name}_episodes.json"))  # fmt: skip
+            assert document["options"] == ({"obstacle_speed": 1.41} if prefix else {})
 
 
 @pytest.mark.slow
 def test_shipped_residual_cell_reproduces_exactly() -> None:
     from training.policy import SHIPPED_MODEL, model_paths
 
-    options = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())["options"]
-    committed = [r for r in json.loads(LEARNED.read_text()) if r["policy"] == "residual"]
-    scene = committed[0]["scene"]
-    rerun = bench(
-        [scene], ["residual"], 200, seed=TEST_SEED, workers=2, options=options, progress=False
-    )
+    assert model_paths(SHIPPED_MODEL)[0].is_file()
+    committed = [r for r in json.loads(LEARNED.read_text())
+                 if r["policy"] == "residual" and r["scene"] in ("scene2", "scene3")]  # fmt: skip
+    rerun = bench(["scene2", "scene3"], ["residual"], 200, seed=TEST_SEED, workers=2,
+                  progress=False)  # fmt: skip
     assert rerun == committed

@@ -89,7 +89,10 @@ def test_front_of_the_committed_scene3_rows() -> None:
 
     def dominated(p: dict[str, Any]) -> bool:  # brute force, the definition
         return any(
-            q["time"] <= p["time"] and q["rate"] <= p["rate"] and (q["time"], q["rate"]) != (
+            q["time"] <= p["time"]
+            and q["rate"] <= p["rate"]
+            and (q["time"], q["rate"])
+            != (
                 p["time"],
                 p["rate"],
             )

@@ -28,8 +28,17 @@ from numpy.typing import NDArray
 from baselines.base import PolicyContext
 from training.residual_env import ResidualConfig, ResidualController
 
-SHIPPED_MODEL = Path(__file__).resolve().parent / "models" / "erratic_fast_residual"
-"""The model this project ships (the median of three seeds on its hard case; see its ``.json``)."""
+MODELS = Path(__file__).resolve().parent / "models"
+SHIPPED_MODEL = MODELS / "generalist_residual"
+"""The model this project ships, the policy ``residual``: the generalist, one residual for every
+leaderboard scene (the median of three training seeds on validation; see its ``.json``)."""
+GENERALIST_SEEDS = MODELS / "generalist"
+"""Every training seed of the generalist's recipe (``seed0`` ... ``seed2``), for the spread."""
+HARD_CASE_MODEL = MODELS / "erratic_fast_residual"
+"""The hard-case model: trained on ``scene3_erratic`` with obstacles at 1.41 m/s only."""
+END_TO_END_MODEL = MODELS / "end_to_end_residual"
+"""The end-to-end learner (``direct`` mode): the generalist's PPO, observation, mixture and
+budget, acting without a base."""
 
 
 def _algorithms() -> dict[str, Any]:

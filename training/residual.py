@@ -678,6 +678,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "seed": args.seed,
         "timesteps": int(model.num_timesteps),
         "training_episodes": episodes,
+        "training_episodes_per_component": (
+            None if args.mixture is None else [part.episodes_started for part in venv.parts]
+        ),
         "training_episode_seeds": (
             f"training_seed({args.seed}, c), c = 0 .. (eval's skipped)"
             if args.mixture is None

@@ -87,12 +87,15 @@ CASES: dict[str, Case] = {
         "mixture",
         mixture="generalist",
         timesteps=10_000_000,
-        why="one residual for every leaderboard scene, trained on the generalist mixture",
+        mode="preferred",
+        why="one residual for every leaderboard scene, trained on the generalist mixture "
+        "(preferred mode: better than output mode on validation)",
     ),
     "generalist_no_crossing": Case(
         "mixture",
         mixture="generalist_no_crossing",
         timesteps=10_000_000,
+        mode="preferred",
         why="the generalist's recipe without crossing in training (generalisation to it)",
     ),
     "end_to_end": Case(
@@ -292,6 +295,32 @@ def plot_validation(runs: dict[int, dict[str, Any]], path: Path, title: str) -> 
     fig.savefig(path, bbox_inches="tight", dpi=120)
     plt.close(fig)
 
+
+SCRIPTED_GRID: tuple[str, ...] = (
+    "orca",
+    "orca:margin=0.02",
+    "orca:margin=0.05",
+    "orca:margin=0.1",
+    "orca:margin=0.15",
+    "orca:dynamic_share=1.0",
+    "orca_kf",
+    "orca_cvkf",
+    "orca_cvkf:margin=0.02",
+    "orca_cvkf:margin=0.05",
+    "orca_cvkf:margin=0.1",
+    "orca_cvkf:margin=0.15",
+    "orca_cvkf:filter=none",
+    "orca_cvkf:accel_std_dynamic=2",
+    "orca_cvkf:accel_std_dynamic=8",
+    "orca_cvkf:dynamic_share=0.5",
+)
+"""The scripted variants a learned policy is measured against in every cell (LEADERBOARD.md,
+"Learned policies"): a fixed margin of 0 to 0.15 m on ``orca`` and on ``orca_cvkf`` (whose own
+margin of two position standard deviations it adds to), the paper's full responsibility
+against obstacles on ``orca`` and ORCA's half on ``orca_cvkf`` (``dynamic_share``), a tighter
+and a looser obstacle motion model (``accel_std_dynamic`` 2 and 8 m/s², default 4), the margin
+without the filter (``filter=none``), and ``orca_kf``. The base is chosen among them on the
+validation seed."""
 
 NEVER_WORSE_SLACK = 0.05
 """A generalist is not worse than its base in a cell when its mean completion time is at most
@@ -597,6 +626,15 @@ def _finish(
         metadata = {**runs[chosen], "study": {k: study[k] for k in keys if k in study}}
         target.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
         print(f"wrote {target}.zip and .json")
+        if case.mixture is not None:  # every seed too, for the spread
+            (MODELS / args.case).mkdir(exist_ok=True)
+            for seed in args.seeds:
+                for suffix in (".zip", ".json"):
+                    shutil.copyfile(
+                        out / f"seed{seed}" / f"model{suffix}",
+                        MODELS / args.case / f"seed{seed}{suffix}",
+                    )
+            print(f"wrote every seed's model to {MODELS / args.case}")
     return 0
 
 

@@ -118,3 +118,8 @@ def test_a_tiny_mixture_study_selects_on_every_cell_and_ships(
     assert shipped["mixture"]["name"] == "tiny" and shipped["study"]["chosen_seed"] in (0, 1, 2)
     assert "training.residual --mixture tiny" in shipped["command"]
     assert (tmp_path / "tiny" / "study.md").read_text().count("| seed ") == 3
+    for seed in (0, 1, 2):
+        assert (
+            json.loads((tmp_path / "models" / "tiny" / f"seed{seed}.json").read_text())["seed"]
+            == seed
+        )

@@ -9,10 +9,19 @@ import numpy as np
 import pytest
 
 from baselines.registry import is_policy_name, make_policy
-from orca_env.bench import TEST_SEED, bench, episode_seed
+from orca_env.bench import TEST_SEED, VALIDATION_SEED, bench, episode_seed
 from orca_env.cli import main as cli_main
 from training import residual
-from training.policy import SHIPPED_MODEL, ResidualPolicy, load_residual, model_paths
+from training.mixture import MIXTURES
+from training.policy import (
+    END_TO_END_MODEL,
+    GENERALIST_SEEDS,
+    HARD_CASE_MODEL,
+    SHIPPED_MODEL,
+    ResidualPolicy,
+    load_residual,
+    model_paths,
+)
 
 
 @pytest.fixture(scope="module")
@@ -184,19 +193,33 @@ def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None
     meta = json.loads(json_path.read_text())
     for key in ("command", "seed", "wall_time_s", "machine", "timesteps", "training_episodes"):
         assert key in meta, key
-    assert meta["scene"] == "scene3_erratic" and meta["options"] == {"obstacle_speed": 1.41}
-    assert meta["residual"]["base"] == "orca_cvkf" and meta["disjoint_from_eval"] is True
-    assert meta["wall_time_with_selection_s"] <= 30 * 60
+    assert meta["scene"] == "mixture:generalist"
+    assert meta["mixture"] == MIXTURES["generalist"].as_dict()
+    assert meta["residual"]["base"] == "orca_cvkf" and meta["disjoint_from_test"] is True
+    assert meta["wall_time_with_selection_s"] <= 60 * 60  # the bound per seed
+    assert meta["validation"]["seed"] == VALIDATION_SEED
     study = meta["study"]
+    assert study["case"] == "generalist" and study["selection_seed"] == VALIDATION_SEED
     assert study["seeds"] == [0, 1, 2] and study["chosen_seed"] == meta["seed"]
-    assert set(study["per_seed"]) == {"0", "1", "2"}
+    assert set(study["selection"]) == {"0", "1", "2"}
+    scores = {int(s): v["score"] for s, v in study["selection"].items()}
+    assert meta["seed"] == sorted(scores, key=scores.get)[1]  # the median on validation
+    for seed in (0, 1, 2):  # every seed ships, for the spread
+        other = json.loads(model_paths(GENERALIST_SEEDS / f"seed{seed}")[1].read_text())
+        assert other["seed"] == seed and other["mixture"] == meta["mixture"]
+        assert {k: v for k, v in other["residual"].items()} == meta["residual"]
     policy = make_policy("residual")
     assert isinstance(policy, ResidualPolicy) and policy.path == SHIPPED_MODEL
-    row = bench(
-        ["scene3_erratic"], ["residual"], 1, seed=0, workers=1, options=meta["options"],
-        progress=False,
-    )[0]  # fmt: skip
+    row = bench(["scene2"], ["residual"], 1, seed=0, workers=1, progress=False)[0]
     assert row["episodes"] == 1 and row["fair"] is True
+
+
+def test_the_hard_case_model_stays_under_its_path() -> None:
+    meta = json.loads(model_paths(HARD_CASE_MODEL)[1].read_text())
+    assert meta["scene"] == "scene3_erratic" and meta["options"] == {"obstacle_speed": 1.41}
+    assert meta["residual"]["base"] == "orca_cvkf" and meta["study"]["case"] == "erratic_fast"
+    policy = make_policy(f"residual:{HARD_CASE_MODEL}")
+    assert isinstance(policy, ResidualPolicy) and policy.metadata == meta
 
 
 def test_batched_residual_gives_the_single_policys_episodes() -> None:
@@ -291,3 +314,5 @@ def test_training_never_plays_the_held_out_episodes() -> None:
         meta = json.loads((Path(residual.__file__).parent / "models" / f"{name}.json").read_text())
         played = {residual.training_seed(meta["seed"], c) for c in range(meta["training_episodes"])}
         assert not played & held  # so skipping them changes no shipped model
+    for path in (SHIPPED_MODEL, END_TO_END_MODEL, *sorted(GENERALIST_SEEDS.glob("*.json"))):
+        assert json.loads(model_paths(path)[1].read_text())["disjoint_from_test"] is True
