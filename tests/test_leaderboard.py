@@ -177,15 +177,15 @@ def test_learned_tables_have_every_model_and_the_whole_grid_on_every_cell() -> N
     from training.study import SCRIPTED_GRID
 
     meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
-    others = [f"residual:training/models/generalist/seed{s}" for s in (0, 1, 2)]
-    others.remove(f"residual:training/models/generalist/seed{meta['seed']}")
-    assert len(list(GENERALIST_SEEDS.glob("seed*.zip"))) == 3
+    seeds = [f"residual:training/models/generalist/seed{s}" for s in (0, 1, 2)]
+    chosen = GENERALIST_SEEDS / f"seed{meta['seed']}.zip"  # the tables name the shipped one so
+    assert chosen.read_bytes() == model_paths(SHIPPED_MODEL)[0].read_bytes()
     learned = ["residual:training/models/erratic_fast_residual",
                "residual:training/models/end_to_end_residual"]  # fmt: skip
     scenes = [scene for scene, options in LEADERBOARD_CELLS if not options]
     tables = {
-        "": (["residual", *others], learned, [*SCRIPTED_GRID, "orca_oracle"]),
-        "fast_": (["residual", *others], [], [*SCRIPTED_GRID, "orca_oracle", *learned]),
+        "": (seeds, learned, [*SCRIPTED_GRID, "orca_oracle"]),
+        "fast_": (seeds, [], [*SCRIPTED_GRID, "orca_oracle", *learned]),
     }
     for prefix, (generalist, extra, grid) in tables.items():
         files = {"learned": generalist, "grid": grid, **({"others": extra} if extra else {})}
@@ -204,9 +204,9 @@ def test_learned_tables_have_every_model_and_the_whole_grid_on_every_cell() -> N
 def test_shipped_residual_cell_reproduces_exactly() -> None:
     from training.policy import SHIPPED_MODEL, model_paths
 
-    assert model_paths(SHIPPED_MODEL)[0].is_file()
+    seed = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())["seed"]
+    spec = f"residual:training/models/generalist/seed{seed}"  # the shipped model's bytes
     committed = [r for r in json.loads(LEARNED.read_text())
-                 if r["policy"] == "residual" and r["scene"] in ("scene2", "scene3")]  # fmt: skip
-    rerun = bench(["scene2", "scene3"], ["residual"], 200, seed=TEST_SEED, workers=2,
-                  progress=False)  # fmt: skip
+                 if r["policy"] == spec and r["scene"] in ("scene2", "scene3")]  # fmt: skip
+    rerun = bench(["scene2", "scene3"], [spec], 200, seed=TEST_SEED, workers=2, progress=False)
     assert rerun == committed

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium import spaces
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
@@ -194,8 +195,10 @@ def deterministic_actions(model: Any, rows: NDArray[np.float32]) -> NDArray[np.f
         obs = torch.as_tensor(rows, device=policy.device)
         features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
         mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-    actions = mean.cpu().numpy().reshape((-1, *policy.action_space.shape))
-    return np.clip(actions, policy.action_space.low, policy.action_space.high)
+    space = policy.action_space
+    assert isinstance(space, spaces.Box)  # a residual's action is a Box
+    actions = mean.cpu().numpy().reshape((-1, *space.shape))
+    return np.clip(actions, space.low, space.high)
 
 
 def load_residual(path: str | Path) -> tuple[Any, dict[str, Any]]:

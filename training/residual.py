@@ -245,10 +245,11 @@ def make_vec_env(
     args: argparse.Namespace,
     config: ResidualConfig,
     options: dict[str, Any],
-    seeds: Callable[[int], int],
+    seeds: Any,
 ) -> Any:
     """The SB3 VecEnv of ``--vec-env``: ``--envs`` copies, one slot per robot, episode c seeded
-    ``seeds(c)``, the reward of ``--reward`` (the two forms give the same slots)."""
+    ``seeds(c)`` (with ``--mixture`` component i's c-th ``seeds(i, c)``), the reward of
+    ``--reward`` (the two forms give the same slots)."""
     reward = reward_weights(args.reward)
     if args.mixture is not None:
         from training.mixture import MixtureVecEnv, load_mixture
@@ -496,7 +497,11 @@ def _bench(
     results = bench_cells(
         cells, policies, episodes, seed, args.eval_workers, options, not args.no_progress
     )
-    return [row for _, result in results for row in result.rows]
+    rows = [row for _, result in results for row in result.rows]
+    if args.mixture is None:  # one scene: the bench's rows as they are
+        for row in rows:
+            del row["cell"]
+    return rows
 
 
 def selection_score(rows: Sequence[dict[str, Any]]) -> float:
@@ -541,6 +546,7 @@ def select_checkpoint(
     policies = [f"residual:{zip_path}" for zip_path in candidates.values()]
     rows = _bench(args, policies, args.val_episodes, args.val_seed, options)
     by_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
+    scores: dict[int, tuple[float, ...]]
     if args.mixture is None:
         scores = {
             steps: (

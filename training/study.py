@@ -368,7 +368,7 @@ def mixture_study(
         args.workers, {},
     )  # fmt: skip
     rows = [row for _, result in chosen_rows for row in result.rows]
-    selection = {}
+    selection: dict[int, dict[str, Any]] = {}
     for seed, model in models.items():
         mine = [r for r in rows if r["policy"] == model]
         selection[seed] = {
@@ -416,7 +416,7 @@ def mixture_study(
         per_seed[str(seed)]["wall_time_s"] = runs[seed].get(
             "wall_time_with_selection_s", runs[seed].get("wall_time_s")
         )
-    scores = [selection[s]["score"] for s in args.seeds]
+    scores = [float(selection[s]["score"]) for s in args.seeds]
     return {
         "seeds": args.seeds,
         "selection": {str(s): selection[s] for s in args.seeds},
@@ -621,8 +621,8 @@ def _finish(
         MODELS.mkdir(exist_ok=True)
         target = MODELS / f"{args.case}_residual"
         shutil.copyfile(out / f"seed{chosen}" / "model.zip", target.with_suffix(".zip"))
-        keys = ("case", "command", "seeds", "selection_seed", "selection", "chosen_seed")
-        keys += ("test_seed", "per_seed", "spread")
+        keys = ("case", "command", "seeds", "selection_seed", "selection", "chosen_seed",
+                "test_seed", "per_seed", "spread")  # fmt: skip
         metadata = {**runs[chosen], "study": {k: study[k] for k in keys if k in study}}
         target.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
         print(f"wrote {target}.zip and .json")
