@@ -517,8 +517,12 @@ def select_checkpoint(
     metadata: dict[str, Any],
     options: dict[str, Any],
     start: float,
+    written_after: float = 0.0,
 ) -> Path:
     """Keep the candidate with the fewest validation collisions as ``OUT/model``.
+
+    Only checkpoints this run wrote are candidates (modified at or after ``written_after``, a
+    ``time.time()``): an earlier run's left in a reused ``OUT/checkpoints`` are not.
 
     Candidates: the checkpoints every ``--val-every`` robot-steps and the final model, each run
     on ``--val-episodes`` episodes of bench seed ``--val-seed`` (disjoint from the training and
@@ -533,7 +537,9 @@ def select_checkpoint(
     from training.policy import model_paths
 
     saved = sorted(
-        (int(p.stem.split("_")[1]), p) for p in (out / "checkpoints").glob("residual_*_steps.zip")
+        (int(p.stem.split("_")[1]), p)
+        for p in (out / "checkpoints").glob("residual_*_steps.zip")
+        if p.stat().st_mtime >= written_after
     )
     every = max(1, round(args.val_every / args.checkpoint_every))
     candidates = dict(saved[every - 1 :: every])
@@ -653,6 +659,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"base {config.base}, mode {config.mode}"
     )
     start = time.perf_counter()
+    started_at = time.time() - 1.0  # file times may be coarser than the clock
     model.learn(
         args.timesteps,
         callback=CallbackList([curve, checkpoints]),
@@ -705,7 +712,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_curve(curve.rows, out, f"{args.algo} residual on {world} ({config.mode} mode)")
     print(f"trained in {wall / 60:.1f} min ({episodes} episodes); wrote {path}")
     if args.val_episodes:
-        path = select_checkpoint(args, out, metadata, options, start)
+        path = select_checkpoint(args, out, metadata, options, start, started_at)
     if args.eval_episodes:
         policies = [f"residual:{path}", *EVAL_BASELINES]
         rows = _bench(args, policies, args.eval_episodes, args.eval_seed, options)

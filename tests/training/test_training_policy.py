@@ -65,6 +65,25 @@ def test_training_script_writes_model_curve_checkpoints_and_evaluation(trained: 
     assert len(curve) >= 2
 
 
+def test_a_reused_out_never_selects_an_earlier_runs_checkpoint(tmp_path: Path) -> None:
+    """An earlier run's checkpoint left in OUT/checkpoints (here one of 61,440 robot-steps, more
+    than this run trains) is not a candidate: the selected model is one this run made."""
+    import os
+
+    stale = tmp_path / "checkpoints" / "residual_61440_steps.zip"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"an earlier run's checkpoint")
+    os.utime(stale, (0, 0))
+    args = ["--timesteps", "240", "--envs", "1", "--n-steps", "20", "--checkpoint-every", "120"]
+    args += ["--max-cycles", "15", "--val-episodes", "1", "--val-every", "120"]
+    args += ["--eval-episodes", "0", "--eval-workers", "1", "--out", str(tmp_path), "--no-progress"]
+    assert residual.main(args) == 0
+    meta = json.loads((tmp_path / "model.json").read_text())
+    assert meta["selected_timesteps"] <= meta["timesteps"] < 61440
+    assert "61440" not in meta["validation"]["candidates"]
+    assert stale.read_bytes() == b"an earlier run's checkpoint"  # left as it was
+
+
 def test_training_seeds_skip_the_evaluation_seeds() -> None:
     first = [residual.training_seed(0, c) for c in range(5)]
     seeds = residual.training_seeds(0, exclude={first[1], first[3]})
