@@ -462,17 +462,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
     episodes_out = _output_file(args.episodes_json, "--episodes-json")
-    result = benchmark.run_bench(
-        scenes,
-        policies,
-        args.episodes,
-        seed=args.seed,
-        workers=args.workers,
-        options=options,
-        progress=not args.no_progress,
-        backend=args.backend,
-        address=args.address,
-    )
+    result = _run_bench(args, scenes, policies, options)
     rows = result.rows
     table = reporting.format_markdown(rows)
     print(table)
@@ -486,6 +476,24 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
         markdown_out.write_text(header + table + "\n")
     return 0
+
+
+def _run_bench(
+    args: argparse.Namespace, scenes: list[str], policies: list[str], options: dict[str, Any]
+) -> benchmark.BenchResult:
+    """``run_bench`` of every scene x policy with the command's episodes, seed, workers,
+    progress and backend flags."""
+    return benchmark.run_bench(
+        scenes,
+        policies,
+        args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        options=options,
+        progress=not args.no_progress,
+        backend=args.backend,
+        address=args.address,
+    )
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -509,17 +517,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         check_policies(args.policies, args.reference)
         _check_backend(args)
         _check_names(args.scene, args.policies, options)
-        ran = benchmark.run_bench(  # every scene in one bench: one pool of workers
-            args.scene,
-            args.policies,
-            args.episodes,
-            seed=args.seed,
-            workers=args.workers,
-            options=options,
-            progress=not args.no_progress,
-            backend=args.backend,
-            address=args.address,
-        )
+        ran = _run_bench(args, args.scene, args.policies, options)  # one pool of workers
         results = [
             compare_cells(
                 ran.cells,

@@ -321,15 +321,14 @@ class BatchedResidualPolicy:
     ) -> NDArray[np.float64]:
         """(E, N, 2) m/s: the command of every active robot (zero rows for the others), from
         the step's measurements ``batch`` and the env's (E, N, D) ``observations``."""
-        from training.residual_vec_env import residual_commands
+        from training.residual_vec_env import learning_observations, residual_commands
 
         if observations is None:
             raise ValueError("BatchedResidualPolicy.act needs the observations")
         estimates = self.base.track(batch, active)
         base_velocity = self.base.solve(estimates)
         max_speed = np.asarray(batch.max_speed, dtype=np.float64)
-        scaled = (base_velocity / max_speed[:, None]).astype(np.float32)
-        learning = np.concatenate((np.asarray(observations, dtype=np.float32), scaled), axis=-1)
+        learning = learning_observations(observations, base_velocity, max_speed)
         if learning.shape[-1] != self.policy.size:
             raise ValueError(
                 f"residual model {self.policy.path} takes observations of {self.policy.size} "

@@ -31,7 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from orca_env.bench import TEST_SEED, VALIDATION_SEED, episode_seed, format_markdown, run_bench
+from orca_env.bench import (
+    TEST_SEED,
+    VALIDATION_SEED,
+    bench,
+    episode_seed,
+    format_markdown,
+    run_bench,
+)
 from orca_env.cli import add_scene_options, scene_options
 from training.residual_env import (
     BASES,
@@ -493,15 +500,16 @@ def _bench(
     """Bench rows of ``policies`` (``--eval-workers`` processes) on ``args.scene``, or with
     ``--mixture`` on every cell of :data:`LEADERBOARD_CELLS` (each row's ``cell`` names it;
     ``options`` under each cell's own)."""
-    cells = [(args.scene, {})] if args.mixture is None else list(LEADERBOARD_CELLS)
+    progress = not args.no_progress
+    if args.mixture is None:
+        return bench(
+            [args.scene], policies, episodes, seed=seed, workers=args.eval_workers,
+            options=options, progress=progress,
+        )  # fmt: skip
     results = bench_cells(
-        cells, policies, episodes, seed, args.eval_workers, options, not args.no_progress
+        LEADERBOARD_CELLS, policies, episodes, seed, args.eval_workers, options, progress
     )
-    rows = [row for _, result in results for row in result.rows]
-    if args.mixture is None:  # one scene: the bench's rows as they are
-        for row in rows:
-            del row["cell"]
-    return rows
+    return [row for _, result in results for row in result.rows]
 
 
 def selection_score(rows: Sequence[dict[str, Any]]) -> float:
@@ -624,12 +632,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if eval_seeds & val_seeds:
         raise SystemExit("--val-seed and --eval-seed give overlapping episodes: pick another")
     test_seeds = held_out_seeds()
-    if args.mixture is not None:
-        eval_seeds = val_seeds = set()  # every cell's episodes come from the held-out seeds
-        if args.eval_seed not in (TEST_SEED, VALIDATION_SEED) and args.eval_episodes:
-            eval_seeds = {episode_seed(args.eval_seed, k) for k in range(args.eval_episodes)}
-        if args.val_seed not in (TEST_SEED, VALIDATION_SEED) and args.val_episodes:
-            val_seeds = {episode_seed(args.val_seed, k) for k in range(args.val_episodes)}
     excluded = eval_seeds | val_seeds | test_seeds
     streams: dict[int | None, Callable[[int], int]] = {}
 

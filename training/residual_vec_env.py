@@ -46,7 +46,7 @@ from orca_env.env.vector import FINAL_OBS_KEY, OrcaVectorEnv, vector_env
 from orca_env.scenes.spec import Scene
 from training.residual_env import ResidualConfig, RewardWeights
 
-__all__ = ["ResidualVecEnv", "residual_commands"]
+__all__ = ["ResidualVecEnv", "learning_observations", "residual_commands"]
 
 
 class ResidualVecEnv(VecEnv):
@@ -112,8 +112,7 @@ class ResidualVecEnv(VecEnv):
         self, observations: NDArray[np.float32], base_velocity: NDArray[np.float64]
     ) -> NDArray[np.float32]:
         """(..., N, D + 2) float32: each observation, then v_base / max_speed."""
-        scaled = (base_velocity / self._max_speed[:, None]).astype(np.float32)
-        return np.concatenate((observations, scaled), axis=-1)
+        return learning_observations(observations, base_velocity, self._max_speed)
 
     def _observe(self, acted: NDArray[np.bool_]) -> None:
         """Run the base on this step's measurements for the ``acted`` (E, N) robots: its
@@ -312,6 +311,17 @@ class ResidualVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[NDArray[np.uint8] | None]:
         return [None for _ in range(self.num_envs)]
+
+
+def learning_observations(
+    observations: NDArray[np.float32],
+    base_velocity: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+) -> NDArray[np.float32]:
+    """(..., N, D + 2) float32: each (..., N, D) observation, then its robot's v_base (..., N,
+    2) m/s divided by its max speed (N,) m/s, as ``ResidualController.observe`` builds them."""
+    scaled = (base_velocity / max_speed[:, None]).astype(np.float32)
+    return np.concatenate((np.asarray(observations, dtype=np.float32), scaled), axis=-1)
 
 
 def residual_commands(

@@ -363,11 +363,11 @@ def mixture_study(
     from training.residual import LEADERBOARD_CELLS, bench_cells, selection_score
 
     models = {seed: f"residual:{out / f'seed{seed}' / 'model'}" for seed in args.seeds}
-    chosen_rows = bench_cells(
+    selection_results = bench_cells(
         LEADERBOARD_CELLS, list(models.values()), args.select_episodes, args.val_seed,
         args.workers, {},
     )  # fmt: skip
-    rows = [row for _, result in chosen_rows for row in result.rows]
+    rows = [row for _, result in selection_results for row in result.rows]
     selection: dict[int, dict[str, Any]] = {}
     for seed, model in models.items():
         mine = [r for r in rows if r["policy"] == model]
