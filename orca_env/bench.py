@@ -14,8 +14,13 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,6 +40,8 @@ from baselines.rollout import run_episodes
 from orca_env.env.metrics import row_values
 from orca_env.env.metrics import wilson_interval as wilson_interval  # re-exported
 from orca_env.env.parallel import parallel_env
+from orca_env.files import atomic_path
+from orca_env.journal import Interrupted, Journal
 from orca_env.records import episode_record
 from orca_env.reporting import format_markdown as format_markdown  # re-exported
 from orca_env.scenes import load_scene
@@ -116,14 +123,17 @@ def _tasks(jobs: list[EpisodeJob], workers: int) -> list[EpisodeJob | EpisodeBat
     """The jobs as worker tasks, in order: the episodes of a built-in policy's pair in batches
     (enough of them to keep ``workers`` busy, at most :data:`BATCH_COPIES` x 4 episodes each),
     a learned residual's (``residual[:PATH]``, whose policy has a batched form) in batches too,
-    any other policy loaded from a file or an entry point one episode a task."""
+    any other policy loaded from a file or an entry point one episode a task, and so every
+    episode of bounded measurements (the ``sensing_neighbors`` option: the batched env
+    measures every entity)."""
     pairs: dict[tuple[str, str], list[EpisodeJob]] = {}
     for job in jobs:
         pairs.setdefault((job.scene, job.policy), []).append(job)
     parts = max(1, math.ceil(workers / len(pairs))) if pairs else 1
     tasks: list[EpisodeJob | EpisodeBatch] = []
     for (scene, policy), pair in pairs.items():
-        if not _runs_batched(policy):
+        bounded = pair[0].options.get("sensing_neighbors") is not None
+        if bounded or not _runs_batched(policy):  # the batched env measures every entity
             tasks.extend(pair)
             continue
         size = min(math.ceil(len(pair) / parts), 4 * BATCH_COPIES)
@@ -198,6 +208,7 @@ def bench(
     progress: bool = True,
     backend: str = "local",
     address: str | None = None,
+    journal: Journal | None = None,
 ) -> list[dict[str, Any]]:
     """Every scene x policy pair over ``episodes`` episodes; one row per pair (see summarize).
 
@@ -211,6 +222,13 @@ def bench(
     ``"HOST:PORT"``), or without ``address`` a local Ray instance of ``workers`` CPUs starts,
     and is shut down when the bench ends.
 
+    With a ``journal`` (:class:`orca_env.journal.Journal`) every finished episode batch is
+    kept in its folder, and a journal opened with ``resume=True`` gives back the batches an
+    interrupted run finished: the rows are those of an uninterrupted run. Ctrl-C or SIGTERM
+    stops the worker processes at once and raises :class:`orca_env.journal.Interrupted` (a
+    ``KeyboardInterrupt``); a worker process that dies is replaced and its batches rerun.
+    Removing the journal once the results are safe is the caller's (the CLI does).
+
     Raises:
         ValueError: ``episodes`` or ``workers`` below 1, a negative ``seed``, an unknown scene
             or policy, a malformed spec or an option the policy does not take, an unknown
@@ -219,7 +237,7 @@ def bench(
         ConnectionError: no Ray cluster answers at ``address``.
     """
     return run_bench(
-        scenes, policies, episodes, seed, workers, options, progress, backend, address
+        scenes, policies, episodes, seed, workers, options, progress, backend, address, journal
     ).rows
 
 
@@ -233,6 +251,7 @@ def run_bench(
     progress: bool = True,
     backend: str = "local",
     address: str | None = None,
+    journal: Journal | None = None,
 ) -> BenchResult:
     """:func:`bench`'s rows and every episode's record (arguments and errors as there)."""
     check_counts(episodes=episodes, workers=workers, seed=seed)
@@ -242,6 +261,8 @@ def run_bench(
         make_policy(spec)  # unknown names and bad options fail here, before any work
     for name in scenes:
         load_scene(name, **{k: v for k, v in opts.items() if k in SCENE_OPTIONS})
+    if opts.get("sensing_neighbors") is not None:
+        _check_bounded(scenes[0] if scenes else None, policies, opts)
     jobs = [
         EpisodeJob(s, p, episode_seed(seed, k), opts)
         for s in scenes
@@ -249,7 +270,7 @@ def run_bench(
         for k in range(episodes)
     ]
     with ray_session(backend, address, workers):
-        results = _run_all(jobs, workers, progress, backend)
+        results = _run_all(jobs, workers, progress, backend, journal)
     rows, cells, i = [], [], 0
     for s in scenes:
         for p in policies:
@@ -260,6 +281,28 @@ def run_bench(
             cells.append({"scene": s, "policy": p, "fair": row["fair"], "episodes": records})
             i += episodes
     return BenchResult(rows, cells)
+
+
+def _check_bounded(scene: str | None, policies: Sequence[str], options: dict[str, Any]) -> None:
+    """ValueError, before any episode runs, for a policy that does not read bounded
+    measurements (``sensing_neighbors``): each is reset once on ``scene`` with ``options``."""
+    if scene is None:
+        return
+    from orca_env.env.policy import context_of
+
+    env = parallel_env(scene, **options)
+    try:
+        env.reset(seed=0)
+        for spec in policies:
+            policy = make_policy(spec)
+            try:
+                policy.reset(context_of(env, policy), seed=0)
+            except ValueError as err:
+                raise ValueError(
+                    f"sensing_neighbors={options['sensing_neighbors']}: {err}"
+                ) from None
+    finally:
+        env.close()
 
 
 def check_counts(**counts: int) -> None:
@@ -359,49 +402,180 @@ def _no_infinities(value: Any) -> Any:
 
 
 def _run_all(
-    jobs: list[EpisodeJob], workers: int, progress: bool, backend: str = "local"
+    jobs: list[EpisodeJob],
+    workers: int,
+    progress: bool,
+    backend: str = "local",
+    journal: Journal | None = None,
 ) -> list[dict[str, Any]]:
     """The results of ``jobs``, in order: run as worker tasks (:func:`_tasks`) in this process,
-    ``workers`` processes or Ray tasks."""
+    ``workers`` processes or Ray tasks; with a ``journal`` the tasks it holds are taken from
+    it and every task finished here is written to it.
+
+    Raises:
+        Interrupted: on Ctrl-C or SIGTERM, after the workers are stopped (what finished is in
+            the journal).
+    """
     from tqdm import tqdm
 
     tasks = _tasks(jobs, workers)
-    workers = min(workers, len(tasks))  # no idle processes
-    bar = tqdm(total=len(jobs), desc="episodes", unit="ep", disable=not progress, leave=False)
-    results: list[dict[str, Any]] = []
+    results: list[list[dict[str, Any]] | None] = [None] * len(tasks)
+    if journal is not None:
+        results = [journal.get(task) for task in tasks]
+    todo = [i for i, found in enumerate(results) if found is None]
+    kept = sum(len(found) for found in results if found is not None)
+    bar = tqdm(
+        total=len(jobs), initial=kept, desc="episodes", unit="ep", disable=not progress, leave=False
+    )
+
+    def finished(i: int, episodes: list[dict[str, Any]]) -> None:
+        results[i] = episodes
+        if journal is not None:
+            journal.put(tasks[i], episodes)
+        bar.update(len(episodes))
+
     try:
-        if backend == "ray":
-            for episodes in _run_on_ray(tasks, bar.update):
-                results.extend(episodes)
-            return results
-        if workers <= 1:
-            for task in tasks:
-                results.extend(_run_task(task))
-                bar.update(len(results) - bar.n)
-            return results
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for episodes in pool.map(_run_task, tasks):
-                results.extend(episodes)
-                bar.update(len(episodes))
-            return results
+        with _sigterm_interrupts():
+            if backend == "ray":
+                _run_on_ray(tasks, todo, finished)
+            elif min(workers, len(todo)) <= 1:
+                for i in todo:
+                    finished(i, _run_task(tasks[i]))
+            else:
+                _run_in_pool(tasks, todo, min(workers, len(todo)), finished)
+    except KeyboardInterrupt:
+        done = sum(found is not None for found in results)
+        raise Interrupted(done, len(tasks), journal) from None
     finally:
         bar.close()
+    return [episode for found in results if found is not None for episode in found]
 
 
-def _run_on_ray(tasks: list[EpisodeJob | EpisodeBatch], advance: Any) -> list[list[dict[str, Any]]]:
-    """One Ray task per worker task (Ray initialised); results in submission order,
-    ``advance(n)`` called with each finished task's episode count."""
+MAX_POOL_RESTARTS = 3
+"""How often a local bench replaces its worker processes after one died (killed, out of
+memory) before it gives up; the dead workers' unfinished tasks are run again each time."""
+
+
+def _run_in_pool(
+    tasks: list[EpisodeJob | EpisodeBatch],
+    todo: list[int],
+    workers: int,
+    finished: Callable[[int, list[dict[str, Any]]], None],
+) -> None:
+    """Run ``tasks[i]`` for every i in ``todo`` in ``workers`` processes, calling ``finished(i,
+    episodes)`` as each completes; a pool whose worker died is replaced and its unfinished
+    tasks rerun (at most :data:`MAX_POOL_RESTARTS` times). Any other error, or an interrupt,
+    stops the workers at once and is raised."""
+    left = set(todo)
+    restarts = 0
+    while left:
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(left)),
+            initializer=_worker_start,
+            initargs=(os.getpid(),),
+        )
+        futures = {pool.submit(_run_task, tasks[i]): i for i in sorted(left)}
+        try:
+            for future in as_completed(futures):
+                i = futures[future]
+                finished(i, future.result())
+                left.discard(i)
+        except BrokenProcessPool:
+            for future, i in futures.items():  # what finished before the worker died
+                done = i in left and future.done() and not future.cancelled()
+                if done and future.exception() is None:
+                    finished(i, future.result())
+                    left.discard(i)
+            _stop_pool(pool)
+            restarts += 1
+            if restarts > MAX_POOL_RESTARTS:
+                raise RuntimeError(
+                    f"bench: a worker process died {restarts} times (killed, or out of memory?); "
+                    f"{len(left)} episode batch(es) not run"
+                ) from None
+            print(
+                f"orca-env: a worker process died; rerunning {len(left)} unfinished episode "
+                f"batch(es) in new workers (restart {restarts} of {MAX_POOL_RESTARTS})",
+                file=sys.stderr,
+            )
+            continue
+        except BaseException:
+            _stop_pool(pool)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _worker_start(parent: int) -> None:
+    """Set up a bench worker process: Ctrl-C is left to the main process (which stops the
+    workers), and on Linux the worker is killed when the main process dies, however it dies
+    (``PR_SET_PDEATHSIG``), so that no worker outlives it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    if os.getppid() != parent:  # the main process died before the prctl
+        os._exit(1)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel ``pool``'s queued tasks and end its processes now (terminate, then kill)."""
+    # Python 3.11's executor has no terminate_workers(): its process table is private.
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=5)
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt in the block (so that it stops the workers and keeps
+    the journal, as Ctrl-C does), where this is the main thread and SIGTERM has its default
+    action; the handler is restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run_on_ray(
+    tasks: list[EpisodeJob | EpisodeBatch],
+    todo: list[int],
+    finished: Callable[[int, list[dict[str, Any]]], None],
+) -> None:
+    """One Ray task per ``tasks[i]``, i in ``todo`` (Ray initialised), ``finished(i,
+    episodes)`` called as each completes; an interrupt cancels the pending ones."""
     ray = _import_ray()
     remote = ray.remote(num_cpus=1)(_run_task)
-    pending = [remote.remote(task) for task in tasks]
-    position = {ref: i for i, ref in enumerate(pending)}
-    results: list[list[dict[str, Any]]] = [[] for _ in tasks]
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        for ref in done:
-            results[position[ref]] = ray.get(ref)
-            advance(len(results[position[ref]]))
-    return results
+    position = {remote.remote(tasks[i]): i for i in todo}
+    pending = list(position)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                finished(position[ref], ray.get(ref))
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
 
 
 SWEEP_PARAMETERS = {
@@ -424,6 +598,7 @@ def sweep(
     options: dict[str, Any] | None = None,
     backend: str = "local",
     address: str | None = None,
+    journal: Journal | None = None,
 ) -> list[dict[str, Any]]:
     """Bench rows of ``scene`` for every value of ``parameter`` (each row gains ``parameter``
     and ``value``). ``obstacle_speed_ratio`` is the dynamic obstacles' speed in units of the
@@ -431,7 +606,8 @@ def sweep(
     every policy spec's options (``orca`` runs as ``orca:margin=VALUE``), and the rows keep
     the spec as given, one line per policy in :func:`plot_sweep`. ``options`` are environment
     options for every run (the swept one wins). ``backend`` and ``address`` are as for
-    :func:`bench` (one Ray session serves every value).
+    :func:`bench` (one Ray session serves every value), and so is ``journal`` (one journal
+    serves every value).
 
     Raises:
         ValueError: an unknown parameter, scene or policy, a bad count or backend (see
@@ -476,8 +652,9 @@ def sweep(
     with ray_session(backend, address, workers):
         for value, specs, run_options in zip(values, variants, runs, strict=True):
             found = bench(
-                [scene], specs, episodes, seed, workers, run_options, progress, backend=backend
-            )
+                [scene], specs, episodes, seed, workers, run_options, progress,
+                backend=backend, journal=journal,
+            )  # fmt: skip
             for spec, row in zip(given, found, strict=True):
                 rows.append({**row, "policy": spec, "parameter": parameter, "value": float(value)})
     return rows
@@ -517,5 +694,6 @@ def plot_sweep(
     ax.grid(alpha=0.3)
     ax.set_title(title)
     ax.legend(fontsize=7)
-    fig.savefig(path, bbox_inches="tight")
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, bbox_inches="tight")
     return path

@@ -9,6 +9,7 @@ before any episode runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -51,6 +52,8 @@ from orca_env.env.parallel import parallel_env
 from orca_env.env.recording import SUFFIXES, record_episode
 from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
+from orca_env.files import atomic_path, check_writable, write_atomic
+from orca_env.journal import Interrupted, Journal, JournalError
 from orca_env.perf import (
     VMAS_INSTALL,
     env_steps_per_second,
@@ -158,6 +161,10 @@ def _output_file(path: str | None, option: str, suffixes: Sequence[str] = ()) ->
     _output_folder(out.parent, option, shown=path)
     if out.exists() and not os.access(out, os.W_OK):
         raise CliError(f"{option} {path}: the file is not writable")
+    try:
+        check_writable(out)
+    except OSError as err:
+        raise CliError(f"{option} {err}") from None
     return out
 
 
@@ -219,7 +226,7 @@ def _cmd_perf(args: argparse.Namespace) -> int:
         print(f"cold compile (empty cache): {cold_inner:.2f} s ({cold_wall:.2f} s process)")
         report["startup_cold_s"] = cold_inner
     if json_out is not None:
-        json_out.write_text(to_json(report))
+        write_atomic(json_out, to_json(report))
     return 0
 
 
@@ -401,6 +408,41 @@ def _check_backend(args: argparse.Namespace) -> None:
         raise CliError("--address needs --backend ray")
 
 
+def _add_journal_options(parser: argparse.ArgumentParser, beside: str) -> None:
+    parser.add_argument(
+        "--journal",
+        default=None,
+        metavar="DIR",
+        help="keep every finished episode batch in this folder while the run goes on, so that "
+        f"an interrupted run can resume (default: {beside}; without one, no journal); the "
+        "folder is removed once the results are written",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run of the same command from its journal: the finished "
+        "batches are taken from it, the rest run, and the results are byte-identical to an "
+        "uninterrupted run's",
+    )
+
+
+def _journal(args: argparse.Namespace, outputs: Sequence[Path | None]) -> Journal | None:
+    """The run's journal: ``--journal``, else ``FILE.journal`` beside the first output file
+    given (None when there is none). CliError when it cannot be used as asked."""
+    folder: Path | None = None if args.journal is None else Path(args.journal)
+    if folder is None:
+        first = next((p for p in outputs if p is not None), None)
+        if first is None:
+            if args.resume:
+                raise CliError("--resume: no journal to resume from; give --journal DIR")
+            return None
+        folder = first.with_name(first.name + ".journal")
+    try:
+        return Journal(folder, resume=args.resume)
+    except (JournalError, OSError) as err:
+        raise CliError(f"--journal: {err}") from None
+
+
 def _check_names(scenes: list[str], policies: list[str], options: dict | None = None) -> None:
     """CliError on a scene that does not load (an unknown name, a missing file or folder, a bad
     field, or a bad option in ``options``), or an unknown policy, a malformed policy spec or an
@@ -459,30 +501,38 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     options = scene_options(args)
     _check_backend(args)
     _check_names(scenes, policies, options)
+    _warn_workers(args.workers)
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
     episodes_out = _output_file(args.episodes_json, "--episodes-json")
-    result = _run_bench(args, scenes, policies, options)
+    journal = _journal(args, (json_out, episodes_out, markdown_out))
+    result = _run_bench(args, scenes, policies, options, journal)
     rows = result.rows
     table = reporting.format_markdown(rows)
     print(table)
     if json_out is not None:
-        json_out.write_text(to_json(rows))
+        write_atomic(json_out, to_json(rows))
     if episodes_out is not None:
         document = records_document(result.cells, args.seed, args.episodes, options, __version__)
-        episodes_out.write_text(records_to_json(document))
+        write_atomic(episodes_out, records_to_json(document))
     if markdown_out is not None:
         command = "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
-        markdown_out.write_text(header + table + "\n")
+        write_atomic(markdown_out, header + table + "\n")
+    if journal is not None:
+        journal.remove()
     return 0
 
 
 def _run_bench(
-    args: argparse.Namespace, scenes: list[str], policies: list[str], options: dict[str, Any]
+    args: argparse.Namespace,
+    scenes: list[str],
+    policies: list[str],
+    options: dict[str, Any],
+    journal: Journal | None,
 ) -> benchmark.BenchResult:
     """``run_bench`` of every scene x policy with the command's episodes, seed, workers,
-    progress and backend flags."""
+    progress and backend flags, and ``journal``."""
     return benchmark.run_bench(
         scenes,
         policies,
@@ -493,6 +543,7 @@ def _run_bench(
         progress=not args.no_progress,
         backend=args.backend,
         address=args.address,
+        journal=journal,
     )
 
 
@@ -500,7 +551,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     options = scene_options(args)
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
+    journal = None
     if args.records is not None:
+        if args.resume or args.journal is not None:
+            raise CliError("compare --records runs no episodes: drop --journal and --resume")
         document = merge_records(args.records)
         if options:
             raise CliError(
@@ -517,7 +571,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         check_policies(args.policies, args.reference)
         _check_backend(args)
         _check_names(args.scene, args.policies, options)
-        ran = _run_bench(args, args.scene, args.policies, options)  # one pool of workers
+        _warn_workers(args.workers)
+        journal = _journal(args, (json_out, markdown_out))
+        ran = _run_bench(args, args.scene, args.policies, options, journal)  # one pool
         results = [
             compare_cells(
                 ran.cells,
@@ -533,10 +589,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     text = "\n\n".join(format_comparison(r) for r in results)
     print(text)
     if json_out is not None:
-        json_out.write_text(to_json(results))
+        write_atomic(json_out, to_json(results))
     if markdown_out is not None:
         command = "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
-        markdown_out.write_text(f"Made by `{command}` (orca-env {__version__}).\n\n{text}\n")
+        write_atomic(markdown_out, f"Made by `{command}` (orca-env {__version__}).\n\n{text}\n")
+    if journal is not None:
+        journal.remove()
     return 0
 
 
@@ -567,8 +625,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     scenes = list(PAPER_SCENES)
     policies = list(BUILTIN_POLICIES)  # every built-in, in the registry's order
     out = _output_folder(args.out, "--out")
-    for name in ("reproduce.json", "reproduce.md"):
-        _output_file(str(out / name), "--out")
+    tables = [out / name for name in ("reproduce.json", "reproduce.md", "reproduce_run.json")]
+    figures = {(s, p): out / f"{s}_{p}.png" for s in scenes for p in REPRODUCE_FIGURES}
+    for path in (*tables, *figures.values()):
+        _output_file(str(path), "--out")
+    journal = _journal(args, [out / "reproduce"])
+    _warn_workers(args.workers)
     print(
         f"The paper's scenes under every built-in policy ({', '.join(policies)}): "
         f"{args.episodes} episodes per pair, seed {args.seed}, position noise 1 cm^2, "
@@ -581,24 +643,51 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         seed=args.seed,
         workers=args.workers,
         progress=not args.no_progress,
+        journal=journal,
     )
     table = reporting.format_markdown(rows)
     print(table)
-    (out / "reproduce.json").write_text(to_json(rows))
-    (out / "reproduce.md").write_text(table + "\n")
-    for scene in scenes:
-        for policy in REPRODUCE_FIGURES:
+    run = {
+        "command": "orca-env " + " ".join(shlex.quote(a) for a in args.argv),
+        "orca_env": __version__,
+        "seed": args.seed,
+        "episodes": args.episodes,
+        "figures": {
+            str(path.name): f"{s}, {p}, episode 0 (seed {episode_seed(args.seed, 0)})"
+            for (s, p), path in figures.items()
+        },
+    }
+    # Everything is written to temporary files first and renamed into place together at the
+    # end, so that an interrupted run never leaves new tables beside old figures.
+    with contextlib.ExitStack() as stack:
+        temporary = {path: stack.enter_context(atomic_path(path)) for path in tables}
+        for (scene, policy), path in figures.items():
             job = EpisodeJob(scene, policy, episode_seed(args.seed, 0))
             env = benchmark.run_episode(job, record=True)["env"]
-            path = trajectory_figure(
-                env,
-                out / f"{scene}_{policy}.png",
-                title=f"{scene}, {policy}, episode 0 of seed {args.seed}",
-            )
+            title = f"{scene}, {policy}, episode 0 of seed {args.seed}"
+            trajectory_figure(env, stack.enter_context(atomic_path(path)), title=title)
             env.close()
-            print(f"wrote {path}")
-    print(f"wrote {out / 'reproduce.json'} and {out / 'reproduce.md'}")
+        write_atomic(temporary[tables[0]], to_json(rows))
+        write_atomic(temporary[tables[1]], table + "\n")
+        write_atomic(temporary[tables[2]], json.dumps(run, indent=2) + "\n")
+    for path in figures.values():
+        print(f"wrote {path}")
+    print(f"wrote {tables[0]}, {tables[1]} and {tables[2]} (seed and command)")
+    if journal is not None:
+        journal.remove()
     return 0
+
+
+def _warn_workers(workers: int) -> None:
+    """A warning on stderr when ``workers`` exceeds the cores this process may use."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if cores and workers > cores:
+        print(
+            f"orca-env: warning: --workers {workers} on {cores} core(s): the processes will "
+            f"share the cores (each holds its own copy of the env and policy); --workers "
+            f"{cores} is as fast",
+            file=sys.stderr,
+        )
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -609,6 +698,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     policies = policies or policy_names()
     _check_backend(args)
     _check_names([args.scene], policies)
+    _warn_workers(args.workers)
     if args.parameter == "margin":
         for policy in policies:
             try:
@@ -617,6 +707,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 raise CliError(f"sweep --parameter margin: {err}") from err
     json_out = _output_file(args.json, "--json")
     plot_out = None if args.plot is None else _output_file(args.plot, "--plot", _figure_suffixes())
+    journal = _journal(args, (json_out, plot_out))
     rows = benchmark.sweep(
         args.scene,
         policies,
@@ -628,13 +719,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         backend=args.backend,
         address=args.address,
+        journal=journal,
     )
     print(reporting.format_sweep(rows, args.parameter))
     if json_out is not None:
-        json_out.write_text(to_json(rows))
+        write_atomic(json_out, to_json(rows))
     if plot_out is not None:
         title = f"{args.scene}: {args.episodes} episodes per point, seed {args.seed}"
         print(f"wrote {plot_sweep(rows, args.plot, title, metric=args.metric)}")
+    if journal is not None:
+        journal.remove()
     return 0
 
 
@@ -707,6 +801,9 @@ def build_parser() -> argparse.ArgumentParser:
         "of 'orca-env compare --records'); missing folders are made before the run",
     )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_journal_options(
+        bench_cmd, "FILE.journal beside the first of --json, --episodes-json, --markdown"
+    )
     _add_backend_options(bench_cmd)
     add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
@@ -752,6 +849,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare_cmd.add_argument("--json", default=None, help="write the comparison here as JSON")
     compare_cmd.add_argument("--markdown", default=None, help="write the tables here")
     compare_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_journal_options(compare_cmd, "FILE.journal beside the first of --json, --markdown")
     _add_backend_options(compare_cmd)
     add_scene_options(compare_cmd)
     compare_cmd.set_defaults(func=_cmd_compare)
@@ -783,6 +881,7 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--workers", type=_POSITIVE, default=2, help="worker processes (>= 1)")
     reproduce.add_argument("--out", default="out", help="folder for the table and figures")
     reproduce.add_argument("--no-progress", action="store_true")
+    _add_journal_options(reproduce, "OUT/reproduce.journal")
     reproduce.set_defaults(func=_cmd_reproduce)
 
     sweep_cmd = sub.add_parser(
@@ -820,6 +919,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the rate the figure draws",
     )
     sweep_cmd.add_argument("--no-progress", action="store_true")
+    _add_journal_options(sweep_cmd, "FILE.journal beside the first of --json, --plot")
     _add_backend_options(sweep_cmd)
     sweep_cmd.set_defaults(func=_cmd_sweep)
 
@@ -920,6 +1020,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = argv
     try:
         return int(args.func(args))
+    except KeyboardInterrupt as err:  # Ctrl-C or SIGTERM during a bench: one line, status 130
+        if args.debug:
+            raise
+        text = str(err) if isinstance(err, Interrupted) else "interrupted"
+        print(f"orca-env: {text}", file=sys.stderr)
+        raise SystemExit(130) from None
     except Exception as err:
         if args.debug:
             raise

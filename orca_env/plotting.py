@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from orca_env.files import atomic_path
+
 DYNAMIC_COLOUR = (0.85, 0.12, 0.12)
 """RGB of dynamic obstacles, in the figures and in the renderer."""
 OBSTACLE_FACE, OBSTACLE_EDGE = "0.55", "0.2"
@@ -181,7 +183,8 @@ def plot_scene_trajectories(
     ax.legend(loc="best", fontsize=7)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, bbox_inches="tight")
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary, bbox_inches="tight")
     return out
 
 
@@ -648,5 +651,6 @@ def plot_front(
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary)
     return out

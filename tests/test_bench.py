@@ -493,8 +493,9 @@ def test_cli_sweep_parameters_and_reproduce_policies(
         raise KeyboardInterrupt  # stop reproduce before any episode
 
     monkeypatch.setattr(orca_env.bench, "bench", stop)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(SystemExit) as stopped:  # an interrupt: one line, status 130
         main(["reproduce", "--episodes", "1", "--out", str(tmp_path / "out")])
+    assert stopped.value.code == 130
     assert seen == [list(BUILTIN_POLICIES)]
 
 

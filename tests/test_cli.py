@@ -162,9 +162,10 @@ def test_missing_output_folders_are_made_before_the_run(
 
     monkeypatch.setattr(orca_env.bench, "_run_all", check)
     json_out, markdown = tmp_path / "a" / "b" / "rows.json", tmp_path / "c" / "rows.md"
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(SystemExit) as stopped:  # an interrupt: one line, status 130
         main(["bench", "--scenes", "scene1", "--policies", "orca", "--episodes", "1",
               "--json", str(json_out), "--markdown", str(markdown)])  # fmt: skip
+    assert stopped.value.code == 130
     assert seen == [True]
     assert not json_out.exists() and not markdown.exists()  # folders only, no empty files
 

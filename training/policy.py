@@ -27,6 +27,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
+from orca_env.files import atomic_path, write_atomic
 from training.residual_env import ResidualConfig, ResidualController
 
 MODELS = Path(__file__).resolve().parent / "models"
@@ -66,8 +67,9 @@ def save_residual(model: Any, path: str | Path, metadata: dict[str, Any]) -> Pat
         raise ValueError(f"metadata['algo'] must be one of {list(_algorithms())}")
     ResidualConfig(**metadata["residual"])
     zip_path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(zip_path)
-    json_path.write_text(json.dumps(metadata, indent=2) + "\n")
+    with atomic_path(zip_path) as temporary:
+        model.save(temporary)
+    write_atomic(json_path, json.dumps(metadata, indent=2) + "\n")
     return zip_path
 
 

@@ -12,6 +12,11 @@ curve), and ``eval.json`` / ``eval.md``: the model beside every baseline a resid
 ``--val-seed``) becomes the model (:func:`select_checkpoint`). Training episodes have seeds of
 their own stream (:func:`training_seed`), checked disjoint from the evaluation's and the
 validation's.
+
+``OUT/run.json`` records the run's command and identity; every checkpoint carries its own
+metadata (``residual_N_steps.json``, loadable as ``residual:OUT/checkpoints/residual_N_steps``),
+and ``--resume --out OUT`` continues an interrupted run from its last checkpoint to its total
+step count (:func:`resume_arguments`).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import platform
 import shlex
 import sys
 import time
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -40,6 +46,7 @@ from orca_env.bench import (
     run_bench,
 )
 from orca_env.cli import add_scene_options, scene_options
+from orca_env.files import atomic_path, copy_atomic, write_atomic
 from training.residual_env import (
     BASES,
     MODES,
@@ -143,6 +150,15 @@ def build_parser() -> argparse.ArgumentParser:
         "RobotSlotVecEnv over one ResidualParallelEnv per copy (the same slots, slower)",
     )
     parser.add_argument("--out", default="runs/residual", help="output folder")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted run in --out from its last checkpoint to its total "
+        "step count, with the arguments it was started with (only --out and the output flags "
+        "--no-progress, --progress-lines, --torch-threads, --eval-workers may be given); the "
+        "weights and optimizer state continue, the episodes go on with the next unplayed "
+        "seeds: not bit-identical to an uninterrupted run (docs/training.md)",
+    )
     parser.add_argument(
         "--checkpoint-every", type=int, default=250_000, help="robot-steps between checkpoints"
     )
@@ -357,6 +373,12 @@ def _curve_callback(every: int, lines: str | None = None, total: int = 0) -> Any
                 )
             return True
 
+        def skip_to(self, timesteps: int) -> None:
+            """Start counting at ``timesteps`` robot-steps (a resumed run)."""
+            self._next = (timesteps // every + 1) * every
+            while self._next_line <= timesteps:
+                self._next_line += total / 10
+
         def _on_training_end(self) -> None:
             if self._episodes:
                 self._record()
@@ -400,7 +422,7 @@ def write_curve(rows: list[dict[str, float]], out: Path, title: str) -> None:
     """``curve.csv`` (one row per record) and ``curve.png`` (moving averages) in ``out``."""
     if not rows:
         return
-    with (out / "curve.csv").open("w", newline="") as f:
+    with atomic_path(out / "curve.csv") as temporary, temporary.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
@@ -428,7 +450,8 @@ def write_curve(rows: list[dict[str, float]], out: Path, title: str) -> None:
     ax2.legend(loc="lower left")
     fig.suptitle(f"{title}; stochastic policy, moving mean over {CURVE_WINDOW} episodes")
     fig.tight_layout()
-    fig.savefig(out / "curve.png", dpi=110)
+    with atomic_path(out / "curve.png") as temporary:
+        fig.savefig(temporary, dpi=110)
     plt.close(fig)
 
 
@@ -525,12 +548,11 @@ def select_checkpoint(
     metadata: dict[str, Any],
     options: dict[str, Any],
     start: float,
-    written_after: float = 0.0,
 ) -> Path:
     """Keep the candidate with the fewest validation collisions as ``OUT/model``.
 
-    Only checkpoints this run wrote are candidates (modified at or after ``written_after``, a
-    ``time.time()``): an earlier run's left in a reused ``OUT/checkpoints`` are not.
+    Only checkpoints this run wrote are candidates (their metadata has the run's ``run_id``):
+    an earlier run's left in a reused ``OUT/checkpoints`` are not.
 
     Candidates: the checkpoints every ``--val-every`` robot-steps and the final model, each run
     on ``--val-episodes`` episodes of bench seed ``--val-seed`` (disjoint from the training and
@@ -540,23 +562,15 @@ def select_checkpoint(
     :data:`LEADERBOARD_CELLS` and the lowest :func:`selection_score` wins. Writes
     ``OUT/validation.json``; returns the model's path.
     """
-    import shutil
-
     from training.policy import model_paths
 
-    saved = sorted(
-        (int(p.stem.split("_")[1]), p)
-        for p in (out / "checkpoints").glob("residual_*_steps.zip")
-        if p.stat().st_mtime >= written_after
-    )
+    saved = [
+        (int(meta["timesteps"]), path) for path, meta in run_checkpoints(out, metadata["run_id"])
+    ]
     every = max(1, round(args.val_every / args.checkpoint_every))
     candidates = dict(saved[every - 1 :: every])
     final = out / "model.zip"
     candidates[int(metadata["timesteps"])] = final
-    for steps, zip_path in candidates.items():
-        if zip_path != final:
-            sidecar = {**metadata, "timesteps": steps, "checkpoint_of": str(final)}
-            model_paths(zip_path)[1].write_text(json.dumps(sidecar, indent=2) + "\n")
     policies = [f"residual:{zip_path}" for zip_path in candidates.values()]
     rows = _bench(args, policies, args.val_episodes, args.val_seed, options)
     by_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
@@ -581,8 +595,8 @@ def select_checkpoint(
     print(format_markdown(rows))
     print(f"selected the model after {best_steps} robot-steps")
     if chosen != final:
-        shutil.copyfile(final, out / "model_final.zip")
-        shutil.copyfile(chosen, final)
+        copy_atomic(final, out / "model_final.zip")
+        copy_atomic(chosen, final)
     best_rows = by_policy[f"residual:{chosen}"]
     validation: dict[str, Any] = {"seed": args.val_seed, "episodes": args.val_episodes}
     if args.mixture is None:
@@ -607,18 +621,103 @@ def select_checkpoint(
         "validation": validation,
         "wall_time_with_selection_s": round(time.perf_counter() - start, 1),
     }
-    model_paths(final)[1].write_text(json.dumps(metadata, indent=2) + "\n")
-    (out / "validation.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_atomic(model_paths(final)[1], json.dumps(metadata, indent=2) + "\n")
+    write_atomic(out / "validation.json", json.dumps(rows, indent=2) + "\n")
     return final
 
 
+RUN_FILE = "run.json"
+"""``OUT/run.json``: the run's identity and command (what ``--resume`` continues)."""
+
+RESUME_FLAGS = ("out", "resume", "no_progress", "progress_lines", "torch_threads", "eval_workers")
+"""The arguments ``--resume`` takes from its own command line (the others are the run's)."""
+
+
+def resume_arguments(
+    parser: argparse.ArgumentParser, given: argparse.Namespace
+) -> tuple[argparse.Namespace, dict[str, Any], Path, dict[str, Any]]:
+    """What ``--resume --out OUT`` continues: the arguments recorded in ``OUT/run.json`` (with
+    the output flags of :data:`RESUME_FLAGS` as given now), the run record, and the run's
+    latest checkpoint with its metadata.
+
+    Raises:
+        SystemExit: no run in OUT, a flag given that is not an output flag, or no checkpoint of
+            the run yet.
+    """
+    out = Path(given.out)
+    try:
+        run = json.loads((out / RUN_FILE).read_text())
+    except FileNotFoundError:
+        raise SystemExit(f"--resume: no run to resume in {out} ({RUN_FILE} not found)") from None
+    defaults = parser.parse_args([])
+    changed = [
+        "--" + k.replace("_", "-")
+        for k, v in vars(given).items()
+        if k not in RESUME_FLAGS and v != getattr(defaults, k)
+    ]
+    if changed:
+        raise SystemExit(
+            f"--resume continues the run as it was started ({run['command']}): drop "
+            f"{', '.join(changed)}"
+        )
+    args = parser.parse_args(run["argv"])
+    for key in RESUME_FLAGS:
+        setattr(args, key, getattr(given, key))
+    found = run_checkpoints(out, run["run_id"])
+    if not found:
+        raise SystemExit(
+            f"--resume: the run in {out} wrote no checkpoint yet: start it again without --resume"
+        )
+    path, metadata = found[-1]
+    return args, run, path, metadata
+
+
+def run_checkpoints(out: Path, run_id: str) -> list[tuple[Path, dict[str, Any]]]:
+    """The checkpoints the run ``run_id`` wrote in ``OUT/checkpoints`` (their metadata says
+    so), by step count: ``[(zip path, metadata)]``."""
+    found = []
+    for path in (out / "checkpoints").glob("residual_*_steps.zip"):
+        sidecar = path.with_suffix(".json")
+        try:
+            metadata = json.loads(sidecar.read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            continue
+        if metadata.get("run_id") == run_id:
+            found.append((int(path.stem.split("_")[1]), path, metadata))
+    return [(path, metadata) for _, path, metadata in sorted(found, key=lambda f: f[0])]
+
+
+def _checkpoint_callback(every: int, folder: Path, describe: Callable[[int], dict]) -> Any:
+    """SB3's CheckpointCallback (every ``every`` calls, ``residual_N_steps.zip``) that writes
+    each checkpoint with its metadata (``describe(N)``) through ``save_residual``, so that it
+    loads as a residual and a run can resume from it."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from training.policy import save_residual
+
+    class RunCheckpoints(CheckpointCallback):
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                path = Path(self._checkpoint_path(extension="zip"))
+                save_residual(self.model, path, describe(self.num_timesteps))
+            return True
+
+    return RunCheckpoints(every, str(folder), name_prefix="residual")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     argv = list(sys.argv[1:] if argv is None else argv)
+    resumed: tuple[Path, dict[str, Any]] | None = None
+    if args.resume:
+        args, run, checkpoint, checkpoint_metadata = resume_arguments(parser, args)
+        argv = list(run["argv"])
+        resumed = (checkpoint, checkpoint_metadata)
     if args.timesteps <= 0 or args.envs <= 0 or args.eval_episodes < 0:
         raise SystemExit("--timesteps and --envs must be > 0, --eval-episodes >= 0")
     import torch
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import CallbackList
 
     from training.policy import save_residual
 
@@ -627,6 +726,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     options: dict[str, Any] = scene_options(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    command = "python -m training.residual " + " ".join(shlex.quote(a) for a in argv)
+    if resumed is None:
+        run = {"run_id": uuid.uuid4().hex, "command": command, "argv": argv}
+        write_atomic(out / RUN_FILE, json.dumps(run, indent=2) + "\n")
     eval_seeds = {episode_seed(args.eval_seed, k) for k in range(args.eval_episodes)}
     val_seeds = {episode_seed(args.val_seed, k) for k in range(args.val_episodes)}
     if eval_seeds & val_seeds:
@@ -640,16 +743,37 @@ def main(argv: Sequence[str] | None = None) -> int:
             streams[component] = training_seeds(args.seed, excluded, component)
         return streams[component]
 
-    seeds: Any = stream(None)
-    if args.mixture is not None:
-        seeds = lambda i, c: stream(i)(c)  # noqa: E731  (component i's c-th episode)
+    # A resumed run's episodes go on where the checkpoint's stopped (the next unplayed seeds).
+    before: Any = 0 if resumed is None else resumed[1]["training_episodes"]
+    if args.mixture is None:
+        seeds: Any = lambda c: stream(None)(c + before)  # noqa: E731
+    else:
+        if resumed is not None:
+            before = resumed[1]["training_episodes_per_component"]
+        seeds = lambda i, c: stream(i)(c + (before[i] if before else 0))  # noqa: E731
     venv = make_vec_env(args, config, options, seeds)
-    model = make_model(args, venv, out / "tb")
+    if resumed is None:
+        model = make_model(args, venv, out / "tb")
+        prior_wall, prior_curve = 0.0, []
+    else:
+        model = load_model(args, resumed[0], venv, out / "tb")
+        prior_wall, prior_curve = resumed[1]["wall_time_s"], resumed[1].get("curve", [])
+        print(f"resuming {run['command']} from {resumed[0]} ({model.num_timesteps} robot-steps)")
     slots = venv.num_envs
     label = f"seed {args.seed}" if args.progress_lines else None
     curve = _curve_callback(max(slots * args.n_steps, 10_000), label, args.timesteps)
-    checkpoints = CheckpointCallback(
-        max(args.checkpoint_every // slots, 1), str(out / "checkpoints"), name_prefix="residual"
+    curve.rows.extend(prior_curve)
+    curve.skip_to(model.num_timesteps)
+    start = time.perf_counter()
+
+    def describe(timesteps: int) -> dict[str, Any]:
+        wall = prior_wall + time.perf_counter() - start
+        return run_metadata(args, config, options, venv, run, timesteps, before, wall)
+
+    checkpoints = _checkpoint_callback(
+        max(args.checkpoint_every // slots, 1),
+        out / "checkpoints",
+        lambda steps: {**describe(steps), "curve": curve.rows},
     )
     if args.mixture is None:
         where = f"{args.scene}: {args.envs} environments x {venv.robots} robots"
@@ -660,23 +784,75 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"training {args.algo} on {where} = {slots} slots, {args.timesteps} robot-steps, "
         f"base {config.base}, mode {config.mode}"
     )
-    start = time.perf_counter()
-    started_at = time.time() - 1.0  # file times may be coarser than the clock
-    model.learn(
-        args.timesteps,
-        callback=CallbackList([curve, checkpoints]),
-        progress_bar=not (args.no_progress or args.progress_lines),
-        tb_log_name=args.algo,
-    )
-    wall = time.perf_counter() - start
-    episodes = venv.episodes_started
+    try:
+        model.learn(
+            args.timesteps - model.num_timesteps,
+            callback=CallbackList([curve, checkpoints]),
+            progress_bar=not (args.no_progress or args.progress_lines),
+            tb_log_name=args.algo,
+            reset_num_timesteps=resumed is None,
+        )
+    except KeyboardInterrupt:
+        kept = run_checkpoints(out, run["run_id"])
+        where = f"the last checkpoint is {kept[-1][0]}" if kept else "no checkpoint yet"
+        raise SystemExit(
+            f"interrupted after {model.num_timesteps} robot-steps; {where}: continue with "
+            f"python -m training.residual --resume --out {shlex.quote(str(out))}"
+        ) from None
+    metadata = describe(int(model.num_timesteps))
     if args.mixture is None:
-        used = {seeds(c) for c in range(episodes)}
+        used = {stream(None)(c) for c in range(metadata["training_episodes"])}
     else:
-        used = {
-            seeds(i, c) for i, part in enumerate(venv.parts) for c in range(part.episodes_started)
-        }
-    metadata = {
+        counts = metadata["training_episodes_per_component"]
+        used = {stream(i)(c) for i, count in enumerate(counts) for c in range(count)}
+    metadata |= {
+        "disjoint_from_eval": not used & eval_seeds,
+        "disjoint_from_validation": not used & val_seeds,
+        "disjoint_from_test": not used & test_seeds,
+        "machine": machine(),
+    }
+    if resumed is not None:
+        metadata["resumed_from_timesteps"] = int(resumed[1]["timesteps"])
+    path = save_residual(model, out / "model", metadata)
+    venv.close()
+    world = args.scene if args.mixture is None else f"mixture {venv.mixture.name}"
+    write_curve(curve.rows, out, f"{args.algo} residual on {world} ({config.mode} mode)")
+    episodes = metadata["training_episodes"]
+    print(f"trained in {metadata['wall_time_s'] / 60:.1f} min ({episodes} episodes); wrote {path}")
+    if args.val_episodes:
+        path = select_checkpoint(args, out, metadata, options, start)
+    if args.eval_episodes:
+        policies = [f"residual:{path}", *EVAL_BASELINES]
+        rows = _bench(args, policies, args.eval_episodes, args.eval_seed, options)
+        table = format_markdown(rows)
+        print(table)
+        write_atomic(out / "eval.json", json.dumps(rows, indent=2) + "\n")
+        write_atomic(out / "eval.md", table + "\n")
+    return 0
+
+
+def run_metadata(
+    args: argparse.Namespace,
+    config: ResidualConfig,
+    options: dict[str, Any],
+    venv: Any,
+    run: dict[str, Any],
+    timesteps: int,
+    before: int | list[int],
+    wall: float,
+) -> dict[str, Any]:
+    """What a model (or a checkpoint) of the run says of itself after ``timesteps``
+    robot-steps: ``before`` training episodes (per component with ``--mixture``) were played
+    before this process started (a resumed run), ``wall`` s of training so far."""
+    per_component: list[int] | None = None
+    if isinstance(before, int) and args.mixture is None:
+        episodes = before + venv.episodes_started
+    else:
+        offsets = before if isinstance(before, list) else [0] * len(venv.parts)
+        parts = zip(offsets, venv.parts, strict=True)
+        per_component = [o + part.episodes_started for o, part in parts]
+        episodes = sum(per_component)
+    return {
         "algo": args.algo,
         "vec_env": args.vec_env,
         "reward": asdict(reward_weights(args.reward)),
@@ -689,40 +865,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         "scene": args.scene if args.mixture is None else f"mixture:{venv.mixture.name}",
         "options": options,
         "mixture": None if args.mixture is None else venv.mixture.as_dict(),
-        "command": "python -m training.residual " + " ".join(shlex.quote(a) for a in argv),
+        "command": run["command"],
+        "run_id": run["run_id"],
         "seed": args.seed,
-        "timesteps": int(model.num_timesteps),
+        "timesteps": int(timesteps),
         "training_episodes": episodes,
-        "training_episodes_per_component": (
-            None if args.mixture is None else [part.episodes_started for part in venv.parts]
-        ),
+        "training_episodes_per_component": per_component,
         "training_episode_seeds": (
             f"training_seed({args.seed}, c), c = 0 .. (eval's skipped)"
             if args.mixture is None
             else f"training_seed({args.seed}, c, i) for component i, c = 0 .. (held-out skipped)"
         ),
         "eval_seed": args.eval_seed,
-        "disjoint_from_eval": not used & eval_seeds,
-        "disjoint_from_validation": not used & val_seeds,
-        "disjoint_from_test": not used & test_seeds,
         "wall_time_s": round(wall, 1),
-        "machine": machine(),
     }
-    path = save_residual(model, out / "model", metadata)
-    venv.close()
-    world = args.scene if args.mixture is None else f"mixture {venv.mixture.name}"
-    write_curve(curve.rows, out, f"{args.algo} residual on {world} ({config.mode} mode)")
-    print(f"trained in {wall / 60:.1f} min ({episodes} episodes); wrote {path}")
-    if args.val_episodes:
-        path = select_checkpoint(args, out, metadata, options, start, started_at)
-    if args.eval_episodes:
-        policies = [f"residual:{path}", *EVAL_BASELINES]
-        rows = _bench(args, policies, args.eval_episodes, args.eval_seed, options)
-        table = format_markdown(rows)
-        print(table)
-        (out / "eval.json").write_text(json.dumps(rows, indent=2) + "\n")
-        (out / "eval.md").write_text(table + "\n")
-    return 0
+
+
+def load_model(args: argparse.Namespace, path: Path, venv: Any, tb_dir: Path) -> Any:
+    """The checkpoint at ``path`` (weights, optimizer state, step count) on ``venv``."""
+    from stable_baselines3 import PPO, SAC
+
+    algo = PPO if args.algo == "ppo" else SAC
+    return algo.load(path, env=venv, device="cpu", tensorboard_log=str(tb_dir))
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -36,6 +35,7 @@ from typing import Any
 
 from orca_env.bench import TEST_SEED, VALIDATION_SEED, bench, run_bench
 from orca_env.compare import compare_cells, format_p
+from orca_env.files import atomic_path, copy_atomic, write_atomic
 from training.residual import machine
 from training.residual import main as train
 
@@ -292,7 +292,8 @@ def plot_validation(runs: dict[int, dict[str, Any]], path: Path, title: str) -> 
     if ax.get_legend_handles_labels()[0]:
         ax.legend()
     ax.set_title(title, fontsize=8)
-    fig.savefig(path, bbox_inches="tight", dpi=120)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, bbox_inches="tight", dpi=120)
     plt.close(fig)
 
 
@@ -613,24 +614,24 @@ def _finish(
 ) -> int:
     """Write ``study.json``, ``study.md`` and the validation picture; with ``--ship`` copy the
     chosen model and its metadata (with the study's figures) to ``training/models``."""
-    (out / "study.json").write_text(json.dumps(study, indent=2) + "\n")
+    write_atomic(out / "study.json", json.dumps(study, indent=2) + "\n")
     plot_validation(runs, out / "validation_curves.png", f"{args.case}: {case.why}")
-    (out / "study.md").write_text(table + "\n")
+    write_atomic(out / "study.md", table + "\n")
     print(table)
     if args.ship:
         MODELS.mkdir(exist_ok=True)
         target = MODELS / f"{args.case}_residual"
-        shutil.copyfile(out / f"seed{chosen}" / "model.zip", target.with_suffix(".zip"))
+        copy_atomic(out / f"seed{chosen}" / "model.zip", target.with_suffix(".zip"))
         keys = ("case", "command", "seeds", "selection_seed", "selection", "chosen_seed",
                 "test_seed", "per_seed", "spread")  # fmt: skip
         metadata = {**runs[chosen], "study": {k: study[k] for k in keys if k in study}}
-        target.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
+        write_atomic(target.with_suffix(".json"), json.dumps(metadata, indent=2) + "\n")
         print(f"wrote {target}.zip and .json")
         if case.mixture is not None:  # every seed too, for the spread
             (MODELS / args.case).mkdir(exist_ok=True)
             for seed in args.seeds:
                 for suffix in (".zip", ".json"):
-                    shutil.copyfile(
+                    copy_atomic(
                         out / f"seed{seed}" / f"model{suffix}",
                         MODELS / args.case / f"seed{seed}{suffix}",
                     )

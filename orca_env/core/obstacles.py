@@ -10,6 +10,7 @@ the edge set RVO2 works with.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -483,15 +484,18 @@ def prepare_obstacles(
             key = (build, *((p.shape, p.astype(np.float64, copy=False).tobytes()) for p in raw))
     except (TypeError, ValueError):
         pass
-    cached = _PREPARED_CACHE.get(key) if key is not None else None
-    if cached is not None:
-        return cached
+    if key is not None:
+        with _CACHE_LOCK:
+            cached = _PREPARED_CACHE.get(key)
+        if cached is not None:
+            return cached
     polygons = tuple(validate_polygon(p, f"{name}[{k}]") for k, p in enumerate(items))
     prepared = _prepare(polygons, _resolve(tree, sum(p.shape[0] for p in polygons)))
     if key is not None:  # content that cannot be keyed (it validated anyway) is not cached
-        if len(_PREPARED_CACHE) >= _CACHE_SIZE:
-            _PREPARED_CACHE.pop(next(iter(_PREPARED_CACHE)))
-        _PREPARED_CACHE[key] = prepared
+        with _CACHE_LOCK:
+            while len(_PREPARED_CACHE) >= _CACHE_SIZE:
+                del _PREPARED_CACHE[next(iter(_PREPARED_CACHE))]
+            _PREPARED_CACHE[key] = prepared
     return prepared
 
 
@@ -503,6 +507,8 @@ def _resolve(tree: str, num_edges: int) -> str:
 
 
 _CACHE_SIZE = 16
+_CACHE_LOCK = threading.Lock()
+"""Held for every look-up and insertion: the solver may be called from several threads."""
 _PREPARED_CACHE: dict[tuple, PreparedObstacles] = {}
 """Recently prepared (so already valid) obstacle sets by tree build and content: a plain sequence
 passed every step costs a conversion and a dictionary look-up, not a validation and a tree

@@ -760,7 +760,10 @@ class CheckedParallelToAEC(parallel_to_aec_wrapper):
     PettingZoo's wrapper only collects the actions and hands them to the parallel env at the
     last agent's turn, so a NaN action of ``robot_0`` was reported at the last robot's step.
     Here every live agent's action goes through :func:`check_action` (ValueError naming the
-    agent) in its own ``step``; dead steps (None for a finished agent) are PettingZoo's.
+    agent) in its own ``step``; dead steps (None for a finished agent) are PettingZoo's, and
+    any other action for a finished agent raises PettingZoo's own ValueError before anything
+    changes (PettingZoo's wrapper dropped the agent's entry first and failed an assert, after
+    which even the right ``step(None)`` raised KeyError).
     """
 
     metadata: ClassVar[dict[str, Any]] = dict(OrcaParallelEnv.metadata)
@@ -769,6 +772,8 @@ class CheckedParallelToAEC(parallel_to_aec_wrapper):
         agent = self.agent_selection
         if not (self.terminations[agent] or self.truncations[agent]):
             action = check_action(agent, action)
+        elif action is not None:
+            self._was_dead_step(action)  # raises PettingZoo's ValueError, changes nothing
         super().step(action)
 
 

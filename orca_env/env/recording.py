@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.policy import Policy as PolicyObject
 from orca_env.env.policy import context_of
+from orca_env.files import publish, temporary_beside
 
 SUFFIXES = (".gif", ".mp4")
 """File suffixes :func:`save_animation` can write."""
@@ -61,6 +62,7 @@ class _AnimationFile:
         self._image: Any = None
         self._shape: tuple[int, ...] = ()  # the first frame's, set with the writer
         self.frames = 0
+        self._temporary: Path | None = None  # written, then renamed onto ``path`` by close()
 
     def add(self, frame: NDArray[np.uint8]) -> None:
         """Append one frame (H, W, 3) or (H, W, 4) uint8."""
@@ -102,16 +104,27 @@ class _AnimationFile:
                 extra_args=["-pix_fmt", "yuv420p"],
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        writer.setup(fig, str(self.path), dpi=dpi)
+        self._temporary = temporary_beside(self.path)
+        writer.setup(fig, str(self._temporary), dpi=dpi)
         self._writer, self._shape = writer, first.shape
 
     def close(self) -> Path:
-        """Finish the file; ValueError if no frame was added."""
-        if self._writer is None:
+        """Finish the file and rename it onto ``path``; ValueError if no frame was added."""
+        if self._writer is None or self._temporary is None:
             raise ValueError("no frames to write")
-        self._writer.finish()
-        self._writer = self._image = None
+        try:
+            self._writer.finish()
+            publish(self._temporary, self.path)
+        finally:
+            self._writer = self._image = None
+            self.discard()
         return self.path
+
+    def discard(self) -> None:
+        """Drop what was written so far (``path`` is left as it was)."""
+        if self._temporary is not None:
+            self._temporary.unlink(missing_ok=True)
+            self._temporary = None
 
 
 def save_animation(
@@ -131,12 +144,12 @@ def save_animation(
     try:
         for frame in frames:
             out.add(frame)
-    finally:
-        if out.frames:
-            out.close()
+    except BaseException:
+        out.discard()
+        raise
     if not out.frames:
         raise ValueError("no frames to write")
-    return out.path
+    return out.close()
 
 
 def record_episode(
@@ -186,8 +199,10 @@ def record_episode(
             obs, _, _, _, infos = env.step({a: v for a, v in actions.items() if a in live})
             steps += 1
             out.add(env.render())
-    finally:
-        out.close()
+    except BaseException:
+        out.discard()
+        raise
+    out.close()
     for info in infos.values():
         if EPISODE_METRICS_KEY in info:
             return dict(info[EPISODE_METRICS_KEY])

@@ -17,11 +17,12 @@ from typing import Any, get_args
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.constants import MAX_COORDINATE, MAX_RADIUS, MAX_SPEED, TIME_RANGE
 from orca_env.core.geometry import polygon_signed_distance
 from orca_env.core.obstacles import validate_polygon
 from orca_env.scenes import layouts
 from orca_env.scenes.motions import MOTIONS
-from orca_env.scenes.options import MAX_ROBOTS
+from orca_env.scenes.options import MAX_NOISE, MAX_ROBOTS
 from orca_env.scenes.spec import (
     DynamicObstacleSpec,
     DynamicsKind,
@@ -120,8 +121,8 @@ def read_robots(
     t.reject_unknown((*ROBOT_FIELDS, *sorted(every)))
     layout = t.string("layout", choices=LAYOUT_FIELDS)
     t.reject_unused((*ROBOT_FIELDS, *LAYOUT_FIELDS[layout]), f"layout {layout!r}")
-    radius = t.number("radius", gt=0.0)
-    max_speed = t.number("max_speed", gt=0.0)
+    radius = t.number("radius", gt=0.0, le=MAX_RADIUS)
+    max_speed = t.number("max_speed", gt=0.0, le=MAX_SPEED)
 
     def count() -> int:
         file_count = t.integer("count", ge=1, le=MAX_ROBOTS)
@@ -199,6 +200,12 @@ def read_robots(
             f"robots.layout = {layout!r}); option num_robots = {num_robots} cannot change it "
             f"(layouts {', '.join(RESIZABLE_LAYOUTS)} can be resized)"
         )
+    for what, points in (("start", starts), ("goal", goals)):
+        if points is not None and np.abs(points).max() > MAX_COORDINATE:
+            raise ValueError(
+                f"{t.label}: robots: the layout puts a {what} at {np.abs(points).max():g} m, "
+                f"outside the solver's coordinate range (+-{MAX_COORDINATE:g} m)"
+            )
     return Robots(layout, starts, radius, max_speed, goals)
 
 
@@ -256,8 +263,8 @@ def read_orca(t: Table) -> OrcaParams:
     return OrcaParams(
         neighbor_dist=t.number("neighbor_dist", gt=0.0),
         max_neighbors=t.integer("max_neighbors", ge=1),
-        time_horizon=t.number("time_horizon", gt=0.0),
-        time_horizon_obst=t.number("time_horizon_obst", gt=0.0),
+        time_horizon=t.number("time_horizon", gt=0.0, le=TIME_RANGE[1]),
+        time_horizon_obst=t.number("time_horizon_obst", ge=TIME_RANGE[0], le=TIME_RANGE[1]),
     )
 
 
@@ -266,7 +273,7 @@ def read_sensing(t: Table) -> dict[str, Any]:
     ``sensing_neighbors`` (key ``neighbors``, absent: every entity in range)."""
     t.reject_unknown(SENSING_FIELDS)
     return {
-        "noise_std": t.number("noise_std", scene_default("noise_std"), ge=0.0),
+        "noise_std": t.number("noise_std", scene_default("noise_std"), ge=0.0, le=MAX_NOISE),
         "sensing_range": t.number("range", scene_default("sensing_range"), gt=0.0, allow_inf=True),
         "sensing_neighbors": t.integer("neighbors", ge=1) if "neighbors" in t.data else None,
     }
@@ -300,8 +307,8 @@ def read_dynamic_obstacle(t: Table, obstacle_speed: float | None) -> DynamicObst
     name = t.string("motion", choices=MOTIONS)
     motion = MOTIONS[name]
     t.reject_unused((*DYNAMIC_FIELDS, *motion.fields), f"motion {name!r}")
-    radius = t.number("radius", gt=0.0)
-    max_speed = t.number("max_speed", gt=0.0)
+    radius = t.number("radius", gt=0.0, le=MAX_RADIUS)
+    max_speed = t.number("max_speed", gt=0.0, le=MAX_SPEED)
     values = motion.read(t, radius, max_speed)
     if obstacle_speed is not None:
         values = motion.with_max_speed(values, obstacle_speed)

@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from orca_env.core.constants import TIME_RANGE
 from orca_env.scenes import builders
 from orca_env.scenes.builders import NeighborCountWarning, frozen
 from orca_env.scenes.options import MAX_CYCLES, MAX_ROBOTS, SCENE_OPTIONS, check_scene_options
@@ -122,7 +123,7 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
         raise top.error("id", f"must be the file's name {builtin_id!r}, got {scene_id!r}")
     version = top.integer("version", ge=0)
     description = top.string("description")
-    file_dt = top.number("time_step", gt=0.0)
+    file_dt = top.number("time_step", gt=0.0, le=TIME_RANGE[1])
     file_cycles = top.integer("max_cycles", ge=1, le=MAX_CYCLES)
 
     obstacles = tuple(builders.read_obstacle(t) for t in top.tables("obstacles"))

@@ -15,12 +15,17 @@ from typing import Any, get_args
 
 import numpy as np
 
+from orca_env.core.constants import MAX_SPEED, TIME_RANGE
 from orca_env.scenes.spec import DynamicsKind, FinishedKind
 
 MAX_ROBOTS = 10_000
 """The most robots a scene may have (file fields and the ``num_robots`` option)."""
 MAX_CYCLES = 10_000_000
 """The most steps an episode may last (``max_cycles``, given or rescaled by ``time_step``)."""
+MAX_NOISE = 1e3
+"""m: the largest position-noise standard deviation (``noise_std``, file field and option): far
+beyond any scene's size, and small enough that measured positions stay inside the solver's
+coordinate range (``MAX_COORDINATE``, 1e7 m)."""
 
 
 @dataclass(frozen=True)
@@ -53,10 +58,11 @@ class SceneOption:
         """The valid values in words, e.g. ``> 0`` or ``from 1 to 10,000``."""
         if self.choices:
             return "one of " + ", ".join(self.choices)
-        if self.low is not None and self.high is not None:
+        if self.kind is int and self.low is not None and self.high is not None:
             return f"from {self.low:g} to {self.high:,.0f}"
         low = "" if self.low is None else f"{'>=' if self.low_inclusive else '>'} {self.low:g}"
-        return low + (" or inf" if self.allow_inf else "")
+        high = "" if self.high is None else f"<= {self.high:g}"
+        return " and ".join(b for b in (low, high) if b) + (" or inf" if self.allow_inf else "")
 
     def check(self, value: Any) -> Any:
         """``value`` as the option's type (a Python int, float or str); ValueError with the
@@ -95,6 +101,7 @@ SCENE_OPTION_TABLE: tuple[SceneOption, ...] = (
     SceneOption(
         "noise_std", "--noise", float,
         "position measurement noise, standard deviation per axis, m (0.01: 1 cm^2)", low=0.0,
+        high=MAX_NOISE,
     ),
     SceneOption(
         "sensing_range", "--sensing-range", float,
@@ -112,12 +119,12 @@ SCENE_OPTION_TABLE: tuple[SceneOption, ...] = (
     SceneOption(
         "obstacle_speed", "--obstacle-speed", float,
         "max speed of every dynamic obstacle, m/s (a bounce obstacle's initial velocity is "
-        "rescaled to it)", low=0.0, low_inclusive=False,
+        "rescaled to it)", low=0.0, low_inclusive=False, high=MAX_SPEED,
     ),
     SceneOption(
         "time_step", "--time-step", float,
         "simulation step, s; unless max_cycles is given too, the step budget is rescaled so "
-        "that the episode keeps its duration", low=0.0, low_inclusive=False,
+        "that the episode keeps its duration", low=0.0, low_inclusive=False, high=TIME_RANGE[1],
     ),
     SceneOption(
         "max_cycles", "--max-cycles", int, "steps before truncation", low=1, high=MAX_CYCLES,

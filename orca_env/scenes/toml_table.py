@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.constants import MAX_COORDINATE
+
 MISSING: Any = object()
 """The default of a required field: its absence is an error."""
 
@@ -114,7 +116,10 @@ class Table:
         le: float | None = None,
         allow_inf: bool = False,
     ) -> float:
-        """A float (TOML int or float, not a boolean), finite unless ``allow_inf``."""
+        """A float (TOML int or float, not a boolean), finite unless ``allow_inf``; without an
+        upper bound (``lt``, ``le``) and unless ``allow_inf``, within +-``MAX_COORDINATE``
+        (1e7, the solver's range of a coordinate), so that no product the world forms of it
+        overflows."""
         value = self.raw(key, default)
         if key not in self.data:
             return float(value)
@@ -131,6 +136,8 @@ class Table:
         ):
             if bound is not None and not ok(bound):
                 raise self.error(key, f"must be {sign} {bound:g}, got {value!r}")
+        if lt is None and le is None and not allow_inf and abs(v) > MAX_COORDINATE:
+            raise self.error(key, f"must be within +-{MAX_COORDINATE:g}, got {value!r}")
         return v
 
     def integer(
@@ -175,6 +182,12 @@ class Table:
             raise self.error(key, f"must be {what}; its rows have different lengths") from None
         if not np.isfinite(arr).all():
             raise self.error(key, "must contain finite numbers only")
+        if arr.size and np.abs(arr).max() > MAX_COORDINATE:
+            raise self.error(
+                key,
+                f"must hold numbers within +-{MAX_COORDINATE:g} m (the solver's range of a "
+                f"coordinate), got {np.abs(arr).max():g}",
+            )
         return arr
 
     def point(self, key: str, default: Any = MISSING) -> NDArray[np.float64]:

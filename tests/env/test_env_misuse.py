@@ -235,6 +235,21 @@ def test_aec_checks_each_action_at_its_own_turn() -> None:
         assert agent.startswith("robot_")
 
 
+def test_aec_action_for_a_finished_agent_is_pettingzoo_s_error_and_changes_nothing() -> None:
+    aec = orca_env.env("scene1", max_cycles=2)
+    aec.reset(seed=0)
+    while not any(aec.last()[2:4]):
+        aec.step(np.zeros(2))
+    done = aec.agent_selection
+    with pytest.raises(ValueError, match="when an agent is dead, the only valid action is None"):
+        aec.step(np.zeros(2))
+    assert aec.agent_selection == done
+    aec.step(None)  # the right dead step still goes through
+    for _ in aec.agent_iter():
+        aec.step(None if any(aec.last()[2:4]) else np.zeros(2))
+    assert aec.agents == []
+
+
 # -- nothing leaks --------------------------------------------------------------------------
 
 

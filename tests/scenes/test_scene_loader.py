@@ -163,6 +163,9 @@ def test_noise_std(name: str, value: float) -> None:
         ("obstacle_speed", math.inf, "must be finite"),
         ("time_step", 0.0, "must be > 0"),
         ("time_step", -0.05, "must be > 0"),
+        ("time_step", 1e300, "must be <= 1e+09"),
+        ("noise_std", 1e200, "must be <= 1000"),
+        ("obstacle_speed", 1e300, "must be <= 1e+06"),
         ("max_cycles", 0, "must be a positive integer"),
         ("max_cycles", 1.5, "must be a positive integer"),
         ("max_cycles", 10_000_001, "must be <= 10,000,000 (the maximum)"),
@@ -255,6 +258,29 @@ def test_counts_beyond_the_maximum_name_file_and_field(
     msg = error(path)
     assert msg.startswith(f"{path}: {field} ") and "the maximum" in msg
     assert "\n" not in msg
+
+
+@pytest.mark.parametrize(
+    ("name", "pattern", "new", "message"),
+    [
+        ("scene1", r"^center = \[0\.0, 0\.0\]", "center = [-1e300, 0.0]",
+         "robots.center must hold numbers within +-1e+07 m"),
+        ("scene1", r"^max_speed = [\d.]+", "max_speed = 1e300",
+         "robots.max_speed must be <= 1e+06"),
+        ("scene1", r"^radius = [\d.]+", "radius = 1e300", "robots.radius must be <= 1e+06"),
+        ("scene1", r"^time_step = [\d.]+", "time_step = 1e300", "time_step must be <= 1e+09"),
+        ("scene1", r"^circle_radius = [\d.]+", "circle_radius = 1e300",
+         "robots.circle_radius must be within +-1e+07"),
+        ("scene1", r"^circle_radius = [\d.]+(.|\n)*?^center = \[0\.0, 0\.0\]",
+         "circle_radius = 9e6\ncenter = [9e6, 0.0]",
+         "robots: the layout puts a start at 1.8e+07 m, outside the solver's coordinate range"),
+    ],
+)  # fmt: skip
+def test_out_of_range_fields_name_file_and_field(
+    tmp_path: Path, name: str, pattern: str, new: str, message: str
+) -> None:
+    path = variant(tmp_path, name, pattern, new)
+    assert error(path).startswith(f"{path}: {message}")
 
 
 def test_count_at_the_maximum_is_still_a_scene(tmp_path: Path) -> None:
