@@ -43,6 +43,8 @@ SECTIONS = {
     )
 }
 """The tables of LEADERBOARD.md below the main one, each under its own command."""
+BLOCKS_TIME_STEPS = sorted((ROOT / "docs" / "leaderboard").glob("blocks_time_step_*.json"))
+"""The oracle on blocks at three time steps (why it is no upper bound there), 4 episodes each."""
 COMPARISONS = sorted((ROOT / "docs" / "leaderboard").glob("*_compare*.json"))
 """The paired comparisons LEADERBOARD.md shows, each made by ``orca-env compare --records``."""
 
@@ -66,6 +68,15 @@ def test_leaderboard_sections_show_their_rows_under_their_command(path: Path) ->
     command = before[before.rindex("Made by `") :]
     assert f"--json docs/leaderboard/{path.name}" in command.split("`")[1]
     assert all(r["episodes"] >= (50 if path.stem == "blocks" else 200) for r in rows)
+
+
+@pytest.mark.parametrize("path", BLOCKS_TIME_STEPS, ids=[p.stem for p in BLOCKS_TIME_STEPS])
+def test_blocks_time_step_tables_show_their_rows_under_their_command(path: Path) -> None:
+    (row,) = json.loads(path.read_text())
+    text = (ROOT / "LEADERBOARD.md").read_text()
+    command = _command_of(text, format_markdown([row]))
+    assert f"--json docs/leaderboard/{path.name}" in command and f"--seed {TEST_SEED} " in command
+    assert row["policy"] == "orca_oracle" and row["collision_rate_1mm"] == 1.0
 
 
 def _command_of(text: str, table: str) -> str:
