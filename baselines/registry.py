@@ -7,6 +7,11 @@ The options are keyword arguments of the policy's constructor (:func:`parse_poli
 does not take is an error that lists the ones it does. Every place that takes a policy name
 (:func:`make_policy`, the bench, the ``orca-env`` commands) takes a spec.
 
+Your own policy needs no registration: a spec can be a reference, ``my_module:MyPolicy`` or
+``path/to/file.py:make_policy`` (with options after a second colon,
+``my_module:MyPolicy:margin=0.1``), to a policy class, a factory or a plain function
+(:mod:`baselines.user`); :func:`orca_env.evaluate` also takes the object itself.
+
 A package adds a policy through the entry-point group ``orca_env.policies``, e.g. in its
 ``pyproject.toml``::
 
@@ -41,6 +46,7 @@ from baselines.oracle import OrcaOraclePolicy
 from baselines.orca import OrcaPolicy
 from baselines.orca_cvkf import OrcaCVKalmanPolicy
 from baselines.orca_kf import OrcaKalmanPolicy
+from baselines.user import as_policy, is_plain_function, load_reference, split_reference
 
 ENTRY_POINT_GROUP = "orca_env.policies"
 """The entry-point group third-party policies register under."""
@@ -57,6 +63,26 @@ BUILTIN_POLICIES: dict[str, type] = {
     )
 }
 """name -> class of every built-in policy (``orca_oracle`` reads the true state)."""
+
+
+_OBJECTS: dict[str, Any] = {}
+"""Policies passed as Python objects (:func:`register_object`), by label, in this process."""
+
+
+def register_object(label: str, target: Any) -> str:
+    """Make ``target`` (a policy object, class, factory or plain function,
+    :func:`baselines.user.as_policy`) the policy of spec ``label`` in this process (and in
+    worker processes forked from it); returns ``label``.
+
+    Raises:
+        ValueError: ``label`` is not a plain name, or names a built-in or registered policy.
+    """
+    if not label.isidentifier():
+        raise ValueError(f"policy label {label!r} must be a name (letters, digits, _)")
+    if label in BUILTIN_POLICIES or label in PATH_POLICIES or label in _registered():
+        raise ValueError(f"policy label {label!r} is a registered policy's name: choose another")
+    _OBJECTS[label] = target
+    return label
 
 
 def _registered() -> dict[str, EntryPoint]:
@@ -130,6 +156,26 @@ def parse_policy_spec(spec: str) -> tuple[str, dict[str, Any]]:
         return name, ({"path": rest} if rest else {})
     if not colon:
         return name, {}
+    reference = _reference(spec)
+    if reference is not None:
+        where, attribute, text = reference
+        return f"{where}:{attribute}", (_parse_options(spec, text) if text else {})
+    return name, _parse_options(spec, rest)
+
+
+def _reference(spec: str) -> tuple[str, str, str] | None:
+    """:func:`baselines.user.split_reference` of ``spec`` unless its NAME is a built-in or a
+    registered policy (a name wins over a module of the same name)."""
+    name = spec.partition(":")[0]
+    if name in BUILTIN_POLICIES or name in PATH_POLICIES or name in _OBJECTS:
+        return None
+    if name in _registered():
+        return None
+    return split_reference(spec)
+
+
+def _parse_options(spec: str, rest: str) -> dict[str, Any]:
+    """The ``key=value[,...]`` options text ``rest`` of ``spec`` (see :func:`parse_policy_spec`)."""
     if not rest:
         raise ValueError(f"policy spec {spec!r}: no options after ':' (the form is {SPEC_FORM})")
     options: dict[str, Any] = {}
@@ -144,7 +190,7 @@ def parse_policy_spec(spec: str) -> tuple[str, dict[str, Any]]:
         if key in options:
             raise ValueError(f"policy spec {spec!r}: part {part!r}: option {key!r} given twice")
         options[key] = _parse_value(text)
-    return name, options
+    return options
 
 
 def _format_value(key: str, value: Any) -> str:
@@ -208,7 +254,9 @@ def with_policy_options(spec: str, **options: Any) -> str:
 def is_policy_name(name: str) -> bool:
     """Whether ``make_policy(name)`` can find the policy: ``name`` is a spec whose NAME is
     known (a model file and the spec's options are checked by :func:`make_policy`)."""
-    return takes_path(name) or name.partition(":")[0] in policy_names()
+    if takes_path(name) or _reference(name) is not None or name.partition(":")[0] in _OBJECTS:
+        return True
+    return name.partition(":")[0] in policy_names()
 
 
 def _unknown(name: str, spec: str) -> ValueError:
@@ -252,6 +300,11 @@ def policy_class(spec: str) -> Any:
     name, _ = parse_policy_spec(spec)
     if name in BUILTIN_POLICIES:
         return BUILTIN_POLICIES[name]
+    if name in _OBJECTS:
+        return _OBJECTS[name]
+    reference = _reference(spec)
+    if reference is not None:
+        return load_reference(reference[0], reference[1])
     return _entry_point(name, spec).load()
 
 
@@ -332,6 +385,14 @@ def make_policy(spec: str, **kwargs: Any) -> Policy:
         cls = BUILTIN_POLICIES[name]
         _check_options(spec, name, cls, options)
         return _build(spec, cls, options, kwargs)
+    if name in _OBJECTS:
+        return as_policy(_OBJECTS[name], name, {**options, **kwargs})
+    reference = _reference(spec)
+    if reference is not None:
+        target = load_reference(reference[0], reference[1])
+        if not is_plain_function(target):  # as_policy checks a function's own options
+            _check_options(spec, name, target, options)
+        return as_policy(target, name, {**options, **kwargs})
     entry_point = _entry_point(name, spec)
     target = entry_point.load()
     if not callable(target):

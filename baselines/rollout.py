@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from baselines.batched import has_batched_form, make_batched_policy
 from baselines.registry import make_policy
+from baselines.user import as_policy
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.policy import Policy, PolicyContext, context_of
 from orca_env.env.vector import OrcaVectorEnv, vector_env
@@ -17,23 +18,35 @@ from orca_env.scenes.spec import Scene
 
 
 def run_episode(
-    env: Any, policy: Policy, seed: int | None = None, max_steps: int | None = None
-) -> dict[str, Any]:
+    env: Any, policy: Policy | Callable[..., Any], seed: int | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:  # fmt: skip
     """Reset ``env`` (an :class:`orca_env.OrcaParallelEnv`) and ``policy`` with ``seed``, run.
 
-    The policy gets ``context_of(env, policy)`` (the true state only if it declares
-    ``needs_true_state``). Runs until every robot has terminated or been truncated, or for at
-    most ``max_steps`` steps. Returns the environment's episode metrics (final when the
-    episode ended, see ``OrcaParallelEnv.episode_metrics``) plus ``steps``.
+    ``policy`` is a policy object, or anything :func:`baselines.user.as_policy` takes (a
+    policy class, a factory, a plain function ``(measurement) -> velocity`` or
+    ``(observations) -> actions``). The policy gets ``context_of(env, policy)`` (the true
+    state only if it declares ``needs_true_state``). Runs until every robot has terminated or
+    been truncated, or for at most ``max_steps`` steps. Returns the environment's episode
+    metrics (final when the episode ended, see ``OrcaParallelEnv.episode_metrics``) plus
+    ``steps``, ``robots`` (N) and ``max_speed`` (m/s): what
+    :func:`orca_env.env.metrics.row_values` needs.
     """
+    label = getattr(policy, "__name__", type(policy).__name__)
+    acting: Policy = policy if isinstance(policy, Policy) else as_policy(policy, label)
     observations, infos = env.reset(seed=seed)
-    policy.reset(context_of(env, policy), seed=seed)
+    acting.reset(context_of(env, acting), seed=seed)
     steps = 0
     while env.agents and (max_steps is None or steps < max_steps):
-        actions = policy.act(observations, infos)
+        actions = acting.act(observations, infos)
         observations, _, _, _, infos = env.step(actions)
         steps += 1
-    return {**env.episode_metrics(), "steps": steps}
+    return {
+        **env.episode_metrics(),
+        "steps": steps,
+        "robots": env.scene.num_robots,
+        "max_speed": env.scene.max_speed,
+    }
 
 
 class PerCopyPolicies:
@@ -168,7 +181,12 @@ def run_episodes(
         steps += env.active.any(axis=1)
         observations, _, _, _, infos = env.step(commands)
         for j, k in enumerate(env.ended.tolist()):
-            results[running[k]] = {**infos[k][EPISODE_METRICS_KEY], "steps": int(steps[k])}
+            results[running[k]] = {
+                **infos[k][EPISODE_METRICS_KEY],
+                "steps": int(steps[k]),
+                "robots": env.scene.num_robots,
+                "max_speed": env.scene.max_speed,
+            }
             steps[k] = 0
             if not env.idle[k]:
                 running[k] = started + j

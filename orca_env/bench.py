@@ -28,6 +28,7 @@ import numpy as np
 
 from baselines.registry import (
     BUILTIN_POLICIES,
+    is_policy_name,
     is_residual,
     make_policy,
     parse_policy_spec,
@@ -80,8 +81,6 @@ def run_episode(job: EpisodeJob, record: bool = False) -> dict[str, Any]:
     env = parallel_env(job.scene, **job.options)
     metrics = rollout(env, make_policy(job.policy), seed=job.seed)
     metrics["seed"] = job.seed
-    metrics["robots"] = env.scene.num_robots
-    metrics["max_speed"] = env.scene.max_speed
     if record:
         metrics["env"] = env
     else:
@@ -108,14 +107,11 @@ streams through them)."""
 
 def run_batch(batch: EpisodeBatch) -> list[dict[str, Any]]:
     """Every episode of ``batch``, in seed order: what :func:`run_episode` returns for each."""
-    scene = parallel_env(batch.scene, **batch.options).scene
     episodes = run_episodes(
         batch.scene, batch.policy, batch.seeds, num_envs=BATCH_COPIES, **batch.options
     )
     for metrics, seed in zip(episodes, batch.seeds, strict=True):
         metrics["seed"] = seed
-        metrics["robots"] = scene.num_robots
-        metrics["max_speed"] = scene.max_speed
     return episodes
 
 
@@ -160,10 +156,15 @@ def _run_task(task: EpisodeJob | EpisodeBatch) -> list[dict[str, Any]]:
     return run_batch(task) if isinstance(task, EpisodeBatch) else [run_episode(task)]
 
 
-def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """One benchmark row from a scene x policy pair's episode metrics.
+def summarize(
+    scene: str, policy: str, episodes: list[dict[str, Any]], fair: bool | None = None
+) -> dict[str, Any]:
+    """One benchmark row from a scene x policy pair's episode metrics (what
+    :func:`baselines.rollout.run_episode` or :func:`run_episode` returns).
 
-    Keys: ``scene``, ``policy``, ``fair`` (False for policies that read the true state), then
+    ``policy`` is the row's label: a policy spec (its ``fair`` is read from the policy's
+    ``needs_true_state``) or any name (``fair`` True unless given). Keys: ``scene``,
+    ``policy``, ``fair`` (False for policies that read the true state), then
     the row values of :func:`orca_env.env.metrics.row_values`: every key of the row, in order,
     is in ``orca_env.env.metrics.ROW_VALUES``, and its unit, meaning and aggregation over the
     episodes in ``METRIC_TABLE`` (docs/benchmark.md, the JSON rows). Every value is finite or
@@ -174,12 +175,9 @@ def summarize(scene: str, policy: str, episodes: list[dict[str, Any]]) -> dict[s
     """
     if not episodes:
         raise ValueError(f"summarize {scene!r} x {policy!r}: no episodes to summarize")
-    return {
-        "scene": scene,
-        "policy": policy,
-        "fair": not reads_true_state(policy),  # the class flag; nothing is built
-        **row_values(episodes),
-    }
+    if fair is None:
+        fair = not reads_true_state(policy) if is_policy_name(policy) else True
+    return {"scene": scene, "policy": policy, "fair": fair, **row_values(episodes)}
 
 
 VALIDATION_SEED = 1
@@ -303,6 +301,60 @@ def _check_bounded(scene: str | None, policies: Sequence[str], options: dict[str
                 ) from None
     finally:
         env.close()
+
+
+def evaluate(
+    policy: Any,
+    scenes: Sequence[str] = ("scene1", "scene2", "scene3"),
+    episodes: int = 20,
+    seed: int = 0,
+    workers: int = 1,
+    options: dict[str, Any] | None = None,
+    progress: bool = False,
+    name: str | None = None,
+) -> list[dict[str, Any]]:
+    """Bench rows of your own policy (or several) on ``scenes``: what ``orca-env bench`` gives
+    for a registered one, on the same episodes (seeds from ``seed``), so the rows compare with
+    the leaderboard's.
+
+    ``policy`` is a policy spec (a registered name, ``module:Name`` or ``path/file.py:name``,
+    with options), a policy object, a policy class, a factory, or a plain function
+    ``(measurement) -> velocity`` / ``(observations) -> actions`` (:mod:`baselines.user`), or
+    a list of any of these (one row each per scene). An object's row is labelled ``name`` or
+    its ``__name__`` (its class's name for an instance). Specs run in ``workers`` processes;
+    objects too where worker processes are forked from this one (Linux), else give a spec.
+    The other arguments are :func:`bench`'s.
+
+    Raises:
+        ValueError: as :func:`bench`; a label that is a registered policy's name; objects
+            with ``workers`` > 1 where processes are not forked.
+    """
+    import multiprocessing
+
+    from baselines.registry import register_object
+
+    given = list(policy) if isinstance(policy, (list, tuple)) else [policy]
+    specs = []
+    for item in given:
+        if isinstance(item, str):
+            specs.append(item)
+            continue
+        label = name if name is not None and len(given) == 1 else None
+        label = label or getattr(item, "__name__", None) or type(item).__name__
+        label = "".join(c for c in label if c.isalnum() or c == "_") or "policy"  # <lambda>
+        base, k = label, 1
+        while label in specs:  # two objects of one name in a call: two rows
+            k += 1
+            label = f"{base}_{k}"
+        if workers > 1 and multiprocessing.get_start_method() != "fork":
+            raise ValueError(
+                f"evaluate: {label} is a Python object, and worker processes here are not forked "
+                "from this one: pass workers=1, or a spec ('module:Name' or 'file.py:name')"
+            )
+        specs.append(register_object(label, item))
+    return run_bench(
+        scenes, specs, episodes, seed=seed, workers=workers, options=options, progress=progress
+    ).rows
 
 
 def check_counts(**counts: int) -> None:

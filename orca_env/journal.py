@@ -59,9 +59,7 @@ class Journal:
         self.written = 0  # tasks this run finished and wrote
 
     def _path(self, task: Any) -> Path:
-        from orca_env import __version__
-
-        fields = {"task": type(task).__name__, **vars(task), "version": __version__}
+        fields = {"task": type(task).__name__, **vars(task), "version": _version()}
         text = json.dumps(fields, sort_keys=True, default=repr)
         return self.folder / (hashlib.sha256(text.encode()).hexdigest()[:32] + SUFFIX)
 
@@ -83,6 +81,16 @@ class Journal:
     def remove(self) -> None:
         """Delete the folder (the run's results are written: nothing is left to resume)."""
         shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _version() -> str:
+    """The installed orca-env's version ('unknown' when it runs from a plain checkout)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("orca-env")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 class Interrupted(KeyboardInterrupt):
