@@ -25,15 +25,34 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PYTHON" -m venv "$VENV"
 fi
 key="$(cat pyproject.toml requirements/constraints.txt | sha256sum | cut -c1-16)"
-stamp="$VENV/.orca-env-installed-$key-${extras:-core}"
-if [ ! -f "$stamp" ]; then
+# The stamp names the extras installed for this key; a command whose extras are among them
+# installs nothing, and one that needs more installs the union (so ./scripts/main after
+# ./scripts/test does not reinstall, nor the other way round).
+installed=""
+for found in "$VENV"/.orca-env-installed-"$key"-*; do
+  [ -f "$found" ] && installed="${found##*-installed-"$key"-}"
+done
+missing=""
+if [ -z "$installed" ]; then
+  missing="yes"
+else
+  for extra in ${extras//,/ }; do
+    case ",$installed," in *",$extra,"*) ;; *) missing="yes" ;; esac
+  done
+fi
+if [ -n "$missing" ]; then
+  union="$(printf '%s\n' ${installed//,/ } ${extras//,/ } | sed '/^core$/d;/^$/d' | sort -u | paste -sd, -)"
   spec="."
-  [ -n "$extras" ] && spec=".[$extras]"
-  echo "installing orca-env$([ -n "$extras" ] && echo "[$extras]") with pinned dependencies"
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-    -c requirements/constraints.txt -e "$spec"
+  [ -n "$union" ] && spec=".[$union]"
+  echo "installing orca-env$([ -n "$union" ] && echo "[$union]") with pinned dependencies into $VENV" \
+    "(first time: about 1 minute for the package, 4 to 5 with the test extras, on 2 cores)"
+  started=$SECONDS
+  # pip's own lines, less the packages already there (pip's exit status is kept: pipefail)
+  "$VENV/bin/python" -m pip install --disable-pip-version-check --progress-bar off \
+    -c requirements/constraints.txt -e "$spec" 2>&1 | awk '!/^Requirement already satisfied/'
   rm -f "$VENV"/.orca-env-installed-*
-  touch "$stamp"
+  touch "$VENV/.orca-env-installed-$key-${union:-core}"
+  echo "installed in $((SECONDS - started)) s"
 fi
 export PATH="$VENV/bin:$PATH"
 export MPLBACKEND=Agg
