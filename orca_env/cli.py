@@ -408,6 +408,15 @@ def _check_backend(args: argparse.Namespace) -> None:
         raise CliError("--address needs --backend ray")
 
 
+def _add_wide_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the whole table (13 columns, as in the markdown files) instead of the "
+        "compact one (8 columns: > 1 mm rate, any contact, success, time, stuck)",
+    )
+
+
 def _add_journal_options(parser: argparse.ArgumentParser, beside: str) -> None:
     parser.add_argument(
         "--journal",
@@ -478,6 +487,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _output_file(args.gif, "--gif", SUFFIXES)
     if args.plot is not None:
         _output_file(args.plot, "--plot", _figure_suffixes())
+    json_out = None if args.json in (None, "-") else _output_file(args.json, "--json")
     if args.gif:
         env = parallel_env(args.scene, render_mode="rgb_array", **options)
         record_episode(env, make_policy(args.policy), args.gif, seed=args.seed)
@@ -491,7 +501,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.plot:
         title = f"{args.scene}, {args.policy}, seed {args.seed}"
         print(f"wrote {trajectory_figure(env, args.plot, title=title)}")
-    print(to_json(metrics), end="")
+    if args.json == "-":
+        print(to_json(metrics), end="")
+        return 0
+    print(reporting.episode_summary(args.scene, args.policy, args.seed, metrics))
+    if json_out is not None:
+        write_atomic(json_out, to_json(metrics))
+        print(f"wrote {json_out} (every metric)")
     return 0
 
 
@@ -509,7 +525,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     result = _run_bench(args, scenes, policies, options, journal)
     rows = result.rows
     table = reporting.format_markdown(rows)
-    print(table)
+    print(table if args.wide else reporting.format_compact(rows))
     if json_out is not None:
         write_atomic(json_out, to_json(rows))
     if episodes_out is not None:
@@ -646,7 +662,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         journal=journal,
     )
     table = reporting.format_markdown(rows)
-    print(table)
+    print(table if args.wide else reporting.format_compact(rows))
     run = {
         "command": "orca-env " + " ".join(shlex.quote(a) for a in args.argv),
         "orca_env": __version__,
@@ -765,6 +781,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--plot", default=None, help="write the trajectory figure here (.png, .pdf, .svg, ...)"
     )
+    run.add_argument(
+        "--json",
+        default=None,
+        metavar="FILE",
+        help="write every episode metric here as strict JSON ('-': print the JSON instead of "
+        "the summary)",
+    )
     add_scene_options(run)
     run.set_defaults(func=_cmd_run)
 
@@ -801,6 +824,7 @@ def build_parser() -> argparse.ArgumentParser:
         "of 'orca-env compare --records'); missing folders are made before the run",
     )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_wide_option(bench_cmd)
     _add_journal_options(
         bench_cmd, "FILE.journal beside the first of --json, --episodes-json, --markdown"
     )
@@ -881,6 +905,7 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--workers", type=_POSITIVE, default=2, help="worker processes (>= 1)")
     reproduce.add_argument("--out", default="out", help="folder for the table and figures")
     reproduce.add_argument("--no-progress", action="store_true")
+    _add_wide_option(reproduce)
     _add_journal_options(reproduce, "OUT/reproduce.journal")
     reproduce.set_defaults(func=_cmd_reproduce)
 

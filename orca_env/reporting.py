@@ -87,6 +87,68 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def episode_summary(scene: str, policy: str, seed: int, metrics: dict[str, Any]) -> str:
+    """What ``orca-env run`` prints of one episode's metrics (its ``--json`` has them all)."""
+    done = [t for t in metrics["completion_time"] if t is not None]
+    kinds = metrics["collisions"]
+    deepest = 1000 * max(metrics["max_penetration"].values())
+    clearance = metrics["min_clearance"]
+    mean = f", mean completion {sum(done) / len(done):.2f} s" if done else ""
+    return "\n".join(
+        [
+            f"{scene}, {policy}, seed {seed}: {metrics['time']:.2f} s",
+            f"success: {'yes' if metrics['success'] else 'no'} ({len(done)} of "
+            f"{len(metrics['completion_time'])} robots done in time{mean}; "
+            f"{metrics['stuck']} stuck)",
+            "contacts: "
+            + " / ".join(f"{kinds[k]} {k}" for k in CONTACT_KINDS)
+            + f"; deepest {deepest:.1f} mm"
+            + (" (deeper than 1 mm)" if metrics["collided_1mm"] else ""),
+            "closest clearance: "
+            + ("-" if clearance is None or not math.isfinite(clearance) else f"{clearance:.3f} m"),
+        ]
+    )
+
+
+def format_compact(rows: list[dict[str, Any]]) -> str:
+    """The terminal's table of bench rows: the leaderboard's measures in eight columns (about
+    100 characters for the longest built-in policy specs); :func:`format_markdown` is the
+    whole table (``--wide``, and every markdown file)."""
+    lines = [
+        _header(
+            [
+                ("scene", "<"),
+                ("policy", "<"),
+                ("n", ">"),
+                ("> 1 mm [95 % CI]", "<"),
+                ("any contact", ">"),
+                ("success", ">"),
+                ("time (s)", ">"),
+                ("stuck", ">"),
+            ]
+        )
+    ]
+    for r in rows:
+        low, high = r["collision_rate_1mm_ci95"]
+        lines.append(
+            _row(
+                [
+                    r["scene"],
+                    r["policy"] + ("" if r["fair"] else " *"),
+                    r["episodes"],
+                    f"{r['collision_rate_1mm']:.3f} [{low:.3f}, {high:.3f}]",
+                    f"{r['collision_rate']:.3f}",
+                    f"{r['success_rate']:.3f}",
+                    _or_dash(r["mean_completion_time"], ".2f"),
+                    f"{r['stuck_rate']:.3f}",
+                ]
+            )
+        )
+    if any(not r["fair"] for r in rows):
+        lines.append("\n" + UNFAIR_NOTE)
+    return "\n".join(lines)
+
+
 def format_sweep(rows: list[dict[str, Any]], parameter: str) -> str:
     """A markdown table of sweep rows (:func:`orca_env.bench.sweep`) over ``parameter``."""
     lines = [

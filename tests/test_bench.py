@@ -206,10 +206,11 @@ def test_bench_json_with_one_robot_is_strict(
     (row,) = strict_json(out.read_text())  # type: ignore[misc]
     assert row["min_separation"] is None and row["mean_min_separation"] is None
     capsys.readouterr()
-    assert main(["run", "scene1", "--policy", "orca", *one]) == 0
-    printed = capsys.readouterr().out
-    metrics = strict_json(printed[printed.index("{") :])
+    assert main(["run", "scene1", "--policy", "orca", *one, "--json", "-"]) == 0
+    metrics = strict_json(capsys.readouterr().out)
     assert metrics["min_clearance"] is None  # type: ignore[index]
+    assert main(["run", "scene1", "--policy", "orca", *one]) == 0
+    assert "closest clearance: -" in capsys.readouterr().out
 
 
 def test_summarize_needs_episodes() -> None:
@@ -301,9 +302,10 @@ def test_run_prints_metrics_and_writes_plot_and_gif(
 ) -> None:
     plot, gif = tmp_path / "t.png", tmp_path / "e.gif"
     base = ["run", "scene1", "--policy", "orca_cvkf", "--num-robots", "4", "--max-cycles", "40"]
-    assert main([*base, "--plot", str(plot)]) == 0
+    assert main([*base, "--plot", str(plot), "--json", str(tmp_path / "m.json")]) == 0
     printed = capsys.readouterr().out
-    metrics = json.loads(printed[printed.index("{") :])
+    assert len(printed.splitlines()) <= 6 and "success: " in printed and "contacts: " in printed
+    metrics = json.loads((tmp_path / "m.json").read_text())
     assert {"collisions", "success", "completion_time", "min_clearance"} <= set(metrics)
     assert Image.open(plot).format == "PNG"
     assert main([*base, "--max-cycles", "10", "--gif", str(gif)]) == 0
