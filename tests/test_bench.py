@@ -582,3 +582,15 @@ def test_a_residual_runs_in_batches_and_another_file_policy_one_episode_a_task()
     assert isinstance(task, bench_module.EpisodeBatch) and task.seeds == (0, 1, 2)
     rllib = [bench_module.EpisodeJob("scene1", "rllib:checkpoint", s) for s in range(3)]
     assert bench_module._tasks(rllib, 2) == rllib
+
+
+def test_bench_prints_a_compact_table_and_the_whole_one_with_wide(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    args = ["bench", "--scenes", "scene3_erratic", "--policies", "orca_cvkf:accel_std_dynamic=8"]
+    assert main([*args, "--episodes", "1", "--max-cycles", "5", "--no-progress"]) == 0
+    compact = capsys.readouterr().out
+    assert max(len(line) for line in compact.splitlines()) <= 110
+    assert "| > 1 mm [95 % CI] | any contact | success | time (s) | stuck |" in compact
+    assert main([*args, "--episodes", "1", "--max-cycles", "5", "--no-progress", "--wide"]) == 0
+    assert "| robot / static / dynamic |" in capsys.readouterr().out

@@ -17,7 +17,7 @@ def no_episodes(monkeypatch: pytest.MonkeyPatch) -> None:
     import orca_env.bench
 
     def refuse(*args: object, **kwargs: object) -> None:
-        raise KeyboardInterrupt("an episode ran")  # not caught by main: the test fails loudly
+        raise KeyboardInterrupt("an episode ran")  # main exits 130, not 2: the test fails
 
     monkeypatch.setattr(orca_env.bench, "_run_all", refuse)
     monkeypatch.setattr(orca_env.bench, "run_episode", refuse)
@@ -270,15 +270,3 @@ def test_perf_env_vmas_without_vmas_says_how_to_install(monkeypatch: pytest.Monk
     monkeypatch.setitem(sys.modules, "vmas", None)  # import vmas raises ImportError
     with pytest.raises(SystemExit, match="pip install vmas"):
         main(["perf-env", "--scene", "scene1", "--steps", "5", "--vmas", "2"])
-
-
-def test_bench_prints_a_compact_table_and_the_whole_one_with_wide(
-    capsys: pytest.CaptureFixture[str],
-) -> None:
-    args = ["bench", "--scenes", "scene3_erratic", "--policies", "orca_cvkf:accel_std_dynamic=8"]
-    assert main([*args, "--episodes", "1", "--max-cycles", "5", "--no-progress"]) == 0
-    compact = capsys.readouterr().out
-    assert max(len(line) for line in compact.splitlines()) <= 110
-    assert "| > 1 mm [95 % CI] | any contact | success | time (s) | stuck |" in compact
-    assert main([*args, "--episodes", "1", "--max-cycles", "5", "--no-progress", "--wide"]) == 0
-    assert "| robot / static / dynamic |" in capsys.readouterr().out
