@@ -64,8 +64,12 @@ def plot_scene_trajectories(
     dynamic_trajectory: ArrayLike | None = None,
     dynamic_radii: ArrayLike | None = None,
     orbit: tuple[ArrayLike, float] | None = None,
+    contacts: Sequence[tuple[str, int, float, float, float]] = (),
+    approaches: Sequence[tuple[int, int, int, float]] = (),
+    time_step: float | None = None,
 ) -> Path:
-    """Like :func:`plot_trajectories`, plus moving obstacles and the orbit ring.
+    """Like :func:`plot_trajectories`, plus moving obstacles, the orbit ring, the contacts and
+    the closest approaches (:func:`scene_figure` draws it).
 
     Args:
         trajectory: (T, N, 2) robot positions, m.
@@ -77,9 +81,60 @@ def plot_scene_trajectories(
         dynamic_trajectory: (T', M, 2) dynamic obstacle positions, m: dashed red paths, with
             their discs at the final position when ``dynamic_radii`` (M,) m is given.
         orbit: ``(center (2,), ring radius m)``: a dotted circle.
+        contacts: ``(kind, step, x, y, depth m)`` per contact event
+            (``orca_env.env.rendering.episode_contacts``): a marker each.
+        approaches: ``(robot, obstacle, step, clearance m)``
+            (``orca_env.env.rendering.closest_approaches``): a thin line each.
+        time_step: s per recorded step: time ticks on the dynamic obstacles' paths.
 
     Returns the path written.
     """
+    fig = scene_figure(
+        trajectory, obstacles=obstacles, goals=goals, radius=radius, title=title,
+        dynamic_trajectory=dynamic_trajectory, dynamic_radii=dynamic_radii, orbit=orbit,
+        contacts=contacts, approaches=approaches, time_step=time_step,
+    )  # fmt: skip
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary, bbox_inches="tight")
+    return out
+
+
+CONTACT_STYLES = {
+    "robot": ("X", (0.55, 0.0, 0.55), "contact, robot-robot"),
+    "static": ("s", (0.0, 0.0, 0.0), "contact, robot-static obstacle"),
+    "dynamic": ("*", (0.85, 0.35, 0.0), "contact, robot-dynamic obstacle"),
+}
+"""Marker, colour and legend label of a contact of each kind (size: its depth)."""
+
+
+def contact_marker_size(depth: float) -> float:
+    """The marker area (points²) of a contact ``depth`` m deep: 30 at a touch, 150 at 2 cm,
+    at most 300."""
+    return float(min(30.0 + 6000.0 * depth, 300.0))
+
+
+def scene_figure(
+    trajectory: ArrayLike,
+    *,
+    obstacles: Sequence[ArrayLike] = (),
+    goals: ArrayLike | None = None,
+    radius: float | ArrayLike | None = None,
+    title: str = "",
+    dynamic_trajectory: ArrayLike | None = None,
+    dynamic_radii: ArrayLike | None = None,
+    orbit: tuple[ArrayLike, float] | None = None,
+    contacts: Sequence[tuple[str, int, float, float, float]] = (),
+    approaches: Sequence[tuple[int, int, int, float]] = (),
+    time_step: float | None = None,
+) -> Any:
+    """The figure :func:`plot_scene_trajectories` saves (a matplotlib ``Figure``): the
+    robots' paths, starts, goals and final discs; static polygons; the orbit ring; the
+    dynamic obstacles' dashed paths with a tick every 5 s (when ``time_step`` is given) and
+    their final discs; a marker per contact (its artists have the gid ``contact-KIND``); a thin
+    line per closest approach (gid ``approach``); the axes framed on the robots (obstacle
+    paths beyond are clipped) and the legend below them, naming every kind of mark drawn."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
@@ -175,17 +230,107 @@ def plot_scene_trajectories(
         ax.scatter(
             g[:, 0], g[:, 1], s=14, color=colours[: len(g)], marker="x", label="goal", zorder=5
         )
+    _draw_events(ax, traj, dynamic_trajectory, contacts, approaches, time_step)
+    _frame_on_robots(ax, traj, goals, radius)
     ax.set_aspect("equal")
-    ax.autoscale_view()
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title)
-    ax.legend(loc="best", fontsize=7)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as temporary:
-        fig.savefig(temporary, bbox_inches="tight")
-    return out
+    _legend(ax, obstacles, orbit, radius, dynamic_trajectory, dynamic_radii)
+    return fig
+
+
+TICK_EVERY_S = 5.0
+"""s between the time ticks on a dynamic obstacle's path."""
+
+
+def _draw_events(
+    ax: Any,
+    traj: NDArray[np.float64],
+    dynamic_trajectory: ArrayLike | None,
+    contacts: Sequence[tuple[str, int, float, float, float]],
+    approaches: Sequence[tuple[int, int, int, float]],
+    time_step: float | None,
+) -> None:
+    """Contact markers, closest-approach lines and the time ticks of the obstacles' paths."""
+    dyn = None if dynamic_trajectory is None else np.asarray(dynamic_trajectory, dtype=float)
+    for kind, (marker, colour, label) in CONTACT_STYLES.items():
+        mine = [c for c in contacts if c[0] == kind]
+        if mine:
+            ax.scatter(
+                [c[2] for c in mine], [c[3] for c in mine],
+                s=[contact_marker_size(c[4]) for c in mine], marker=marker, color=colour,
+                edgecolors="white", linewidths=0.4, zorder=7, label=label, gid=f"contact-{kind}",
+            )  # fmt: skip
+    if dyn is not None and dyn.ndim == 3 and approaches:
+        from matplotlib.collections import LineCollection
+
+        segments = [
+            [traj[min(step, len(traj) - 1), i], dyn[min(step, len(dyn) - 1), m]]
+            for i, m, step, _ in approaches
+        ]
+        ax.add_collection(
+            LineCollection(
+                segments, colors="0.35", linewidths=0.5, linestyles=":", zorder=6,
+                label="closest approach to a dynamic obstacle", gid="approach",
+            )
+        )  # fmt: skip
+    if dyn is not None and dyn.ndim == 3 and dyn.shape[1] and time_step:
+        every = max(1, round(TICK_EVERY_S / time_step))
+        ticks = np.arange(every, dyn.shape[0], every)
+        for k in ticks:
+            ax.scatter(dyn[k, :, 0], dyn[k, :, 1], s=6, color=DYNAMIC_COLOUR, zorder=3)
+            for x, y in dyn[k]:
+                ax.annotate(
+                    f"{k * time_step:.0f} s", (x, y), xytext=(2, 2), textcoords="offset points",
+                    fontsize=5, color=DYNAMIC_COLOUR, zorder=3, annotation_clip=True,
+                )  # fmt: skip
+
+
+def _frame_on_robots(
+    ax: Any, traj: NDArray[np.float64], goals: ArrayLike | None, radius: float | ArrayLike | None
+) -> None:
+    """Axis limits around the robots' paths and goals (a margin of the largest radius plus
+    0.3 m): long obstacle paths do not shrink the robots' part of the picture."""
+    points = traj.reshape(-1, 2)
+    if goals is not None:
+        points = np.concatenate([points, np.asarray(goals, dtype=float).reshape(-1, 2)])
+    pad = 0.3 + (float(np.max(radius)) if radius is not None else 0.0)
+    low, high = points.min(axis=0) - pad, points.max(axis=0) + pad
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+
+
+def _legend(
+    ax: Any,
+    obstacles: Sequence[ArrayLike],
+    orbit: tuple[ArrayLike, float] | None,
+    radius: float | ArrayLike | None,
+    dynamic_trajectory: ArrayLike | None,
+    dynamic_radii: ArrayLike | None,
+) -> None:
+    """A legend below the axes with an entry for every kind of mark in the figure."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles, labels = ax.get_legend_handles_labels()
+    extra: list[tuple[Any, str]] = [(Line2D([], [], color="0.3", lw=0.8), "robot path")]
+    if radius is not None:
+        disc = Line2D([], [], marker="o", ls="none", mfc="none", mec="0.3", markersize=7)
+        extra.append((disc, "robot at the end"))
+    if obstacles:
+        extra.append((Patch(facecolor=OBSTACLE_FACE, edgecolor=OBSTACLE_EDGE), "static obstacle"))
+    if orbit is not None:
+        extra.append((Line2D([], [], color="0.4", ls=":", lw=0.8), "orbit ring"))
+    if dynamic_trajectory is not None and dynamic_radii is not None:
+        disc = Line2D([], [], marker="o", ls="none", color=DYNAMIC_COLOUR, alpha=0.6)
+        extra.append((disc, "dynamic obstacle at the end (path dashed, ticks every 5 s)"))
+    ax.legend(  # below the axes, clear of the tick labels and the x label
+        [*handles, *(h for h, _ in extra)],
+        [*labels, *(label for _, label in extra)],
+        loc="upper center", bbox_to_anchor=(0.5, 0.0), borderaxespad=5.0, ncol=2, fontsize=7,
+        frameon=False,
+    )  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------

@@ -21,12 +21,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.files import atomic_path
 from orca_env.plotting import (
     DYNAMIC_COLOUR,
     OBSTACLE_EDGE,
     OBSTACLE_FACE,
-    plot_scene_trajectories,
     robot_colours,
+    scene_figure,
 )
 
 if TYPE_CHECKING:
@@ -456,13 +457,122 @@ class Renderer:
             self._window = self._window_image = None
 
 
+CONTACT_DEPTH_FLOOR = 0.0
+"""m: an overlap deeper than this is a contact in the figures (the world counts any overlap)."""
+
+
+def episode_contacts(
+    trajectory: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    obstacles: tuple[NDArray[np.float64], ...] = (),
+    dynamic_trajectory: NDArray[np.float64] | None = None,
+    dynamic_radii: NDArray[np.float64] | None = None,
+) -> list[tuple[str, int, float, float, float]]:
+    """Every contact event of a recorded episode, at its deepest step: ``(kind, step, x, y,
+    depth)``, kind ``robot`` / ``static`` / ``dynamic``, the point (m) midway between the two
+    bodies (on the robot's rim toward a polygon), depth in m. An event is a run of consecutive
+    recorded steps in which the same pair overlaps.
+
+    Args:
+        trajectory: (T, N, 2) robot positions, m.
+        radius: (N,) m.
+        obstacles: static polygons, each (K, 2), m.
+        dynamic_trajectory: (T, M, 2) dynamic obstacle positions, m, the same steps.
+        dynamic_radii: (M,) m.
+    """
+    from orca_env.core.geometry import polygon_signed_distance
+
+    traj = np.asarray(trajectory, dtype=np.float64)
+    radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), traj.shape[1:2])
+    dyn = None if dynamic_trajectory is None else np.asarray(dynamic_trajectory, dtype=np.float64)
+    steps = traj.shape[0] if dyn is None else min(traj.shape[0], dyn.shape[0])
+    pairs = np.triu_indices(traj.shape[1], 1)
+    open_events: dict[tuple[str, int, int], tuple[int, float, float, float]] = {}
+    found: list[tuple[str, int, float, float, float]] = []
+
+    def see(key: tuple[str, int, int], t: int, point: NDArray[np.float64], depth: float) -> None:
+        best = open_events.get(key)
+        if best is None or depth > best[3]:
+            open_events[key] = (t, float(point[0]), float(point[1]), depth)
+
+    for t in range(steps):
+        here = traj[t]
+        seen: set[tuple[str, int, int]] = set()
+        gaps = np.linalg.norm(here[pairs[0]] - here[pairs[1]], axis=1)
+        overlap = radii[pairs[0]] + radii[pairs[1]] - gaps
+        for k in np.flatnonzero(overlap > CONTACT_DEPTH_FLOOR).tolist():
+            a, b = int(pairs[0][k]), int(pairs[1][k])
+            key = ("robot", a, b)
+            see(key, t, (here[a] + here[b]) / 2, float(overlap[k]))
+            seen.add(key)
+        for o, polygon in enumerate(obstacles):
+            into = radii - polygon_signed_distance(here, polygon)
+            for r in np.flatnonzero(into > CONTACT_DEPTH_FLOOR).tolist():
+                key = ("static", r, o)
+                see(key, t, here[r], float(into[r]))
+                seen.add(key)
+        if dyn is not None and dynamic_radii is not None and dyn.shape[1]:
+            gaps_d = np.linalg.norm(here[:, None] - dyn[t][None], axis=2)
+            depth_d = radii[:, None] + np.asarray(dynamic_radii)[None] - gaps_d
+            for i, m in zip(*np.nonzero(depth_d > CONTACT_DEPTH_FLOOR), strict=True):
+                key = ("dynamic", int(i), int(m))
+                see(key, t, (here[i] + dyn[t][m]) / 2, float(depth_d[i, m]))
+                seen.add(key)
+        for ended in [k for k in open_events if k not in seen]:
+            step, x, y, deepest = open_events.pop(ended)
+            found.append((ended[0], step, x, y, deepest))
+    found.extend((key[0], *event) for key, event in open_events.items())
+    return sorted(found, key=lambda e: (e[1], e[0]))
+
+
+def closest_approaches(
+    trajectory: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    dynamic_trajectory: NDArray[np.float64],
+    dynamic_radii: NDArray[np.float64],
+) -> list[tuple[int, int, int, float]]:
+    """For each robot and each dynamic obstacle, their closest approach over the recorded
+    steps: ``(robot, obstacle, step, clearance m)`` (negative: overlapping)."""
+    traj = np.asarray(trajectory, dtype=np.float64)
+    dyn = np.asarray(dynamic_trajectory, dtype=np.float64)
+    steps = min(traj.shape[0], dyn.shape[0])
+    radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), traj.shape[1:2])
+    gaps = np.linalg.norm(traj[:steps, :, None] - dyn[:steps, None], axis=3)  # (T, N, M)
+    clearance = gaps - radii[None, :, None] - np.asarray(dynamic_radii)[None, None]
+    at = clearance.argmin(axis=0)  # (N, M)
+    return [
+        (i, m, int(at[i, m]), float(clearance[at[i, m], i, m]))
+        for i in range(traj.shape[1])
+        for m in range(dyn.shape[1])
+    ]
+
+
 def trajectory_figure(env: Any, path: str | Path, title: str | None = None) -> Path:
-    """Write the paper-style figure of the episode so far (Figs. 5-6) to ``path``.
+    """Write :func:`episode_figure` of ``env`` to ``path`` (the format follows the suffix: png,
+    pdf, svg); returns the path written."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as temporary:
+        episode_figure(env, title).savefig(temporary, bbox_inches="tight")
+    return out
+
+
+APPROACH_WITHIN = 0.5
+"""m: closest approaches to a dynamic obstacle drawn in a figure are those within this
+clearance (farther ones would only clutter it)."""
+
+
+def episode_figure(env: Any, title: str | None = None) -> Figure:
+    """The paper-style figure of the episode so far (Figs. 5-6), a matplotlib ``Figure``.
 
     Every robot's path (``env.trajectory``), the static polygons, start and goal markers, the
-    orbit ring, and the dynamic obstacles' paths (``env.dynamic_trajectory``); both as long as
-    the env's ``record_trajectory`` keeps them. The format follows the suffix (png, pdf, svg).
-    Returns the path written.
+    orbit ring, and the dynamic obstacles' paths (``env.dynamic_trajectory``) with time ticks;
+    both as long as the env's ``record_trajectory`` keeps them. Every contact event
+    (:func:`episode_contacts`) is marked at its deepest point, its kind by marker and colour,
+    its depth by size (gid ``contact-KIND``), and each robot's closest approach to each dynamic
+    obstacle within :data:`APPROACH_WITHIN` (:func:`closest_approaches`) by a thin line between
+    the two (gid ``approach``). The axes frame the robots; the legend below them names every
+    kind of mark (:func:`orca_env.plotting.scene_figure`).
     """
     world, scene = env.world, env.scene
     m = len(np.asarray(world.dynamic.radii).reshape(-1))
@@ -471,14 +581,28 @@ def trajectory_figure(env: Any, path: str | Path, title: str | None = None) -> P
     if task.kind == "approach_orbit_return":
         orbit = (np.asarray(task.center, dtype=np.float64), float(task.orbit_ring))
     t = float(world.time)
-    return plot_scene_trajectories(
-        np.asarray(env.trajectory, dtype=np.float64),
-        path,
+    trajectory = np.asarray(env.trajectory, dtype=np.float64)
+    radius = np.asarray(world.radius, dtype=np.float64)
+    dynamic = np.asarray(env.dynamic_trajectory, dtype=np.float64) if m else None
+    dynamic_radii = np.asarray(world.dynamic.radii, dtype=np.float64) if m else None
+    contacts = episode_contacts(trajectory, radius, scene.obstacles, dynamic, dynamic_radii)
+    approaches = []
+    if dynamic is not None and dynamic_radii is not None:
+        approaches = [
+            a
+            for a in closest_approaches(trajectory, radius, dynamic, dynamic_radii)
+            if a[3] < APPROACH_WITHIN
+        ]
+    return scene_figure(
+        trajectory,
         obstacles=scene.obstacles,
         goals=world.goals,
-        radius=np.asarray(world.radius, dtype=np.float64),
+        radius=radius,
         title=f"{scene.id}, t = {t:.1f} s" if title is None else title,
-        dynamic_trajectory=np.asarray(env.dynamic_trajectory, dtype=np.float64) if m else None,
-        dynamic_radii=np.asarray(world.dynamic.radii, dtype=np.float64) if m else None,
+        dynamic_trajectory=dynamic,
+        dynamic_radii=dynamic_radii,
         orbit=orbit,
+        contacts=contacts,
+        approaches=approaches,
+        time_step=scene.time_step,
     )

@@ -235,7 +235,9 @@ def test_record_episode_takes_a_policy_object(tmp_path: Path) -> None:
     env = parallel_env("scene1", render_mode="rgb_array", **options)
     returned = record_episode(env, make_policy("orca"), tmp_path / "orca.gif", seed=5)
     recorded = env.episode_metrics()
-    assert recorded == {k: v for k, v in expected.items() if k != "steps"}
+    assert recorded == {
+        k: v for k, v in expected.items() if k not in ("steps", "robots", "max_speed")
+    }
     assert returned == recorded and len(env.trajectory) - 1 == expected["steps"]
     env.close()
 
@@ -308,3 +310,46 @@ def test_human_mode_window_is_closed(monkeypatch: pytest.MonkeyPatch) -> None:
     assert image.shape == (480, 480, 3)
     env.close()
     assert plt.get_fignums() == before
+
+
+def _marks(figure: object) -> dict[str, int]:
+    """Contact markers per kind, and closest-approach lines, in a figure's axes."""
+    counts: dict[str, int] = {}
+    for artist in figure.axes[0].collections:  # type: ignore[attr-defined]
+        gid = artist.get_gid() or ""
+        if gid.startswith("contact-"):
+            counts[gid.removeprefix("contact-")] = len(artist.get_offsets())
+        elif gid == "approach":
+            counts["approach"] = len(artist.get_segments())
+    return counts
+
+
+@pytest.mark.parametrize(
+    ("scene", "policy", "seed"),
+    [("scene3", "greedy", 0), ("scene2", "orca", 2), ("scene3_erratic", "orca_kf", 2)],
+)
+def test_the_figure_marks_every_contact_the_metrics_count(
+    scene: str, policy: str, seed: int
+) -> None:
+    from baselines import make_policy, run_episode
+    from orca_env.env.rendering import episode_figure
+
+    env = OrcaParallelEnv(scene)
+    metrics = run_episode(env, make_policy(policy), seed=seed)
+    marks = _marks(episode_figure(env))
+    expected = {kind: n for kind, n in metrics["collisions"].items() if n}
+    assert expected and {k: v for k, v in marks.items() if k != "approach"} == expected
+    labels = [t.get_text() for t in episode_figure(env).axes[0].get_legend().get_texts()]
+    assert "robot path" in labels and "static obstacle" in labels
+    assert all(f"contact, robot-{k}" in " ".join(labels) for k in expected if k != "robot")
+
+
+def test_a_clean_episode_has_no_contact_marker_and_shows_close_approaches() -> None:
+    from baselines import make_policy, run_episode
+    from orca_env.env.rendering import episode_figure
+
+    env = OrcaParallelEnv("scene3")
+    metrics = run_episode(env, make_policy("orca_cvkf"), seed=0)
+    assert not metrics["collided"]
+    marks = _marks(episode_figure(env))
+    assert set(marks) <= {"approach"} and marks.get("approach", 0) > 0
