@@ -138,12 +138,15 @@ def test_scene_tables_list_every_scene(page: str) -> None:
 
 
 def test_readme_python_examples_run() -> None:
-    """The README's Python blocks run as written, in order, in one namespace."""
+    """Each of the README's Python blocks runs as written on its own (a fresh namespace: a
+    block copied alone must work)."""
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert len(blocks) >= 3, "the PettingZoo, baseline and solver examples"
-    namespace: dict = {}
+    found: dict = {}
     for block in blocks:
+        namespace: dict = {}
         exec(compile(block, "README.md", "exec"), namespace)
-    assert namespace["new_velocities"].shape == (2, 2)
-    assert set(namespace["metrics"]) >= {"collisions", "success"}
+        found.update(namespace)
+    assert found["new_velocities"].shape == (2, 2)
+    assert set(found["metrics"]) >= {"collisions", "success"}

@@ -29,6 +29,10 @@ SECTIONS = {
     for name in (
         "ablation",
         "blocks",
+        "bounded_fast",
+        "bounded_seed0",
+        "bounded_seed1",
+        "bounded_seed2",
         "generalist_fast_grid",
         "generalist_fast_learned",
         "generalist_grid",
@@ -180,17 +184,17 @@ def test_oracle_cells_reproduce_exactly() -> None:
 
 
 def test_learned_tables_have_every_model_and_the_whole_grid_on_every_cell() -> None:
-    """The generalist (the default ``residual``) and its other seeds, the hard-case model and
+    """The generalist of 0.4.0 and its other seeds, the hard-case model and
     the end-to-end learner meet the scripted grid and the oracle on the same test episodes of
     every leaderboard cell."""
-    from training.policy import GENERALIST_SEEDS, SHIPPED_MODEL, model_paths
+    from training.policy import GENERALIST_MODEL, GENERALIST_SEEDS, model_paths
     from training.residual import LEADERBOARD_CELLS
     from training.study import SCRIPTED_GRID
 
-    meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
+    meta = json.loads(model_paths(GENERALIST_MODEL)[1].read_text())
     seeds = [f"residual:training/models/generalist/seed{s}" for s in (0, 1, 2)]
-    chosen = GENERALIST_SEEDS / f"seed{meta['seed']}.zip"  # the tables name the shipped one so
-    assert chosen.read_bytes() == model_paths(SHIPPED_MODEL)[0].read_bytes()
+    chosen = GENERALIST_SEEDS / f"seed{meta['seed']}.zip"  # the tables name the chosen one so
+    assert chosen.read_bytes() == model_paths(GENERALIST_MODEL)[0].read_bytes()
     learned = ["residual:training/models/erratic_fast_residual",
                "residual:training/models/end_to_end_residual"]  # fmt: skip
     scenes = [scene for scene, options in LEADERBOARD_CELLS if not options]
@@ -216,8 +220,29 @@ def test_shipped_residual_cell_reproduces_exactly() -> None:
     from training.policy import SHIPPED_MODEL, model_paths
 
     seed = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())["seed"]
-    spec = f"residual:training/models/generalist/seed{seed}"  # the shipped model's bytes
-    committed = [r for r in json.loads(LEARNED.read_text())
+    spec = f"residual:training/models/generalist_bounded/seed{seed}"  # the shipped model's bytes
+    table = LEARNED.with_name(f"bounded_seed{seed}.json")
+    committed = [r for r in json.loads(table.read_text())
                  if r["policy"] == spec and r["scene"] in ("scene2", "scene3")]  # fmt: skip
     rerun = bench(["scene2", "scene3"], [spec], 200, seed=TEST_SEED, workers=2, progress=False)
     assert rerun == committed
+
+
+def test_the_shipped_residual_is_on_every_cell_with_its_seeds() -> None:
+    """The default ``residual`` (the bounded generalist) is one of the three seeds whose tables
+    cover every leaderboard cell of the test seed, named by its seed's file."""
+    from training.policy import SHIPPED_MODEL, SHIPPED_SEEDS, model_paths
+    from training.residual import LEADERBOARD_CELLS
+
+    meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
+    chosen = SHIPPED_SEEDS / f"seed{meta['seed']}.zip"
+    assert chosen.read_bytes() == model_paths(SHIPPED_MODEL)[0].read_bytes()
+    scenes = [scene for scene, options in LEADERBOARD_CELLS if not options]
+    specs = [f"residual:training/models/generalist_bounded/seed{s}" for s in (0, 1, 2)]
+    for seed, spec in enumerate(specs):
+        rows = json.loads(SECTIONS[f"bounded_seed{seed}"].read_text())
+        assert [(r["scene"], r["policy"]) for r in rows] == [(s, spec) for s in scenes]
+    fast = json.loads(SECTIONS["bounded_fast"].read_text())
+    assert [(r["scene"], r["policy"]) for r in fast] == [("scene3_erratic", s) for s in specs]
+    document = read_records(SECTIONS["bounded_fast"].with_name("bounded_fast_episodes.json"))
+    assert document["options"] == {"obstacle_speed": 1.41}

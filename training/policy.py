@@ -31,11 +31,17 @@ from orca_env.files import atomic_path, write_atomic
 from training.residual_env import ResidualConfig, ResidualController
 
 MODELS = Path(__file__).resolve().parent / "models"
-SHIPPED_MODEL = MODELS / "generalist_residual"
-"""The model this project ships, the policy ``residual``: the generalist, one residual for every
-leaderboard scene (the median of three training seeds on validation; see its ``.json``)."""
+SHIPPED_MODEL = MODELS / "generalist_bounded_residual"
+"""The model this project ships, the policy ``residual``: the bounded generalist, one residual
+for every leaderboard scene with a small correction (the median of three training seeds on
+validation; see its ``.json``)."""
+SHIPPED_SEEDS = MODELS / "generalist_bounded"
+"""Every training seed of the shipped recipe (``seed0`` ... ``seed2``), for the spread."""
+GENERALIST_MODEL = MODELS / "generalist_residual"
+"""The generalist of orca-env 0.4.0 (the default ``residual`` then): the same mixture with the
+full correction and the first reward, 10 M robot-steps."""
 GENERALIST_SEEDS = MODELS / "generalist"
-"""Every training seed of the generalist's recipe (``seed0`` ... ``seed2``), for the spread."""
+"""Every training seed of that generalist's recipe (``seed0`` ... ``seed2``)."""
 HARD_CASE_MODEL = MODELS / "erratic_fast_residual"
 """The hard-case model: trained on ``scene3_erratic`` with obstacles at 1.41 m/s only."""
 END_TO_END_MODEL = MODELS / "end_to_end_residual"

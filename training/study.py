@@ -91,6 +91,16 @@ CASES: dict[str, Case] = {
         why="one residual for every leaderboard scene, trained on the generalist mixture "
         "(preferred mode: better than output mode on validation)",
     ),
+    "generalist_bounded": Case(
+        "mixture",
+        mixture="generalist",
+        timesteps=2_000_000,
+        mode="preferred",
+        extra=("--max-correction", "0.15", "--reward", "closeness=0.02", "time=0.1"),
+        why="the generalist with a smaller correction (0.15 of max speed per axis), less "
+        "reward for keeping away (closeness 0.02) and more for arriving (time 0.1), 2 M steps: "
+        "chosen on validation among six variants",
+    ),
     "generalist_no_crossing": Case(
         "mixture",
         mixture="generalist_no_crossing",

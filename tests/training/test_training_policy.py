@@ -15,9 +15,11 @@ from training import residual
 from training.mixture import MIXTURES
 from training.policy import (
     END_TO_END_MODEL,
+    GENERALIST_MODEL,
     GENERALIST_SEEDS,
     HARD_CASE_MODEL,
     SHIPPED_MODEL,
+    SHIPPED_SEEDS,
     ResidualPolicy,
     load_residual,
     model_paths,
@@ -218,13 +220,13 @@ def test_shipped_model_loads_from_the_package_and_says_how_it_was_made() -> None
     assert meta["wall_time_with_selection_s"] <= 60 * 60  # the bound per seed
     assert meta["validation"]["seed"] == VALIDATION_SEED
     study = meta["study"]
-    assert study["case"] == "generalist" and study["selection_seed"] == VALIDATION_SEED
+    assert study["case"] == "generalist_bounded" and study["selection_seed"] == VALIDATION_SEED
     assert study["seeds"] == [0, 1, 2] and study["chosen_seed"] == meta["seed"]
     assert set(study["selection"]) == {"0", "1", "2"}
     scores = {int(s): v["score"] for s, v in study["selection"].items()}
     assert meta["seed"] == sorted(scores, key=scores.get)[1]  # the median on validation
     for seed in (0, 1, 2):  # every seed ships, for the spread
-        other = json.loads(model_paths(GENERALIST_SEEDS / f"seed{seed}")[1].read_text())
+        other = json.loads(model_paths(SHIPPED_SEEDS / f"seed{seed}")[1].read_text())
         assert other["seed"] == seed and other["mixture"] == meta["mixture"]
         assert {k: v for k, v in other["residual"].items()} == meta["residual"]
     policy = make_policy("residual")
@@ -317,7 +319,8 @@ def test_scripts_train_repeats_the_shipped_models_recipe() -> None:
     ours = study.build_parser().parse_args(shlex.split(line.replace("\\\n", " "))[4:])
     meta = json.loads(model_paths(SHIPPED_MODEL)[1].read_text())
     shipped = study.build_parser().parse_args(shlex.split(meta["study"]["command"])[3:])
-    assert (ours.case, ours.seeds) == (shipped.case, shipped.seeds) == ("generalist", [0, 1, 2])
+    assert (ours.case, ours.seeds) == (shipped.case, shipped.seeds)
+    assert (ours.case, ours.seeds) == ("generalist_bounded", [0, 1, 2])
     for key in ("val_episodes", "val_every", "select_episodes"):
         assert getattr(ours, key) == getattr(shipped, key), key
     assert not ours.ship and shipped.ship
@@ -333,5 +336,6 @@ def test_training_never_plays_the_held_out_episodes() -> None:
         meta = json.loads((Path(residual.__file__).parent / "models" / f"{name}.json").read_text())
         played = {residual.training_seed(meta["seed"], c) for c in range(meta["training_episodes"])}
         assert not played & held  # so skipping them changes no shipped model
-    for path in (SHIPPED_MODEL, END_TO_END_MODEL, *sorted(GENERALIST_SEEDS.glob("*.json"))):
+    seeds = [*sorted(GENERALIST_SEEDS.glob("*.json")), *sorted(SHIPPED_SEEDS.glob("*.json"))]
+    for path in (SHIPPED_MODEL, GENERALIST_MODEL, END_TO_END_MODEL, *seeds):
         assert json.loads(model_paths(path)[1].read_text())["disjoint_from_test"] is True
