@@ -30,6 +30,7 @@ SECTIONS = {
         "ablation",
         "blocks",
         "bounded_fast",
+        "bounded_no_crossing",
         "bounded_seed0",
         "bounded_seed1",
         "bounded_seed2",
