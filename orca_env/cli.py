@@ -490,7 +490,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     json_out = None if args.json in (None, "-") else _output_file(args.json, "--json")
     if args.gif:
         env = parallel_env(args.scene, render_mode="rgb_array", **options)
-        record_episode(env, make_policy(args.policy), args.gif, seed=args.seed)
+        record_episode(
+            env, make_policy(args.policy), args.gif, seed=args.seed, every=args.every,
+            fps=args.fps, progress=True, focus="robots",
+        )  # fmt: skip
         metrics = dict(env.episode_metrics())
         print(f"wrote {args.gif}")
     else:
@@ -775,8 +778,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--gif",
         default=None,
-        help="record the episode to this .gif or .mp4 (.mp4 needs ffmpeg); missing folders "
-        "are made before the episode runs",
+        help="record the episode to this .gif or .mp4 (.mp4 needs ffmpeg), framed on the robots, "
+        "with a progress bar; missing folders are made before the episode runs",
+    )
+    run.add_argument(
+        "--every",
+        type=_POSITIVE,
+        default=2,
+        help="with --gif: one frame every N steps (and the last; default 2: 10 frames a second "
+        "of a 20 Hz scene)",
+    )
+    run.add_argument(
+        "--fps",
+        type=_number(0.0, strict=True),
+        default=None,
+        help="with --gif: frames per second of playback (default: real time, the scene's rate "
+        "divided by --every)",
     )
     run.add_argument(
         "--plot", default=None, help="write the trajectory figure here (.png, .pdf, .svg, ...)"

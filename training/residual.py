@@ -447,8 +447,14 @@ def write_curve(rows: list[dict[str, float]], out: Path, title: str) -> None:
     ax2.set_xlabel("robot-steps (millions)")
     ax2.set_ylabel("episodes with a collision")
     ax2.set_ylim(0, 1.02)
-    ax2.legend(loc="lower left")
-    fig.suptitle(f"{title}; stochastic policy, moving mean over {CURVE_WINDOW} episodes")
+    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    episodes = int(sum(weights))
+    window = (
+        f"the last {CURVE_WINDOW} episodes"
+        if episodes > CURVE_WINDOW
+        else f"all {episodes} episodes so far"
+    )
+    fig.suptitle(f"{title}; stochastic policy, moving mean over {window}")
     fig.tight_layout()
     with atomic_path(out / "curve.png") as temporary:
         fig.savefig(temporary, dpi=110)

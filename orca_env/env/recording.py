@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.policy import Policy as PolicyObject
 from orca_env.env.policy import context_of
+from orca_env.env.rendering import Renderer
 from orca_env.files import publish, temporary_beside
 
 SUFFIXES = (".gif", ".mp4")
@@ -63,12 +64,16 @@ class _AnimationFile:
         self._shape: tuple[int, ...] = ()  # the first frame's, set with the writer
         self.frames = 0
         self._temporary: Path | None = None  # written, then renamed onto ``path`` by close()
+        self._gif: list[Any] = []  # a GIF's frames, palette images, written by close()
 
     def add(self, frame: NDArray[np.uint8]) -> None:
         """Append one frame (H, W, 3) or (H, W, 4) uint8."""
         a = np.asarray(frame)
         if a.ndim != 3 or a.shape[2] not in (3, 4) or a.dtype != np.uint8:
             raise ValueError(f"a frame must be (H, W, 3) uint8, got {a.shape} {a.dtype}")
+        if self.suffix == ".gif":
+            self._add_gif(a)
+            return
         if a.shape[2] == 3:  # RGBA uint8 is what matplotlib composites fastest
             a = np.concatenate([a, np.full((*a.shape[:2], 1), 255, np.uint8)], axis=2)
         if self._writer is None:
@@ -108,8 +113,42 @@ class _AnimationFile:
         writer.setup(fig, str(self._temporary), dpi=dpi)
         self._writer, self._shape = writer, first.shape
 
+    def _add_gif(self, a: NDArray[np.uint8]) -> None:
+        """A GIF frame: quantized to a palette at once (PIL's fast octree), kept until close.
+        PIL writes the GIF itself, several times faster than matplotlib's writer around it."""
+        from PIL import Image
+
+        if self._gif and a.shape[:2] != self._shape[:2]:
+            raise ValueError(
+                f"frame {self.frames} has shape {a.shape[:2]}, the first {self._shape[:2]}"
+            )
+        if not self._gif:
+            self._shape = a.shape
+        image = Image.fromarray(np.ascontiguousarray(a[..., :3]))
+        self._gif.append(image.quantize(colors=255, method=Image.Quantize.FASTOCTREE))
+        self.frames += 1
+
+    def _close_gif(self) -> Path:
+        if not self._gif:
+            raise ValueError("no frames to write")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = temporary_beside(self.path)
+        try:
+            first, *rest = self._gif
+            first.save(
+                temporary, format="GIF", save_all=True, append_images=rest,
+                duration=round(1000.0 / self.fps), loop=0,
+            )  # fmt: skip
+            publish(temporary, self.path)
+        finally:
+            temporary.unlink(missing_ok=True)
+            self._gif = []
+        return self.path
+
     def close(self) -> Path:
         """Finish the file and rename it onto ``path``; ValueError if no frame was added."""
+        if self.suffix == ".gif":
+            return self._close_gif()
         if self._writer is None or self._temporary is None:
             raise ValueError("no frames to write")
         try:
@@ -122,6 +161,7 @@ class _AnimationFile:
 
     def discard(self) -> None:
         """Drop what was written so far (``path`` is left as it was)."""
+        self._gif = []
         if self._temporary is not None:
             self._temporary.unlink(missing_ok=True)
             self._temporary = None
@@ -158,6 +198,10 @@ def record_episode(
     path: str | Path,
     seed: int | None = None,
     max_steps: int | None = None,
+    every: int = 1,
+    fps: float | None = None,
+    progress: bool = False,
+    focus: str = "scene",
 ) -> dict[str, Any]:
     """Run one episode of ``env`` with ``policy`` and write its animation to ``path``.
 
@@ -166,9 +210,13 @@ def record_episode(
     ``baselines.make_policy``: reset with ``context_of(env, policy)`` and ``seed`` after the
     env, then ``policy.act(obs, infos)`` every step, the episode ``baselines.run_episode``
     runs) or a function ``policy(obs, infos)``; either gets the observations and infos of the
-    agents still acting and returns their actions. One frame is rendered at reset and after each
-    step, streamed to the file (played back at ``env.metadata["render_fps"]``, real time). Stops
-    when the episode ends or after ``max_steps`` steps.
+    agents still acting and returns their actions. One frame is rendered at reset, after every
+    ``every``-th step and after the last, and played back at ``fps`` frames per second (default
+    ``env.metadata["render_fps"] / every``: real time). Robots in contact this step are drawn
+    with a red rim. ``focus="robots"`` frames the view on the robots' paths, starts and goals
+    (obstacles beyond are clipped); ``"scene"`` (default) on everything the scene holds, as
+    ``env.render()`` does. ``progress`` shows a progress bar over the steps. Stops when the
+    episode ends or after ``max_steps`` steps.
 
     Returns the ``"episode_metrics"`` of of the last infos (``{}`` if the episode did not end).
 
@@ -183,7 +231,12 @@ def record_episode(
         )
     if max_steps is not None and max_steps < 0:
         raise ValueError(f"max_steps must be >= 0 or None, got {max_steps!r}")
-    out = _AnimationFile(path, env.metadata.get("render_fps", 20))
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be an integer >= 1, got {every!r}")
+    out = _AnimationFile(
+        path, fps if fps is not None else env.metadata.get("render_fps", 20) / every
+    )
+    renderer = Renderer(env, focus=focus)
     obs, infos = env.reset(seed=seed)
     if isinstance(policy, PolicyObject):
         policy.reset(context_of(env, policy), seed=seed)
@@ -191,17 +244,27 @@ def record_episode(
     else:
         act = policy
     steps = 0
+    from tqdm import tqdm
+
+    total = env.max_cycles if max_steps is None else min(max_steps, env.max_cycles)
+    bar = tqdm(total=total, desc="recording", unit="step", disable=not progress, leave=False)
     try:
-        out.add(env.render())
+        out.add(renderer.render("rgb_array"))  # type: ignore[arg-type]
         while env.agents and (max_steps is None or steps < max_steps):
             live = list(env.agents)
             actions = act({a: obs[a] for a in live}, {a: infos[a] for a in live})
             obs, _, _, _, infos = env.step({a: v for a, v in actions.items() if a in live})
             steps += 1
-            out.add(env.render())
+            bar.update()
+            last = not env.agents or (max_steps is not None and steps >= max_steps)
+            if steps % every == 0 or last:
+                out.add(renderer.render("rgb_array"))  # type: ignore[arg-type]
     except BaseException:
         out.discard()
         raise
+    finally:
+        bar.close()
+        renderer.close()
     out.close()
     for info in infos.values():
         if EPISODE_METRICS_KEY in info:

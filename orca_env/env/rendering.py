@@ -68,6 +68,10 @@ TOP_BAND = 0.07
 """Fraction of the frame height kept free at the top for the time and scene labels."""
 
 
+CONTACT_RIM = (0.9, 0.0, 0.0, 1.0)
+"""RGBA of the rim of a robot in contact, in the frames."""
+
+
 def _bounds(points: NDArray[np.float64], aspect: float, margin: float) -> tuple[float, ...]:
     """``(x0, x1, y0, y1)`` in m around ``points`` (P, 2), padded by ``margin`` m, widened to
     the width / height ratio ``aspect``, with a free band of ``TOP_BAND`` at the top."""
@@ -79,18 +83,28 @@ def _bounds(points: NDArray[np.float64], aspect: float, margin: float) -> tuple[
     return cx - w / 2.0, cx + w / 2.0, y0, y0 + h_full
 
 
+FOCUS = ("scene", "robots")
+"""What a frame's view holds: everything the scene has (static map, obstacle paths), or only
+the robots' paths, starts, goals and task (the rest clipped)."""
+
+
 class Renderer:
-    """Draws ``env`` (an ``OrcaParallelEnv``) from its true state.
+    """Draws ``env`` (an ``OrcaParallelEnv``) from its true state; a robot in contact (with a
+    robot, a static or a dynamic obstacle) this step has a red rim.
 
     Args:
         env: the environment; read, never modified.
         width, height: frame size, pixels.
+        focus: one of :data:`FOCUS`.
     """
 
-    def __init__(self, env: Any, width: int = 480, height: int = 480) -> None:
+    def __init__(self, env: Any, width: int = 480, height: int = 480, focus: str = "scene") -> None:
         if width < 16 or height < 16:
             raise ValueError(f"frame size must be at least 16x16 pixels, got {width}x{height}")
+        if focus not in FOCUS:
+            raise ValueError(f"focus must be one of {', '.join(FOCUS)}, got {focus!r}")
         self.env = env
+        self.focus = focus
         self.width, self.height = int(width), int(height)
         self._fig: Any = None
         self._episode: tuple[Any, Any] | None = None  # the (starts, goals) arrays drawn
@@ -159,7 +173,9 @@ class Renderer:
     def _escaped(self, robots: NDArray[np.float64], dyn: NDArray[np.float64]) -> bool:
         """Whether something left the view (the view is then rebuilt, larger)."""
         x0, x1, y0, y1 = self._limits
-        pts = np.concatenate([np.asarray(robots, dtype=np.float64).reshape(-1, 2), dyn])
+        pts = np.asarray(robots, dtype=np.float64).reshape(-1, 2)
+        if self.focus == "scene":
+            pts = np.concatenate([pts, dyn])
         if pts.size == 0:
             return False
         return bool(
@@ -170,15 +186,19 @@ class Renderer:
         """(P, 2) m: every point the view must contain."""
         env, world = self.env, self.env.world
         scene, task = env.scene, env.scene.task
-        pts = [traj.reshape(-1, 2), dyn, np.asarray(world.starts, dtype=np.float64)]
+        pts = [traj.reshape(-1, 2), np.asarray(world.starts, dtype=np.float64)]
         if world.goals is not None:
             pts.append(np.asarray(world.goals, dtype=np.float64))
-        pts.extend(np.asarray(p, dtype=np.float64) for p in scene.obstacles)
+        if self.focus == "scene":
+            pts.append(dyn)
+            pts.extend(np.asarray(p, dtype=np.float64) for p in scene.obstacles)
         if task.kind == "approach_orbit_return":
             c, r = np.asarray(task.center, dtype=np.float64), float(task.orbit_radius)
             pts.append(np.array([c - r, c + r]))
         if task.kind == "waypoints" and task.waypoints is not None:
             pts.append(np.asarray(task.waypoints, dtype=np.float64).reshape(-1, 2))
+        if self.focus == "robots":
+            return np.concatenate([p for p in pts if p.size])
         for spec in getattr(scene, "dynamic_obstacles", ()):
             pts.append(np.asarray(spec.start, dtype=np.float64).reshape(-1, 2))
             if spec.points is not None:
@@ -399,6 +419,10 @@ class Renderer:
         done = np.asarray(world.task_state.done, dtype=bool)
         faces[done, 3] = DONE_ALPHA
         self._robots.set_facecolor(faces)
+        touching = self._in_contact(traj[-1], dyn)
+        edges = np.where(touching[:, None], CONTACT_RIM, (0.15, 0.15, 0.15, 1.0))
+        self._robots.set_edgecolor(edges)  # type: ignore[arg-type]  # (N, 4) RGBA works
+        self._robots.set_linewidth(np.where(touching, 2.0, 0.5))  # type: ignore[arg-type]
         if dyn.shape[0]:
             self._dynamic.set_offsets(dyn)
             if len(dyn_trail) > 1:
@@ -407,6 +431,23 @@ class Renderer:
             else:
                 self._dyn_trail.set_segments([])
         self._text.set_text(f"t = {float(world.time):6.2f} s   done {int(done.sum())}/{done.size}")
+
+    def _in_contact(self, robots: NDArray[np.float64], dyn: NDArray[np.float64]) -> NDArray:
+        """(N,) bool: the robots that overlap a robot, a static or a dynamic obstacle now."""
+        from orca_env.core.geometry import polygon_signed_distance
+
+        world, scene = self.env.world, self.env.scene
+        radius = np.broadcast_to(np.asarray(world.radius, dtype=np.float64), robots.shape[:1])
+        gaps = np.linalg.norm(robots[:, None] - robots[None], axis=2)
+        np.fill_diagonal(gaps, np.inf)
+        touching = ((radius[:, None] + radius[None]) - gaps > 0).any(axis=1)
+        for polygon in scene.obstacles:
+            touching |= radius - polygon_signed_distance(robots, polygon) > 0
+        if dyn.shape[0]:
+            radii = np.asarray(world.dynamic.radii, dtype=np.float64).reshape(-1)
+            dist = np.linalg.norm(robots[:, None] - dyn[None], axis=2)
+            touching |= ((radius[:, None] + radii[None]) - dist > 0).any(axis=1)
+        return touching
 
     # -- human --------------------------------------------------------------------------------
 

@@ -353,3 +353,42 @@ def test_a_clean_episode_has_no_contact_marker_and_shows_close_approaches() -> N
     assert not metrics["collided"]
     marks = _marks(episode_figure(env))
     assert set(marks) <= {"approach"} and marks.get("approach", 0) > 0
+
+
+def test_gif_frames_every_k_steps_at_real_time_and_focused_on_the_robots(tmp_path: Path) -> None:
+    from baselines import make_policy
+
+    env = OrcaParallelEnv("scene3", render_mode="rgb_array", max_cycles=21)
+    record_episode(env, make_policy("orca"), tmp_path / "e.gif", seed=0, every=2, focus="robots")
+    with Image.open(tmp_path / "e.gif") as gif:
+        assert gif.n_frames == 1 + 10 + 1  # reset, every 2nd step, the last (21st)
+        assert gif.info["duration"] == 100  # 20 Hz scene / 2: 10 frames a second
+    record_episode(env, make_policy("orca"), tmp_path / "f.gif", seed=0, every=3, fps=4)
+    with Image.open(tmp_path / "f.gif") as gif:
+        assert gif.n_frames == 1 + 7 and gif.info["duration"] == 250
+    wide, close = rendering.Renderer(env), rendering.Renderer(env, focus="robots")
+    wide.render("rgb_array"), close.render("rgb_array")
+    span = lambda limits: limits[1] - limits[0]  # noqa: E731
+    assert span(close._limits) < 0.8 * span(wide._limits)
+    with pytest.raises(ValueError, match="every must be an integer >= 1"):
+        record_episode(env, make_policy("orca"), tmp_path / "g.gif", every=0)
+
+
+def test_frames_rim_the_robots_in_contact_in_red() -> None:
+    from baselines import make_policy
+    from orca_env.env.policy import context_of
+
+    env = OrcaParallelEnv("scene3", render_mode="rgb_array")
+    policy = make_policy("greedy")
+    obs, infos = env.reset(seed=0)
+    policy.reset(context_of(env, policy), seed=0)
+    renderer = rendering.Renderer(env)
+
+    def red_pixels() -> int:
+        frame = renderer.render("rgb_array").astype(int)  # type: ignore[union-attr]
+        return int(((frame[..., 0] > 200) & (frame[..., 1] < 30) & (frame[..., 2] < 30)).sum())
+
+    assert red_pixels() == 0
+    while env.agents and not env.episode_metrics()["collided"]:
+        obs, _, _, _, infos = env.step(policy.act(obs, infos))
+    assert env.episode_metrics()["collided"] and red_pixels() > 20
