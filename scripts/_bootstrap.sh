@@ -9,14 +9,14 @@ PYTHON="${PYTHON:-}"
 if [ -z "$PYTHON" ]; then
   for candidate in python3.11 python3 python; do
     if command -v "$candidate" >/dev/null 2>&1 &&
-      "$candidate" -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null; then
+      "$candidate" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
       PYTHON="$candidate"
       break
     fi
   done
 fi
 if [ -z "$PYTHON" ]; then
-  echo "orca-env needs Python >= 3.10 (3.11 recommended); set PYTHON=/path/to/python" >&2
+  echo "orca-env needs Python >= 3.11; set PYTHON=/path/to/python3.11" >&2
   exit 1
 fi
 VENV="${ORCA_ENV_VENV:-$ROOT/.venv}"

@@ -28,7 +28,7 @@ curriculum: the mixture is the same from the first step to the last (recorded as
 from __future__ import annotations
 
 import itertools
-import sys
+import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,11 +38,6 @@ import gymnasium
 import numpy as np
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10 needs the tomli backport
-    import tomli as tomllib
 
 from orca_env.scenes.options import SCENE_OPTIONS, check_scene_options
 from training.residual_env import ResidualConfig, RewardWeights

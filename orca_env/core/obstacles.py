@@ -283,8 +283,8 @@ def _choose_split(
                 l2 = _left_of_xy(ax, ay, bx, by, ends[2, s], ends[3, s])
                 goes_left = (l1 >= -RVO_EPSILON) & (l2 >= -RVO_EPSILON)
                 goes_right = ~goes_left & (l1 <= RVO_EPSILON) & (l2 <= RVO_EPSILON)
-                left += np.int64(~goes_right)
-                right += np.int64(~goes_left)
+                left += np.int64(~goes_right)  # type: ignore[assignment]  # numba: int64
+                right += np.int64(~goes_left)  # type: ignore[assignment]
             if block <= ci < stop:
                 left -= 1  # the edge itself: its ends are exactly on its line, so it went left
             hi, lo = max(left, right), min(left, right)

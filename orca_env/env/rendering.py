@@ -293,7 +293,7 @@ class Renderer:
             starts[:, 1],
             s=14,
             facecolors="none",
-            edgecolors=faint,
+            edgecolors=faint,  # type: ignore[arg-type]  # (N, 4) RGBA works
             linewidths=0.8,
             zorder=2,
         )
@@ -418,7 +418,7 @@ class Renderer:
         faces = self._colours.copy()
         done = np.asarray(world.task_state.done, dtype=bool)
         faces[done, 3] = DONE_ALPHA
-        self._robots.set_facecolor(faces)
+        self._robots.set_facecolor(faces)  # type: ignore[arg-type]  # (N, 4) RGBA works
         touching = self._in_contact(traj[-1], dyn)
         edges = np.where(touching[:, None], CONTACT_RIM, (0.15, 0.15, 0.15, 1.0))
         self._robots.set_edgecolor(edges)  # type: ignore[arg-type]  # (N, 4) RGBA works

@@ -18,7 +18,7 @@ import dataclasses
 import math
 import os
 import re
-import sys
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -28,11 +28,6 @@ from orca_env.scenes.builders import NeighborCountWarning, frozen
 from orca_env.scenes.options import MAX_CYCLES, MAX_ROBOTS, SCENE_OPTIONS, check_scene_options
 from orca_env.scenes.spec import Scene
 from orca_env.scenes.toml_table import Table, did_you_mean
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10 needs the tomli backport
-    import tomli as tomllib
 
 __all__ = [
     "DATA_DIR",
