@@ -53,47 +53,12 @@ def plot_trajectories(
     )
 
 
-def plot_scene_trajectories(
-    trajectory: ArrayLike,
-    path: str | Path,
-    *,
-    obstacles: Sequence[ArrayLike] = (),
-    goals: ArrayLike | None = None,
-    radius: float | ArrayLike | None = None,
-    title: str = "",
-    dynamic_trajectory: ArrayLike | None = None,
-    dynamic_radii: ArrayLike | None = None,
-    orbit: tuple[ArrayLike, float] | None = None,
-    contacts: Sequence[tuple[str, int, float, float, float]] = (),
-    approaches: Sequence[tuple[int, int, int, float]] = (),
-    time_step: float | None = None,
-) -> Path:
-    """Like :func:`plot_trajectories`, plus moving obstacles, the orbit ring, the contacts and
-    the closest approaches (:func:`scene_figure` draws it).
-
-    Args:
-        trajectory: (T, N, 2) robot positions, m.
-        path: output file; the format follows the suffix (png, pdf, svg).
-        obstacles: static polygons, each (K, 2), m.
-        goals: (N, 2) goals, m, drawn as crosses.
-        radius: m, robot radius (scalar or (N,)): discs at the final positions.
-        title: figure title.
-        dynamic_trajectory: (T', M, 2) dynamic obstacle positions, m: dashed red paths, with
-            their discs at the final position when ``dynamic_radii`` (M,) m is given.
-        orbit: ``(center (2,), ring radius m)``: a dotted circle.
-        contacts: ``(kind, step, x, y, depth m)`` per contact event
-            (``orca_env.env.rendering.episode_contacts``): a marker each.
-        approaches: ``(robot, obstacle, step, clearance m)``
-            (``orca_env.env.rendering.closest_approaches``): a thin line each.
-        time_step: s per recorded step: time ticks on the dynamic obstacles' paths.
-
-    Returns the path written.
-    """
-    fig = scene_figure(
-        trajectory, obstacles=obstacles, goals=goals, radius=radius, title=title,
-        dynamic_trajectory=dynamic_trajectory, dynamic_radii=dynamic_radii, orbit=orbit,
-        contacts=contacts, approaches=approaches, time_step=time_step,
-    )  # fmt: skip
+def plot_scene_trajectories(trajectory: ArrayLike, path: str | Path, **figure: Any) -> Path:
+    """Save :func:`scene_figure` of ``trajectory`` (T, N, 2) m with the keyword arguments
+    ``figure`` (obstacles, goals, radius, title, dynamic_trajectory, dynamic_radii, orbit,
+    contacts, approaches, time_step) to ``path``; the format follows the suffix (png, pdf, svg).
+    Returns the path written."""
+    fig = scene_figure(trajectory, **figure)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out) as temporary:
@@ -134,7 +99,23 @@ def scene_figure(
     dynamic obstacles' dashed paths with a tick every 5 s (when ``time_step`` is given) and
     their final discs; a marker per contact (its artists have the gid ``contact-KIND``); a thin
     line per closest approach (gid ``approach``); the axes framed on the robots (obstacle
-    paths beyond are clipped) and the legend below them, naming every kind of mark drawn."""
+    paths beyond are clipped) and the legend below them, naming every kind of mark drawn.
+
+    Args:
+        trajectory: (T, N, 2) robot positions, m.
+        obstacles: static polygons, each (K, 2), m.
+        goals: (N, 2) goals, m, drawn as crosses.
+        radius: m, robot radius (scalar or (N,)): discs at the final positions.
+        title: figure title.
+        dynamic_trajectory: (T', M, 2) dynamic obstacle positions, m: dashed red paths, with
+            their discs at the final position when ``dynamic_radii`` (M,) m is given.
+        orbit: ``(center (2,), ring radius m)``: a dotted circle.
+        contacts: ``(kind, step, x, y, depth m)`` per contact event
+            (``orca_env.env.rendering.episode_contacts``): a marker each.
+        approaches: ``(robot, obstacle, step, clearance m)``
+            (``orca_env.env.rendering.closest_approaches``): a thin line each.
+        time_step: s per recorded step: time ticks on the dynamic obstacles' paths.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
