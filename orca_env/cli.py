@@ -751,9 +751,26 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's help, with each option's default appended where it has one that its text
+    does not already give (not for flags, nor for options whose default is None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        shown = (
+            default not in (None, False, argparse.SUPPRESS)
+            and action.option_strings
+            and "default" not in text
+            and "%(default)" not in text
+        )
+        return f"{text} (default: %(default)s)" if shown else text
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``orca-env``."""
     parser = argparse.ArgumentParser(
+        formatter_class=_HelpFormatter,
         prog="orca-env",
         description="The orca-env benchmark's commands. An error is one line, 'orca-env: "
         "MESSAGE', with exit status 2; --debug (before the command) shows its traceback.",
@@ -765,6 +782,12 @@ def build_parser() -> argparse.ArgumentParser:
         "before the command: orca-env --debug bench ...)",
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_parser = sub.add_parser
+
+    def add_parser(name: str, **kwargs: Any) -> argparse.ArgumentParser:
+        return _add_parser(name, formatter_class=_HelpFormatter, **kwargs)
+
+    sub.add_parser = add_parser  # type: ignore[method-assign]
 
     run = sub.add_parser("run", help="one episode of a scene under a policy, its metrics printed")
     run.add_argument("scene", help="a built-in scene name or a scene file")
@@ -809,7 +832,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     bench_cmd = sub.add_parser("bench", help="every scene x policy pair over N episodes")
-    bench_cmd.add_argument("--scenes", nargs="+", default=None, help="default: the paper's three")
+    bench_cmd.add_argument(
+        "--scenes", "--scene", dest="scenes", nargs="+", default=None,
+        help="scene names or files (default: the paper's three)",
+    )  # fmt: skip
     bench_cmd.add_argument(
         "--policies",
         nargs="+",
@@ -855,7 +881,10 @@ def build_parser() -> argparse.ArgumentParser:
         "and success rates (Newcombe 95 %% CI, exact McNemar p) and of completion time "
         "(bootstrap CI, Wilcoxon p) against a reference",
     )
-    compare_cmd.add_argument("--scene", nargs="+", required=True, help="scene(s); one table each")
+    compare_cmd.add_argument(
+        "--scene", "--scenes", dest="scene", nargs="+", required=True,
+        help="scene(s); one table each",
+    )  # fmt: skip
     compare_cmd.add_argument(
         "--policies",
         nargs="+",
@@ -905,7 +934,10 @@ def build_parser() -> argparse.ArgumentParser:
     front.add_argument(
         "--out", required=True, help="folder for the figures, front_SCENE.FORMAT each"
     )
-    front.add_argument("--scenes", nargs="+", default=None, help="default: every scene of the rows")
+    front.add_argument(
+        "--scenes", "--scene", dest="scenes", nargs="+", default=None,
+        help="the scenes drawn (default: every scene of the rows)",
+    )  # fmt: skip
     front.add_argument(
         "--format", default="png", choices=["png", "svg", "pdf"], help="figure format"
     )
@@ -921,7 +953,7 @@ def build_parser() -> argparse.ArgumentParser:
     _seed_argument(reproduce, "bench seed")
     reproduce.add_argument("--workers", type=_POSITIVE, default=2, help="worker processes (>= 1)")
     reproduce.add_argument("--out", default="out", help="folder for the table and figures")
-    reproduce.add_argument("--no-progress", action="store_true")
+    reproduce.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_wide_option(reproduce)
     _add_journal_options(reproduce, "OUT/reproduce.journal")
     reproduce.set_defaults(func=_cmd_reproduce)
@@ -929,7 +961,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_cmd = sub.add_parser(
         "sweep", help="collision rate against obstacle speed, noise or the policies' margin"
     )
-    sweep_cmd.add_argument("--scene", default="scene3")
+    sweep_cmd.add_argument(
+        "--scene", "--scenes", dest="scene", default="scene3", help="the scene (name or file)"
+    )
     sweep_cmd.add_argument(
         "--parameter",
         choices=list(SWEEP_PARAMETERS),
@@ -960,7 +994,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="collision_rate",
         help="the rate the figure draws",
     )
-    sweep_cmd.add_argument("--no-progress", action="store_true")
+    sweep_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_journal_options(sweep_cmd, "FILE.journal beside the first of --json, --plot")
     _add_backend_options(sweep_cmd)
     sweep_cmd.set_defaults(func=_cmd_sweep)
@@ -970,9 +1004,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--sizes", type=_POSITIVE, nargs="+", default=[12, 100, 1000, 5000], help="agent counts"
     )
     perf.add_argument(
-        "--layouts", nargs="+", choices=["random", "circle"], default=["random", "circle"]
+        "--layouts",
+        nargs="+",
+        choices=["random", "circle"],
+        default=["random", "circle"],
+        help="agent layouts timed",
     )
-    perf.add_argument("--obstacles", choices=["both", "yes", "no"], default="both")
+    perf.add_argument(
+        "--obstacles",
+        choices=["both", "yes", "no"],
+        default="both",
+        help="time with a grid of square obstacles (one per 50 agents, at least 4), without, "
+        "or both",
+    )
     perf.add_argument("--repeats", type=_POSITIVE, default=None, help="timed steps per case")
     perf.add_argument("--no-pyrvo", action="store_true", help="time orca_env only")
     perf.add_argument("--cold", action="store_true", help="also time a compile from scratch")
@@ -990,7 +1034,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="environment robot-steps per second (with scene options: the scale figures of "
         "--policy, default orca)",
     )
-    perf_env.add_argument("--scene", default="scene3")
+    perf_env.add_argument(
+        "--scene", "--scenes", dest="scene", default="scene3", help="the scene (name or file)"
+    )
     perf_env.add_argument("--steps", type=_POSITIVE, default=3000, help="steps timed (>= 1)")
     perf_env.add_argument(
         "--policy",
@@ -1025,7 +1071,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     example = sub.add_parser("example", help="run RVO2's Circle or Blocks example")
     example.add_argument("name", choices=["circle", "blocks"])
-    example.add_argument("--solver", choices=["orca_env", "pyrvo"], default="orca_env")
+    example.add_argument(
+        "--solver",
+        choices=["orca_env", "pyrvo"],
+        default="orca_env",
+        help="whose solver runs the example (pyrvo: RVO2's own, needs pyrvo)",
+    )
     _seed_argument(example, "first seed")
     example.add_argument(
         "--seeds", type=_POSITIVE, default=1, help="number of consecutive seeds (>= 1)"

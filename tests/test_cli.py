@@ -270,3 +270,22 @@ def test_perf_env_vmas_without_vmas_says_how_to_install(monkeypatch: pytest.Monk
     monkeypatch.setitem(sys.modules, "vmas", None)  # import vmas raises ImportError
     with pytest.raises(SystemExit, match="pip install vmas"):
         main(["perf-env", "--scene", "scene1", "--steps", "5", "--vmas", "2"])
+
+
+def test_every_flag_has_help_and_scene_flags_share_their_names() -> None:
+    import argparse
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            if action.option_strings and action.dest != "help":
+                assert action.help, f"{name} {action.option_strings[0]} has no help text"
+        flags = {s for a in command._actions for s in a.option_strings}
+        if flags & {"--scene", "--scenes"}:
+            assert {"--scene", "--scenes"} <= flags, name  # either name works everywhere
+    bench = sub.choices["bench"].format_help()
+    assert "(default: 20)" in bench.replace("\n", " ").replace("  ", " ") or "default: 20" in bench
+    assert build_parser().parse_args(["bench", "--scene", "scene1"]).scenes == ["scene1"]
+    assert build_parser().parse_args(["sweep", "--scenes", "scene2", "--parameter", "margin",
+                                      "--values", "0"]).scene == "scene2"  # fmt: skip
