@@ -524,45 +524,43 @@ def episode_contacts(
     from orca_env.core.geometry import polygon_signed_distance
 
     traj = np.asarray(trajectory, dtype=np.float64)
-    radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), traj.shape[1:2])
+    n = traj.shape[1]
+    radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
     dyn = None if dynamic_trajectory is None else np.asarray(dynamic_trajectory, dtype=np.float64)
     steps = traj.shape[0] if dyn is None else min(traj.shape[0], dyn.shape[0])
-    pairs = np.triu_indices(traj.shape[1], 1)
-    open_events: dict[tuple[str, int, int], tuple[int, float, float, float]] = {}
+    traj = traj[:steps]
+    # Every kind's overlap depth at every step at once: (T, pairs) arrays, then events only
+    # where a pair ever overlapped.
+    first, second = np.triu_indices(n, 1)
+    gaps = np.linalg.norm(traj[:, first] - traj[:, second], axis=2)
+    kinds: list[tuple[str, NDArray[np.float64], Any]] = [
+        ("robot", radii[first] + radii[second] - gaps,
+         lambda t, k: (traj[t, first[k]] + traj[t, second[k]]) / 2),
+    ]  # fmt: skip
+    for polygon in obstacles:
+        distance = polygon_signed_distance(traj.reshape(-1, 2), polygon).reshape(steps, n)
+        kinds.append(("static", radii - distance, lambda t, k: traj[t, k]))
+    if dyn is not None and dynamic_radii is not None and dyn.shape[1]:
+        dyn = dyn[:steps]
+        m = dyn.shape[1]
+        dyn_radii = np.asarray(dynamic_radii, dtype=np.float64).reshape(-1)
+        depth = (
+            radii[None, :, None] + dyn_radii[None, None]
+            - np.linalg.norm(traj[:, :, None] - dyn[:, None], axis=3)
+        ).reshape(steps, n * m)  # fmt: skip
+        kinds.append(("dynamic", depth, lambda t, k: (traj[t, k // m] + dyn[t, k % m]) / 2))
     found: list[tuple[str, int, float, float, float]] = []
-
-    def see(key: tuple[str, int, int], t: int, point: NDArray[np.float64], depth: float) -> None:
-        best = open_events.get(key)
-        if best is None or depth > best[3]:
-            open_events[key] = (t, float(point[0]), float(point[1]), depth)
-
-    for t in range(steps):
-        here = traj[t]
-        seen: set[tuple[str, int, int]] = set()
-        gaps = np.linalg.norm(here[pairs[0]] - here[pairs[1]], axis=1)
-        overlap = radii[pairs[0]] + radii[pairs[1]] - gaps
-        for k in np.flatnonzero(overlap > CONTACT_DEPTH_FLOOR).tolist():
-            a, b = int(pairs[0][k]), int(pairs[1][k])
-            key = ("robot", a, b)
-            see(key, t, (here[a] + here[b]) / 2, float(overlap[k]))
-            seen.add(key)
-        for o, polygon in enumerate(obstacles):
-            into = radii - polygon_signed_distance(here, polygon)
-            for r in np.flatnonzero(into > CONTACT_DEPTH_FLOOR).tolist():
-                key = ("static", r, o)
-                see(key, t, here[r], float(into[r]))
-                seen.add(key)
-        if dyn is not None and dynamic_radii is not None and dyn.shape[1]:
-            gaps_d = np.linalg.norm(here[:, None] - dyn[t][None], axis=2)
-            depth_d = radii[:, None] + np.asarray(dynamic_radii)[None] - gaps_d
-            for i, m in zip(*np.nonzero(depth_d > CONTACT_DEPTH_FLOOR), strict=True):
-                key = ("dynamic", int(i), int(m))
-                see(key, t, (here[i] + dyn[t][m]) / 2, float(depth_d[i, m]))
-                seen.add(key)
-        for ended in [k for k in open_events if k not in seen]:
-            step, x, y, deepest = open_events.pop(ended)
-            found.append((ended[0], step, x, y, deepest))
-    found.extend((key[0], *event) for key, event in open_events.items())
+    for kind, depth, point in kinds:
+        touching = depth > CONTACT_DEPTH_FLOOR
+        for k in np.flatnonzero(touching.any(axis=0)).tolist():
+            column = touching[:, k]
+            edges = np.diff(np.concatenate(([0], column.astype(np.int8), [0])))
+            for start, stop in zip(
+                np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True
+            ):
+                t = int(start + np.argmax(depth[start:stop, k]))
+                x, y = point(t, k)
+                found.append((kind, t, float(x), float(y), float(depth[t, k])))
     return sorted(found, key=lambda e: (e[1], e[0]))
 
 
