@@ -79,7 +79,7 @@ def register_object(label: str, target: Any) -> str:
     """
     if not label.isidentifier():
         raise ValueError(f"policy label {label!r} must be a name (letters, digits, _)")
-    if label in BUILTIN_POLICIES or label in PATH_POLICIES or label in _registered():
+    if _is_named_policy(label):
         raise ValueError(f"policy label {label!r} is a registered policy's name: choose another")
     _OBJECTS[label] = target
     return label
@@ -167,11 +167,14 @@ def _reference(spec: str) -> tuple[str, str, str] | None:
     """:func:`baselines.user.split_reference` of ``spec`` unless its NAME is a built-in or a
     registered policy (a name wins over a module of the same name)."""
     name = spec.partition(":")[0]
-    if name in BUILTIN_POLICIES or name in PATH_POLICIES or name in _OBJECTS:
-        return None
-    if name in _registered():
+    if name in _OBJECTS or _is_named_policy(name):
         return None
     return split_reference(spec)
+
+
+def _is_named_policy(name: str) -> bool:
+    """Whether ``name`` is a built-in policy, a model-path policy or a registered entry point."""
+    return name in BUILTIN_POLICIES or name in PATH_POLICIES or name in _registered()
 
 
 def _parse_options(spec: str, rest: str) -> dict[str, Any]:

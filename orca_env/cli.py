@@ -408,6 +408,11 @@ def _check_backend(args: argparse.Namespace) -> None:
         raise CliError("--address needs --backend ray")
 
 
+def _command_line(args: argparse.Namespace) -> str:
+    """The ``orca-env ...`` command that was run, shell-quoted (for the files it writes)."""
+    return "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
+
+
 def _add_wide_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--wide",
@@ -535,7 +540,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         document = records_document(result.cells, args.seed, args.episodes, options, __version__)
         write_atomic(episodes_out, records_to_json(document))
     if markdown_out is not None:
-        command = "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
+        command = _command_line(args)
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
         write_atomic(markdown_out, header + table + "\n")
     if journal is not None:
@@ -610,7 +615,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if json_out is not None:
         write_atomic(json_out, to_json(results))
     if markdown_out is not None:
-        command = "orca-env " + " ".join(shlex.quote(a) for a in args.argv)
+        command = _command_line(args)
         write_atomic(markdown_out, f"Made by `{command}` (orca-env {__version__}).\n\n{text}\n")
     if journal is not None:
         journal.remove()
@@ -667,7 +672,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     table = reporting.format_markdown(rows)
     print(table if args.wide else reporting.format_compact(rows))
     run = {
-        "command": "orca-env " + " ".join(shlex.quote(a) for a in args.argv),
+        "command": _command_line(args),
         "orca_env": __version__,
         "seed": args.seed,
         "episodes": args.episodes,

@@ -104,12 +104,7 @@ def check_writable(path: str | os.PathLike[str]) -> Path:
             f"cannot write {target}: it is {kind} (results are written to a temporary file "
             "beside it and renamed into place)"
         )
-    try:
-        handle, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
-    except OSError as err:
-        raise _failed(target, err) from None
-    os.close(handle)
-    os.unlink(name)
+    temporary_beside(target).unlink()
     return target
 
 

@@ -16,6 +16,7 @@ files, unpickling runs code).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import pickle
@@ -83,6 +84,7 @@ class Journal:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
+@functools.cache
 def _version() -> str:
     """The installed orca-env's version ('unknown' when it runs from a plain checkout)."""
     from importlib.metadata import PackageNotFoundError, version

@@ -58,11 +58,17 @@ def plot_scene_trajectories(trajectory: ArrayLike, path: str | Path, **figure: A
     ``figure`` (obstacles, goals, radius, title, dynamic_trajectory, dynamic_radii, orbit,
     contacts, approaches, time_step) to ``path``; the format follows the suffix (png, pdf, svg).
     Returns the path written."""
-    fig = scene_figure(trajectory, **figure)
+    return save_figure(scene_figure(trajectory, **figure), path, bbox_inches="tight")
+
+
+def save_figure(fig: Any, path: str | Path, **savefig: Any) -> Path:
+    """Write the matplotlib figure ``fig`` to ``path`` (its folders made; the format follows
+    the suffix) through :func:`orca_env.files.atomic_path`, ``savefig`` passed to
+    ``Figure.savefig``; returns the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out) as temporary:
-        fig.savefig(temporary, bbox_inches="tight")
+        fig.savefig(temporary, **savefig)
     return out
 
 
@@ -774,9 +780,4 @@ def plot_front(
     engine.execute(fig)
     fig.set_layout_engine("none")
     _place_labels(ax, xy, texts, areas, colours, segments)
-
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as temporary:
-        fig.savefig(temporary)
-    return out
+    return save_figure(fig, path)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import statistics
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from orca_env.reference.rvo2_examples import Example, RunResult, SolverName
@@ -37,54 +37,70 @@ UNFAIR_NOTE = "\\* reads the true state: an upper bound, not a fair entry."
 """The note under a bench table with a policy that reads the true state (marked ``*``)."""
 
 
-def format_markdown(rows: list[dict[str, Any]]) -> str:
-    """A markdown table of bench rows (:func:`orca_env.bench.bench`), one line per row;
-    entries that read the true state are marked with an asterisk and a note."""
-    lines = [
-        _header(
-            [
-                ("scene", "<"),
-                ("policy", "<"),
-                ("episodes", ">"),
-                ("collision rate [95 % CI]", "<"),
-                ("collision rate > 1 mm [95 % CI]", "<"),
-                ("dynamic collisions", ">"),
-                ("collisions / robot-episode", ">"),
-                ("robot / static / dynamic", "<"),
-                ("success", ">"),
-                ("mean completion (s)", ">"),
-                ("min separation (m)", ">"),
-                ("max depth (mm)", ">"),
-                ("stuck", ">"),
-            ]
-        )
-    ]
-    for r in rows:
-        low, high = r["collision_rate_ci95"]
-        low_1mm, high_1mm = r["collision_rate_1mm_ci95"]
-        k = r["collision_kinds"]
-        lines.append(
-            _row(
-                [
-                    r["scene"],
-                    r["policy"] + ("" if r["fair"] else " *"),
-                    r["episodes"],
-                    f"{r['collision_rate']:.3f} [{low:.3f}, {high:.3f}]",
-                    f"{r['collision_rate_1mm']:.3f} [{low_1mm:.3f}, {high_1mm:.3f}]",
-                    f"{r['dynamic_collision_rate']:.3f}",
-                    f"{r['collisions_per_robot_episode']:.3f}",
-                    " / ".join(str(k[kind]) for kind in CONTACT_KINDS),
-                    f"{r['success_rate']:.3f}",
-                    _or_dash(r["mean_completion_time"], ".2f"),
-                    _or_dash(r["min_separation"], ".3f"),
-                    f"{1000 * r['max_penetration']:.1f}",
-                    f"{r['stuck_rate']:.3f}",
-                ]
-            )
-        )
+def _interval(key: str) -> Callable[[dict[str, Any]], str]:
+    """A rate with its 95 % interval, ``0.123 [0.100, 0.150]``, of row field ``key``."""
+
+    def cell(r: dict[str, Any]) -> str:
+        low, high = r[f"{key}_ci95"]
+        return f"{r[key]:.3f} [{low:.3f}, {high:.3f}]"
+
+    return cell
+
+
+def _rate(key: str) -> Callable[[dict[str, Any]], str]:
+    return lambda r: f"{r[key]:.3f}"
+
+
+BenchColumn = tuple[str, str, Callable[[dict[str, Any]], Any]]
+"""A bench table's column: title, alignment (``<`` or ``>``), the cell of a row."""
+
+_POLICY: BenchColumn = ("policy", "<", lambda r: r["policy"] + ("" if r["fair"] else " *"))
+
+WIDE_COLUMNS: tuple[BenchColumn, ...] = (
+    ("scene", "<", lambda r: r["scene"]),
+    _POLICY,
+    ("episodes", ">", lambda r: r["episodes"]),
+    ("collision rate [95 % CI]", "<", _interval("collision_rate")),
+    ("collision rate > 1 mm [95 % CI]", "<", _interval("collision_rate_1mm")),
+    ("dynamic collisions", ">", _rate("dynamic_collision_rate")),
+    ("collisions / robot-episode", ">", _rate("collisions_per_robot_episode")),
+    ("robot / static / dynamic", "<",
+     lambda r: " / ".join(str(r["collision_kinds"][kind]) for kind in CONTACT_KINDS)),
+    ("success", ">", _rate("success_rate")),
+    ("mean completion (s)", ">", lambda r: _or_dash(r["mean_completion_time"], ".2f")),
+    ("min separation (m)", ">", lambda r: _or_dash(r["min_separation"], ".3f")),
+    ("max depth (mm)", ">", lambda r: f"{1000 * r['max_penetration']:.1f}"),
+    ("stuck", ">", _rate("stuck_rate")),
+)  # fmt: skip
+"""The whole bench table (:func:`format_markdown`)."""
+
+COMPACT_COLUMNS: tuple[BenchColumn, ...] = (
+    ("scene", "<", lambda r: r["scene"]),
+    _POLICY,
+    ("n", ">", lambda r: r["episodes"]),
+    ("> 1 mm [95 % CI]", "<", _interval("collision_rate_1mm")),
+    ("any contact", ">", _rate("collision_rate")),
+    ("success", ">", _rate("success_rate")),
+    ("time (s)", ">", lambda r: _or_dash(r["mean_completion_time"], ".2f")),
+    ("stuck", ">", _rate("stuck_rate")),
+)
+"""The terminal's bench table (:func:`format_compact`)."""
+
+
+def _bench_table(columns: Sequence[BenchColumn], rows: list[dict[str, Any]]) -> str:
+    """A markdown table of bench rows in ``columns``, one line per row; entries that read the
+    true state are marked with an asterisk and a note."""
+    lines = [_header([(title, align) for title, align, _ in columns])]
+    lines.extend(_row([cell(r) for _, _, cell in columns]) for r in rows)
     if any(not r["fair"] for r in rows):
         lines.append("\n" + UNFAIR_NOTE)
     return "\n".join(lines)
+
+
+def format_markdown(rows: list[dict[str, Any]]) -> str:
+    """A markdown table of bench rows (:func:`orca_env.bench.bench`), one line per row;
+    entries that read the true state are marked with an asterisk and a note."""
+    return _bench_table(WIDE_COLUMNS, rows)
 
 
 def episode_summary(scene: str, policy: str, seed: int, metrics: dict[str, Any]) -> str:
@@ -114,39 +130,7 @@ def format_compact(rows: list[dict[str, Any]]) -> str:
     """The terminal's table of bench rows: the leaderboard's measures in eight columns (about
     100 characters for the longest built-in policy specs); :func:`format_markdown` is the
     whole table (``--wide``, and every markdown file)."""
-    lines = [
-        _header(
-            [
-                ("scene", "<"),
-                ("policy", "<"),
-                ("n", ">"),
-                ("> 1 mm [95 % CI]", "<"),
-                ("any contact", ">"),
-                ("success", ">"),
-                ("time (s)", ">"),
-                ("stuck", ">"),
-            ]
-        )
-    ]
-    for r in rows:
-        low, high = r["collision_rate_1mm_ci95"]
-        lines.append(
-            _row(
-                [
-                    r["scene"],
-                    r["policy"] + ("" if r["fair"] else " *"),
-                    r["episodes"],
-                    f"{r['collision_rate_1mm']:.3f} [{low:.3f}, {high:.3f}]",
-                    f"{r['collision_rate']:.3f}",
-                    f"{r['success_rate']:.3f}",
-                    _or_dash(r["mean_completion_time"], ".2f"),
-                    f"{r['stuck_rate']:.3f}",
-                ]
-            )
-        )
-    if any(not r["fair"] for r in rows):
-        lines.append("\n" + UNFAIR_NOTE)
-    return "\n".join(lines)
+    return _bench_table(COMPACT_COLUMNS, rows)
 
 
 def format_sweep(rows: list[dict[str, Any]], parameter: str) -> str:

@@ -14,7 +14,7 @@ from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.policy import Policy as PolicyObject
 from orca_env.env.policy import context_of
 from orca_env.env.rendering import Renderer
-from orca_env.files import publish, temporary_beside
+from orca_env.files import atomic_path, publish, temporary_beside
 
 SUFFIXES = (".gif", ".mp4")
 """File suffixes :func:`save_animation` can write."""
@@ -132,17 +132,13 @@ class _AnimationFile:
         if not self._gif:
             raise ValueError("no frames to write")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        temporary = temporary_beside(self.path)
-        try:
-            first, *rest = self._gif
+        first, *rest = self._gif
+        self._gif = []
+        with atomic_path(self.path) as temporary:
             first.save(
                 temporary, format="GIF", save_all=True, append_images=rest,
                 duration=round(1000.0 / self.fps), loop=0,
             )  # fmt: skip
-            publish(temporary, self.path)
-        finally:
-            temporary.unlink(missing_ok=True)
-            self._gif = []
         return self.path
 
     def close(self) -> Path:

@@ -21,12 +21,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.files import atomic_path
 from orca_env.plotting import (
     DYNAMIC_COLOUR,
     OBSTACLE_EDGE,
     OBSTACLE_FACE,
     robot_colours,
+    save_figure,
     scene_figure,
 )
 
@@ -434,19 +434,17 @@ class Renderer:
 
     def _in_contact(self, robots: NDArray[np.float64], dyn: NDArray[np.float64]) -> NDArray:
         """(N,) bool: the robots that overlap a robot, a static or a dynamic obstacle now."""
-        from orca_env.core.geometry import polygon_signed_distance
-
         world, scene = self.env.world, self.env.scene
         radius = np.broadcast_to(np.asarray(world.radius, dtype=np.float64), robots.shape[:1])
-        gaps = np.linalg.norm(robots[:, None] - robots[None], axis=2)
-        np.fill_diagonal(gaps, np.inf)
-        touching = ((radius[:, None] + radius[None]) - gaps > 0).any(axis=1)
-        for polygon in scene.obstacles:
-            touching |= radius - polygon_signed_distance(robots, polygon) > 0
-        if dyn.shape[0]:
-            radii = np.asarray(world.dynamic.radii, dtype=np.float64).reshape(-1)
-            dist = np.linalg.norm(robots[:, None] - dyn[None], axis=2)
-            touching |= ((radius[:, None] + radii[None]) - dist > 0).any(axis=1)
+        touching = np.zeros(len(robots), dtype=bool)
+        now = dyn[None] if dyn.shape[0] else None
+        for kind, depth, a, b in overlaps(
+            robots[None], radius, scene.obstacles, now, world.dynamic.radii
+        ):
+            hit = depth[0] > CONTACT_DEPTH_FLOOR
+            touching[a[hit]] = True
+            if kind == "robot":
+                touching[b[hit]] = True
         return touching
 
     # -- human --------------------------------------------------------------------------------
@@ -521,47 +519,59 @@ def episode_contacts(
         dynamic_trajectory: (T, M, 2) dynamic obstacle positions, m, the same steps.
         dynamic_radii: (M,) m.
     """
+    traj = np.asarray(trajectory, dtype=np.float64)
+    dyn = None if dynamic_trajectory is None else np.asarray(dynamic_trajectory, dtype=np.float64)
+    steps = traj.shape[0] if dyn is None else min(traj.shape[0], dyn.shape[0])
+    traj, dyn = traj[:steps], None if dyn is None else dyn[:steps]
+    found: list[tuple[str, int, float, float, float]] = []
+    for kind, depth, a, b in overlaps(traj, radius, obstacles, dyn, dynamic_radii):
+        touching = depth > CONTACT_DEPTH_FLOOR
+        for k in np.flatnonzero(touching.any(axis=0)).tolist():
+            edges = np.diff(np.concatenate(([0], touching[:, k].astype(np.int8), [0])))
+            runs = zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)
+            for start, stop in runs:
+                t = int(start + np.argmax(depth[start:stop, k]))
+                robot = traj[t, a[k]]
+                if kind == "robot":
+                    robot = (robot + traj[t, b[k]]) / 2
+                elif kind == "dynamic" and dyn is not None:
+                    robot = (robot + dyn[t, b[k]]) / 2
+                found.append((kind, t, float(robot[0]), float(robot[1]), float(depth[t, k])))
+    return sorted(found, key=lambda e: (e[1], e[0]))
+
+
+def overlaps(
+    trajectory: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    obstacles: tuple[NDArray[np.float64], ...] = (),
+    dynamic_trajectory: NDArray[np.float64] | None = None,
+    dynamic_radii: Any = None,
+) -> list[tuple[str, NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]]:
+    """Every pair's overlap depth at every step, per contact kind: ``(kind, depth, a, b)``, depth
+    (T, K) m (positive: overlapping), column k robot ``a[k]`` against ``b[k]``: robot ``b[k]``
+    (``robot``), polygon ``b[k]`` (``static``) or dynamic obstacle ``b[k]`` (``dynamic``).
+    Arguments as for :func:`episode_contacts`, the dynamic trajectory with the same T steps."""
     from orca_env.core.geometry import polygon_signed_distance
 
     traj = np.asarray(trajectory, dtype=np.float64)
-    n = traj.shape[1]
+    steps, n = traj.shape[:2]
     radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,))
-    dyn = None if dynamic_trajectory is None else np.asarray(dynamic_trajectory, dtype=np.float64)
-    steps = traj.shape[0] if dyn is None else min(traj.shape[0], dyn.shape[0])
-    traj = traj[:steps]
-    # Every kind's overlap depth at every step at once: (T, pairs) arrays, then events only
-    # where a pair ever overlapped.
     first, second = np.triu_indices(n, 1)
     gaps = np.linalg.norm(traj[:, first] - traj[:, second], axis=2)
-    kinds: list[tuple[str, NDArray[np.float64], Any]] = [
-        ("robot", radii[first] + radii[second] - gaps,
-         lambda t, k: (traj[t, first[k]] + traj[t, second[k]]) / 2),
-    ]  # fmt: skip
-    for polygon in obstacles:
+    found = [("robot", radii[first] + radii[second] - gaps, first, second)]
+    robots = np.arange(n)
+    for o, polygon in enumerate(obstacles):
         distance = polygon_signed_distance(traj.reshape(-1, 2), polygon).reshape(steps, n)
-        kinds.append(("static", radii - distance, lambda t, k: traj[t, k]))
-    if dyn is not None and dynamic_radii is not None and dyn.shape[1]:
-        dyn = dyn[:steps]
+        found.append(("static", radii - distance, robots, np.full(n, o)))
+    if dynamic_trajectory is not None and dynamic_radii is not None:
+        dyn = np.asarray(dynamic_trajectory, dtype=np.float64)
         m = dyn.shape[1]
-        dyn_radii = np.asarray(dynamic_radii, dtype=np.float64).reshape(-1)
-        depth = (
-            radii[None, :, None] + dyn_radii[None, None]
-            - np.linalg.norm(traj[:, :, None] - dyn[:, None], axis=3)
-        ).reshape(steps, n * m)  # fmt: skip
-        kinds.append(("dynamic", depth, lambda t, k: (traj[t, k // m] + dyn[t, k % m]) / 2))
-    found: list[tuple[str, int, float, float, float]] = []
-    for kind, depth, point in kinds:
-        touching = depth > CONTACT_DEPTH_FLOOR
-        for k in np.flatnonzero(touching.any(axis=0)).tolist():
-            column = touching[:, k]
-            edges = np.diff(np.concatenate(([0], column.astype(np.int8), [0])))
-            for start, stop in zip(
-                np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True
-            ):
-                t = int(start + np.argmax(depth[start:stop, k]))
-                x, y = point(t, k)
-                found.append((kind, t, float(x), float(y), float(depth[t, k])))
-    return sorted(found, key=lambda e: (e[1], e[0]))
+        if m:
+            near = radii[None, :, None] + np.asarray(dynamic_radii, dtype=np.float64).reshape(-1)
+            depth = near - np.linalg.norm(traj[:, :, None] - dyn[:, None], axis=3)
+            a, b = np.divmod(np.arange(n * m), m)
+            found.append(("dynamic", depth.reshape(steps, n * m), a, b))
+    return found
 
 
 def closest_approaches(
@@ -589,11 +599,7 @@ def closest_approaches(
 def trajectory_figure(env: Any, path: str | Path, title: str | None = None) -> Path:
     """Write :func:`episode_figure` of ``env`` to ``path`` (the format follows the suffix: png,
     pdf, svg); returns the path written."""
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as temporary:
-        episode_figure(env, title).savefig(temporary, bbox_inches="tight")
-    return out
+    return save_figure(episode_figure(env, title), path, bbox_inches="tight")
 
 
 APPROACH_WITHIN = 0.5
