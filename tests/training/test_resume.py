@@ -40,7 +40,7 @@ def interrupted(tmp_path_factory: pytest.TempPathFactory) -> Path:
     )
     checkpoints = folder / "R" / "checkpoints"
     deadline = time.monotonic() + 300
-    while len(list(checkpoints.glob("*.json"))) < 2:
+    while len(list(checkpoints.glob("residual_*_steps.json"))) < 2:  # not the hidden temporaries
         assert time.monotonic() < deadline and proc.poll() is None
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
