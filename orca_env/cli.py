@@ -74,6 +74,13 @@ from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, ru
 from orca_env.scenes import list_scenes, load_scene
 from orca_env.scenes.loader import NeighborCountWarning
 from orca_env.scenes.options import SCENE_OPTION_TABLE, SCENE_OPTIONS, SceneOption
+from orca_env.submission import (
+    file_hashes,
+    read_submission,
+    submission_document,
+    submission_to_json,
+    verify,
+)
 
 
 class CliError(Exception):
@@ -417,8 +424,8 @@ def _add_wide_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--wide",
         action="store_true",
-        help="print the whole table (13 columns, as in the markdown files) instead of the "
-        "compact one (8 columns: > 1 mm rate, any contact, success, time, stuck)",
+        help="print the whole table (14 columns, as in the markdown files) instead of the "
+        "compact one (9 columns: > 1 mm rate, any contact, success, safe success, time, stuck)",
     )
 
 
@@ -529,7 +536,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
     episodes_out = _output_file(args.episodes_json, "--episodes-json")
-    journal = _journal(args, (json_out, episodes_out, markdown_out))
+    submission_out = _output_file(args.submission, "--submission")
+    if submission_out is not None:
+        try:
+            file_hashes(policies)  # every file the policies depend on is there
+        except ValueError as err:
+            raise CliError(f"--submission: {err}") from None
+    journal = _journal(args, (json_out, episodes_out, markdown_out, submission_out))
     result = _run_bench(args, scenes, policies, options, journal)
     rows = result.rows
     table = reporting.format_markdown(rows)
@@ -543,9 +556,40 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         command = _command_line(args)
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
         write_atomic(markdown_out, header + table + "\n")
+    if submission_out is not None:
+        submission = submission_document(
+            rows, result.cells, scenes=scenes, policies=policies, seed=args.seed,
+            episodes=args.episodes, options=options, command=_command_line(args),
+            version=__version__,
+        )  # fmt: skip
+        write_atomic(submission_out, submission_to_json(submission))
+        print(f"wrote {submission_out} (check it with: orca-env verify {submission_out})")
     if journal is not None:
         journal.remove()
     return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    failed = 0
+    for path in args.submissions:
+        document = _read_submission(path)
+        verdict = verify(document, workers=args.workers, progress=not args.no_progress)
+        if verdict.identical:
+            print(
+                f"{path}: verified, byte-identical ({verdict.cells} cells, "
+                f"{verdict.episodes} episodes)"
+            )
+        else:
+            failed += 1
+            print(f"{path}: differs: {verdict.difference}")
+    return 1 if failed else 0
+
+
+def _read_submission(path: str) -> dict[str, Any]:
+    try:
+        return read_submission(path)
+    except (ValueError, OSError) as err:
+        raise CliError(str(err)) from None
 
 
 def _run_bench(
@@ -871,6 +915,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="write every episode's record here (strict JSON, one record a line: the input "
         "of 'orca-env compare --records'); missing folders are made before the run",
     )
+    bench_cmd.add_argument(
+        "--submission",
+        default=None,
+        metavar="FILE",
+        help="write a leaderboard submission here: the rows, every episode's record, the "
+        "command, and the SHA-256 of the files the policies depend on (checked by 'orca-env "
+        "verify FILE', read by 'orca-env leaderboard' and 'compare --records')",
+    )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_wide_option(bench_cmd)
     _add_journal_options(
@@ -879,6 +931,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_backend_options(bench_cmd)
     add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
+
+    verify_cmd = sub.add_parser(
+        "verify",
+        help="rerun submissions (orca-env bench --submission) and check that they give the "
+        "same bytes",
+    )
+    verify_cmd.add_argument("submissions", nargs="+", metavar="SUBMISSION", help="submission files")
+    verify_cmd.add_argument(
+        "--workers", type=_POSITIVE, default=1, help="worker processes (>= 1; same result)"
+    )
+    verify_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    verify_cmd.set_defaults(func=_cmd_verify)
 
     compare_cmd = sub.add_parser(
         "compare",

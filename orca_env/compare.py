@@ -5,9 +5,9 @@ the policy does not change them), so the comparison uses the pairing: for each p
 a reference policy, on the episodes both ran,
 
 * the collision rates (overlaps deeper than 1 mm, any contact, any contact with a dynamic
-  obstacle) and success: the paired
-  difference (policy - reference) with Newcombe's hybrid score 95 % interval and the exact
-  McNemar p-value on the discordant episodes (only one of the two collided), with the Holm
+  obstacle), success and safe success (success without an overlap deeper than 1 mm): the
+  paired difference (policy - reference) with Newcombe's hybrid score 95 % interval and the
+  exact McNemar p-value on the discordant episodes (only one of the two collided), with the Holm
   adjustment over the policies compared to the same reference;
 * the episode's mean completion time, over the episodes *both* completed (every robot in
   time): the mean paired difference with a seeded BCa bootstrap 95 % interval and the
@@ -25,6 +25,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from orca_env.bench import run_bench
+from orca_env.env.metrics import safe_success
 from orca_env.stats import holm, paired_mean_difference, paired_proportions
 
 OUTCOMES: dict[str, Callable[[Mapping[str, Any]], bool]] = {
@@ -32,9 +33,11 @@ OUTCOMES: dict[str, Callable[[Mapping[str, Any]], bool]] = {
     "collision": lambda record: bool(record["collided"]),
     "dynamic_collision": lambda record: record["collisions"]["dynamic"] > 0,
     "success": lambda record: bool(record["success"]),
+    "safe_success": safe_success,
 }
 """The paired proportions of a comparison: its key -> the episode outcome it pairs (overlaps
-deeper than 1 mm, any contact, any contact with a dynamic obstacle, success)."""
+deeper than 1 mm, any contact, any contact with a dynamic obstacle, success, success without
+an overlap deeper than 1 mm)."""
 
 BOOTSTRAP_SEED = 0
 """Default seed of the completion-time bootstrap (the figures are the same for the same seed)."""
@@ -201,6 +204,7 @@ SUMMARY_RATES: dict[str, str] = {
     "collision_rate_1mm": "collision_1mm",
     "dynamic_collision_rate": "dynamic_collision",
     "success_rate": "success",
+    "safe_success_rate": "safe_success",
 }
 """A policy's rates in a comparison: its key -> the outcome of :data:`OUTCOMES` it counts."""
 
@@ -241,7 +245,7 @@ def format_comparison(result: Mapping[str, Any]) -> str:
     against the reference the paired differences in percentage points with their 95 %
     intervals, the discordant episodes (only the policy / only the reference) and the exact
     McNemar p-value (overlaps deeper than 1 mm, any contact, contact with a dynamic obstacle,
-    success), and the completion-time difference (s) over episodes both completed."""
+    success, safe success), and the completion-time difference (s) over episodes both completed."""
     ref = result["reference"]
     lines = [
         f"{result['scene']}: {result['episodes']} paired episodes (bench seed "
@@ -250,9 +254,10 @@ def format_comparison(result: Mapping[str, Any]) -> str:
         "exact McNemar p); completion: the episode's mean completion time, over episodes "
         "both completed, mean difference (s) [95 % bootstrap CI] (pairs, Wilcoxon p).",
         "",
-        "| policy | > 1 mm | any contact | dynamic | success | > 1 mm vs ref | any contact vs ref "
-        "| dynamic vs ref | success vs ref | completion vs ref (s) | Holm p (> 1 mm) |",
-        "|---|---:|---:|---:|---:|---|---|---|---|---|---:|",
+        "| policy | > 1 mm | any contact | dynamic | success | safe success | > 1 mm vs ref "
+        "| any contact vs ref | dynamic vs ref | success vs ref | safe success vs ref "
+        "| completion vs ref (s) | Holm p (> 1 mm) |",
+        "|---|---:|---:|---:|---:|---:|---|---|---|---|---|---|---:|",
     ]
     against = {c["policy"]: c for c in result["comparisons"]}
     for s in result["policies"]:
@@ -263,10 +268,11 @@ def format_comparison(result: Mapping[str, Any]) -> str:
             f"{s['collision_rate']:.3f}",
             f"{s['dynamic_collision_rate']:.3f}",
             f"{s['success_rate']:.3f}",
+            f"{s['safe_success_rate']:.3f}",
         ]
         c = against.get(s["policy"])
         if c is None:
-            cells += ["(reference)", "", "", "", "", ""]
+            cells += ["(reference)", "", "", "", "", "", ""]
         else:
             t = c["completion_time"]
             if t["difference"] is None:
@@ -281,6 +287,7 @@ def format_comparison(result: Mapping[str, Any]) -> str:
                 _proportion(c["collision"]),
                 _proportion(c["dynamic_collision"]),
                 _proportion(c["success"]),
+                _proportion(c["safe_success"]),
                 time,
                 format_p(c["collision_1mm"]["mcnemar_p_holm"]),
             ]

@@ -24,12 +24,18 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from orca_env.env.metrics import safe_success
 from orca_env.world.collisions import CONTACT_KINDS
 
 RECORDS_FORMAT = "orca-env episodes"
 """The ``format`` field of a records file."""
-RECORDS_VERSION = 1
-"""The ``version`` field of a records file this code writes and reads."""
+SUBMISSION_FORMAT = "orca-env submission"
+"""The ``format`` field of a submission (:mod:`orca_env.submission`), which holds records too."""
+RECORDS_VERSION = 2
+"""The ``version`` field of a records file this code writes; it reads 1 too (records without
+``safe_success``, which :func:`read_records` derives from ``success`` and ``collided_1mm``)."""
+READABLE_VERSIONS = (1, RECORDS_VERSION)
+"""The ``version`` fields of records files this code reads."""
 
 RECORD_FIELDS: dict[str, str] = {
     "episode": "the episode's index k in the bench (0 .. episodes - 1)",
@@ -40,6 +46,7 @@ RECORD_FIELDS: dict[str, str] = {
     "collisions_1mm": "events of overlaps deeper than 1 mm, by kind",
     "max_penetration": "m, the episode's deepest overlap of any kind (0.0 if none)",
     "success": "every robot completed its task in time (contacts or not)",
+    "safe_success": "success without an overlap deeper than 1 mm",
     "completion_time": "s, the mean completion time of the robots that completed; null if none",
     "makespan": "s, when the last robot completed; null unless every robot completed",
     "stuck": "robots that did not complete their task",
@@ -62,6 +69,7 @@ def episode_record(index: int, metrics: Mapping[str, Any]) -> dict[str, Any]:
         "collisions_1mm": {k: int(metrics["collisions_1mm"][k]) for k in CONTACT_KINDS},
         "max_penetration": max(0.0, *(float(v) for v in metrics["max_penetration"].values())),
         "success": bool(metrics["success"]),
+        "safe_success": safe_success(metrics),
         "completion_time": math.fsum(times) / len(times) if times else None,
         "makespan": max(times) if metrics["success"] and times else None,
         "stuck": int(metrics["stuck"]),
@@ -96,18 +104,18 @@ def records_to_json(document: Mapping[str, Any]) -> str:
     head = {k: v for k, v in document.items() if k != "cells"}
     lines = ["{"]
     for key, value in head.items():
-        lines.append(f"  {json.dumps(key)}: {_dumps(value)},")
+        lines.append(f"  {json.dumps(key)}: {dumps(value)},")
     lines.append('  "cells": [')
     cells = document["cells"]
     for c, cell in enumerate(cells):
         lines.append("    {")
         for key, value in cell.items():
             if key != "episodes":
-                lines.append(f"      {json.dumps(key)}: {_dumps(value)},")
+                lines.append(f"      {json.dumps(key)}: {dumps(value)},")
         lines.append('      "episodes": [')
         records = cell["episodes"]
         for r, record in enumerate(records):
-            lines.append("        " + _dumps(record) + ("," if r + 1 < len(records) else ""))
+            lines.append("        " + dumps(record) + ("," if r + 1 < len(records) else ""))
         lines.append("      ]")
         lines.append("    }" + ("," if c + 1 < len(cells) else ""))
     lines.append("  ]")
@@ -115,12 +123,15 @@ def records_to_json(document: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _dumps(value: Any) -> str:
+def dumps(value: Any) -> str:
+    """One value as strict compact JSON, as the files of this module write it."""
     return json.dumps(value, allow_nan=False, separators=(", ", ": "))
 
 
 def read_records(path: str | Path) -> dict[str, Any]:
     """The records document in ``path``, checked.
+
+    A submission (:mod:`orca_env.submission`) is read as the records it holds.
 
     Raises:
         ValueError: not JSON, not a records file (``format``), another ``version``, a cell or
@@ -133,16 +144,20 @@ def read_records(path: str | Path) -> dict[str, Any]:
         document = json.loads(text)
     except json.JSONDecodeError as err:
         raise ValueError(f"{path}: not JSON ({err})") from None
-    if not isinstance(document, dict) or document.get("format") != RECORDS_FORMAT:
+    formats = (RECORDS_FORMAT, SUBMISSION_FORMAT)
+    if not isinstance(document, dict) or document.get("format") not in formats:
         raise ValueError(
-            f"{path}: not a records file of orca-env bench --episodes-json "
-            f"(field 'format' must be {RECORDS_FORMAT!r})"
+            f"{path}: not a records file of orca-env bench --episodes-json or --submission "
+            f"(field 'format' must be {RECORDS_FORMAT!r} or {SUBMISSION_FORMAT!r})"
         )
-    if document.get("version") != RECORDS_VERSION:
+    version_field = "version" if document["format"] == RECORDS_FORMAT else "records_version"
+    version = document.get(version_field)
+    if version not in READABLE_VERSIONS:
         raise ValueError(
-            f"{path}: field 'version' is {document.get('version')!r}; this orca-env reads "
-            f"version {RECORDS_VERSION}"
+            f"{path}: field {version_field!r} is {version!r}; this orca-env reads records of "
+            f"versions {', '.join(map(str, READABLE_VERSIONS))}"
         )
+    derived = ("safe_success",) if version == 1 else ()
     for key in ("seed", "episodes", "options", "cells"):
         if key not in document:
             raise ValueError(f"{path}: field {key!r} missing")
@@ -152,9 +167,11 @@ def read_records(path: str | Path) -> dict[str, Any]:
             if key not in cell:
                 raise ValueError(f"{path}: cells[{c}]: field {key!r} missing")
         for r, record in enumerate(cell["episodes"]):
-            missing = [k for k in RECORD_FIELDS if k not in record]
+            missing = [k for k in RECORD_FIELDS if k not in record and k not in derived]
             if missing:
                 raise ValueError(f"{path}: cells[{c}].episodes[{r}]: field {missing[0]!r} missing")
+            if derived:
+                record["safe_success"] = safe_success(record)
         seeds = [int(record["seed"]) for record in cell["episodes"]]
         first = seeds_of_scene.setdefault(cell["scene"], seeds)
         if seeds != first:

@@ -67,6 +67,7 @@ WIDE_COLUMNS: tuple[BenchColumn, ...] = (
     ("robot / static / dynamic", "<",
      lambda r: " / ".join(str(r["collision_kinds"][kind]) for kind in CONTACT_KINDS)),
     ("success", ">", _rate("success_rate")),
+    ("safe success [95 % CI]", "<", _interval("safe_success_rate")),
     ("mean completion (s)", ">", lambda r: _or_dash(r["mean_completion_time"], ".2f")),
     ("min separation (m)", ">", lambda r: _or_dash(r["min_separation"], ".3f")),
     ("max depth (mm)", ">", lambda r: f"{1000 * r['max_penetration']:.1f}"),
@@ -79,8 +80,9 @@ COMPACT_COLUMNS: tuple[BenchColumn, ...] = (
     _POLICY,
     ("n", ">", lambda r: r["episodes"]),
     ("> 1 mm [95 % CI]", "<", _interval("collision_rate_1mm")),
-    ("any contact", ">", _rate("collision_rate")),
+    ("contact", ">", _rate("collision_rate")),
     ("success", ">", _rate("success_rate")),
+    ("safe", ">", _rate("safe_success_rate")),
     ("time (s)", ">", lambda r: _or_dash(r["mean_completion_time"], ".2f")),
     ("stuck", ">", _rate("stuck_rate")),
 )
@@ -103,6 +105,12 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
     return _bench_table(WIDE_COLUMNS, rows)
 
 
+def _success_word(metrics: dict[str, Any]) -> str:
+    if not metrics["success"]:
+        return "no"
+    return "yes" if metrics["safe_success"] else "yes, not safe (an overlap deeper than 1 mm)"
+
+
 def episode_summary(scene: str, policy: str, seed: int, metrics: dict[str, Any]) -> str:
     """What ``orca-env run`` prints of one episode's metrics (its ``--json`` has them all)."""
     done = [t for t in metrics["completion_time"] if t is not None]
@@ -113,7 +121,7 @@ def episode_summary(scene: str, policy: str, seed: int, metrics: dict[str, Any])
     return "\n".join(
         [
             f"{scene}, {policy}, seed {seed}: {metrics['time']:.2f} s",
-            f"success: {'yes' if metrics['success'] else 'no'} ({len(done)} of "
+            f"success: {_success_word(metrics)} ({len(done)} of "
             f"{len(metrics['completion_time'])} robots done in time{mean}; "
             f"{metrics['stuck']} stuck)",
             "contacts: "
@@ -127,8 +135,8 @@ def episode_summary(scene: str, policy: str, seed: int, metrics: dict[str, Any])
 
 
 def format_compact(rows: list[dict[str, Any]]) -> str:
-    """The terminal's table of bench rows: the leaderboard's measures in eight columns (about
-    100 characters for the longest built-in policy specs); :func:`format_markdown` is the
+    """The terminal's table of bench rows: the leaderboard's measures in nine columns (at
+    most 120 characters for the longest built-in policy specs); :func:`format_markdown` is the
     whole table (``--wide``, and every markdown file)."""
     return _bench_table(COMPACT_COLUMNS, rows)
 
@@ -145,6 +153,7 @@ def format_sweep(rows: list[dict[str, Any]], parameter: str) -> str:
                 ("> 1 mm [95 % CI]", "<"),
                 ("dynamic collision rate", ">"),
                 ("success", ">"),
+                ("safe success", ">"),
             ]
         )
     ]
@@ -161,6 +170,7 @@ def format_sweep(rows: list[dict[str, Any]], parameter: str) -> str:
                     f"{r['collision_rate_1mm']:.3f} [{deep_low:.3f}, {deep_high:.3f}]",
                     f"{r['dynamic_collision_rate']:.3f}",
                     f"{r['success_rate']:.3f}",
+                    _or_dash(r.get("safe_success_rate"), ".3f"),
                 ]
             )
         )

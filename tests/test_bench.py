@@ -590,7 +590,7 @@ def test_bench_prints_a_compact_table_and_the_whole_one_with_wide(
     args = ["bench", "--scenes", "scene3_erratic", "--policies", "orca_cvkf:accel_std_dynamic=8"]
     assert main([*args, "--episodes", "1", "--max-cycles", "5", "--no-progress"]) == 0
     compact = capsys.readouterr().out
-    assert max(len(line) for line in compact.splitlines()) <= 110
-    assert "| > 1 mm [95 % CI] | any contact | success | time (s) | stuck |" in compact
+    assert max(len(line) for line in compact.splitlines()) <= 120  # a 120-column terminal
+    assert "| > 1 mm [95 % CI] | contact | success | safe | time (s) | stuck |" in compact
     assert main([*args, "--episodes", "1", "--max-cycles", "5", "--no-progress", "--wide"]) == 0
     assert "| robot / static / dynamic |" in capsys.readouterr().out

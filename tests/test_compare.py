@@ -36,6 +36,7 @@ def _record(k: int, collided_1mm: bool, collided: bool, success: bool, time: flo
         "collisions_1mm": {"robot": int(collided_1mm), "static": 0, "dynamic": 0},
         "max_penetration": 0.002 if collided_1mm else 0.0,
         "success": success,
+        "safe_success": bool(success and not collided_1mm),
         "completion_time": time,
         "makespan": time,
         "stuck": 0 if success else 1,

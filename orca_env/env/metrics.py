@@ -102,7 +102,13 @@ METRIC_TABLE: tuple[Metric, ...] = (
     _episode("collided_1mm", "bool", f"any event of an overlap {_DEEP}"),
     _episode("max_penetration", "m by kind", "the deepest overlap of the episode, 0.0 if none"),
     _episode("completion_time", "s per robot", "when the robot completed its task; null if not"),
-    _episode("success", "bool", "every robot completed its task"),
+    _episode("success", "bool", "every robot completed its task in time, contacts or not"),
+    _episode(
+        "safe_success",
+        "bool",
+        f"success in an episode without an overlap {_DEEP} (the field's success: reached in "
+        "time without a collision)",
+    ),
     _episode("stuck", "count", "robots that did not complete their task"),
     _episode("time", "s", "simulated time of the episode"),
     _episode("path_length", "m per robot", "distance travelled until the task was done"),
@@ -166,8 +172,19 @@ METRIC_TABLE: tuple[Metric, ...] = (
     ),
     _row("dynamic_collision_rate_1mm_ci95", "[low, high]", "Wilson 95 % interval", "-"),
     _row(
-        "success_rate", "fraction", "episodes in which every robot completed", "share of episodes"
+        "success_rate",
+        "fraction",
+        "episodes in which every robot completed in time, contacts or not",
+        "share of episodes",
     ),
+    _row("success_rate_ci95", "[low, high]", "Wilson 95 % interval", "-"),
+    _row(
+        "safe_success_rate",
+        "fraction",
+        f"episodes in which every robot completed in time and no overlap went {_DEEP}",
+        "share of episodes",
+    ),
+    _row("safe_success_rate_ci95", "[low, high]", "Wilson 95 % interval", "-"),
     _row(
         "mean_completion_time",
         "s",
@@ -312,6 +329,7 @@ class EpisodeAccumulator:
             },
             "completion_time": done_time,
             "success": bool(task_state.done.all()),
+            "safe_success": bool(task_state.done.all()) and sum(collisions_1mm.values()) == 0,
             "stuck": int((~task_state.done).sum()),
             "time": float(time),
             "path_length": self.path_length.tolist(),
@@ -383,6 +401,14 @@ def optimal_path_lengths(
     return 2 * inward + 2 * np.pi * task.orbit_ring * task.orbit_turns
 
 
+def safe_success(episode: dict[str, Any]) -> bool:
+    """An episode's ``safe_success`` from its metrics or record: ``success`` without an
+    overlap deeper than 1 mm (derived where the episode predates the key)."""
+    if "safe_success" in episode:
+        return bool(episode["safe_success"])
+    return bool(episode["success"]) and not episode["collided_1mm"]
+
+
 def row_values(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     """The values of a bench row from its episodes' metrics (keys: :data:`ROW_VALUES` after
     ``scene``, ``policy``, ``fair``; meanings: :data:`METRIC_TABLE`). Every value is finite or
@@ -399,6 +425,8 @@ def row_values(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     robots = sum(e["robots"] for e in episodes)
     collided = sum(e["collided"] for e in episodes)
     collided_1mm = sum(e["collided_1mm"] for e in episodes)
+    succeeded = sum(e["success"] for e in episodes)
+    safe = sum(safe_success(e) for e in episodes)
     dynamic_hit = sum(e["collisions"]["dynamic"] > 0 for e in episodes)
     dynamic_hit_1mm = sum(e["collisions_1mm"]["dynamic"] > 0 for e in episodes)
     kinds: dict[str, Any] = {
@@ -436,7 +464,10 @@ def row_values(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         "dynamic_collision_rate_ci95": wilson_interval(dynamic_hit, n_episodes),
         "dynamic_collision_rate_1mm": dynamic_hit_1mm / n_episodes,
         "dynamic_collision_rate_1mm_ci95": wilson_interval(dynamic_hit_1mm, n_episodes),
-        "success_rate": sum(e["success"] for e in episodes) / n_episodes,
+        "success_rate": succeeded / n_episodes,
+        "success_rate_ci95": wilson_interval(succeeded, n_episodes),
+        "safe_success_rate": safe / n_episodes,
+        "safe_success_rate_ci95": wilson_interval(safe, n_episodes),
         "mean_completion_time": float(np.mean(times)) if times else None,
         "extra_time": float(np.mean(extra)) if extra else None,
         "path_length_ratio": float(np.mean(ratio)) if ratio else None,
