@@ -54,6 +54,7 @@ from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.files import atomic_path, check_writable, write_atomic
 from orca_env.journal import Interrupted, Journal, JournalError
+from orca_env.leaderboard import board_html, board_json, board_markdown, build_board
 from orca_env.perf import (
     VMAS_INSTALL,
     env_steps_per_second,
@@ -585,6 +586,41 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _cmd_leaderboard(args: argparse.Namespace) -> int:
+    outputs = {
+        "--markdown": _output_file(args.markdown, "--markdown"),
+        "--html": _output_file(args.html, "--html", (".html", ".htm")),
+        "--json": _output_file(args.json, "--json"),
+    }
+    for picture in args.pictures:
+        if not Path(picture).is_file():
+            raise CliError(f"--pictures: {picture} is not a file")
+    try:
+        board = build_board(args.submissions, reference=args.reference)
+    except (ValueError, OSError) as err:
+        raise CliError(str(err)) from None
+    if args.verify:
+        for path, document in board.sources:
+            verdict = verify(document, workers=args.workers, progress=not args.no_progress)
+            if not verdict.identical:
+                raise CliError(f"{path}: differs: {verdict.difference}")
+            print(f"{path}: verified ({verdict.cells} cells, {verdict.episodes} episodes)")
+    command = _command_line(args)
+    markdown = board_markdown(board, command, args.verify)
+    print(reporting.format_compact(board.rows))
+    if outputs["--markdown"] is not None:
+        write_atomic(outputs["--markdown"], markdown)
+        print(f"wrote {outputs['--markdown']}")
+    if outputs["--html"] is not None:
+        page = board_html(board, command, args.verify, args.pictures, fronts=not args.no_fronts)
+        write_atomic(outputs["--html"], page)
+        print(f"wrote {outputs['--html']}")
+    if outputs["--json"] is not None:
+        write_atomic(outputs["--json"], board_json(board))
+        print(f"wrote {outputs['--json']}")
+    return 0
+
+
 def _read_submission(path: str) -> dict[str, Any]:
     try:
         return read_submission(path)
@@ -943,6 +979,35 @@ def build_parser() -> argparse.ArgumentParser:
     )
     verify_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     verify_cmd.set_defaults(func=_cmd_verify)
+
+    board = sub.add_parser(
+        "leaderboard",
+        help="the leaderboard's tables (markdown, one HTML page, JSON) from submissions",
+    )
+    board.add_argument("submissions", nargs="+", metavar="SUBMISSION", help="submission files")
+    board.add_argument(
+        "--verify",
+        action="store_true",
+        help="rerun every submission first and refuse any that does not give the same bytes",
+    )
+    board.add_argument(
+        "--reference",
+        default=None,
+        help="the policy the paired comparisons are against (default: orca_cvkf where a "
+        "scene has it, else the scene's first policy)",
+    )
+    board.add_argument("--markdown", default=None, help="write the board as markdown here")
+    board.add_argument("--html", default=None, help="write the board as one static HTML page here")
+    board.add_argument("--json", default=None, help="write the rows and comparisons here")
+    board.add_argument(
+        "--pictures", nargs="+", default=[], metavar="PNG", help="PNG files the page shows"
+    )
+    board.add_argument("--no-fronts", action="store_true", help="no trade-off figures on the page")
+    board.add_argument(
+        "--workers", type=_POSITIVE, default=1, help="worker processes of --verify (>= 1)"
+    )
+    board.add_argument("--no-progress", action="store_true", help="no progress bar")
+    board.set_defaults(func=_cmd_leaderboard)
 
     compare_cmd = sub.add_parser(
         "compare",
