@@ -137,5 +137,5 @@ def test_the_html_page_sorts_and_shows_its_figures_in_a_headless_browser(
 
 def test_the_html_page_refuses_a_picture_that_is_not_png(folder: Path, tmp_path: Path) -> None:
     (tmp_path / "x.png").write_text("not an image")
-    with pytest.raises(ValueError, match="x.png is not a PNG file"):
+    with pytest.raises(ValueError, match=r"x\.png is not a PNG file"):
         board_html(build_board([folder / "a.json"]), "c", False, [tmp_path / "x.png"])

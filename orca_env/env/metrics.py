@@ -20,6 +20,7 @@ episode: ``robots`` (N) and ``max_speed`` (m/s).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -401,7 +402,7 @@ def optimal_path_lengths(
     return 2 * inward + 2 * np.pi * task.orbit_ring * task.orbit_turns
 
 
-def safe_success(episode: dict[str, Any]) -> bool:
+def safe_success(episode: Mapping[str, Any]) -> bool:
     """An episode's ``safe_success`` from its metrics or record: ``success`` without an
     overlap deeper than 1 mm (derived where the episode predates the key)."""
     if "safe_success" in episode:
