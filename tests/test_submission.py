@@ -19,13 +19,13 @@ from orca_env.submission import (
     verify,
 )
 
-POLICY = '''
+POLICY = """
 import numpy as np
 
 
 def cautious(measurement, share=0.8):
     return share * np.asarray(measurement.pref_velocity)
-'''
+"""
 
 BENCH = [
     "bench", "--scenes", "scene1", "--policies", "mine.py:cautious", "orca", "--episodes", "2",
