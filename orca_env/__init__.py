@@ -27,7 +27,7 @@ from orca_env.env import (
 from orca_env.env import registration as _registration
 from orca_env.scenes import list_scenes, load_scene
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 _registration.register_all()
 _registration.install_versioned_modules()

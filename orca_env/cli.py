@@ -54,7 +54,7 @@ from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.files import atomic_path, check_writable, write_atomic
 from orca_env.journal import Interrupted, Journal, JournalError
-from orca_env.leaderboard import board_html, board_json, board_markdown, build_board
+from orca_env.leaderboard import Board, board_html, board_json, board_markdown, build_board
 from orca_env.perf import (
     VMAS_INSTALL,
     env_steps_per_second,
@@ -599,26 +599,41 @@ def _cmd_leaderboard(args: argparse.Namespace) -> int:
         board = build_board(args.submissions, reference=args.reference)
     except (ValueError, OSError) as err:
         raise CliError(str(err)) from None
-    if args.verify:
-        for path, document in board.sources:
-            verdict = verify(document, workers=args.workers, progress=not args.no_progress)
-            if not verdict.identical:
-                raise CliError(f"{path}: differs: {verdict.difference}")
-            print(f"{path}: verified ({verdict.cells} cells, {verdict.episodes} episodes)")
+    verified = _verify_board(board, args)
     command = _command_line(args)
-    markdown = board_markdown(board, command, args.verify)
+    markdown = board_markdown(board, command, verified)
     print(reporting.format_compact(board.rows))
     if outputs["--markdown"] is not None:
         write_atomic(outputs["--markdown"], markdown)
         print(f"wrote {outputs['--markdown']}")
     if outputs["--html"] is not None:
-        page = board_html(board, command, args.verify, args.pictures, fronts=not args.no_fronts)
+        page = board_html(board, command, verified, args.pictures, fronts=not args.no_fronts)
         write_atomic(outputs["--html"], page)
         print(f"wrote {outputs['--html']}")
     if outputs["--json"] is not None:
         write_atomic(outputs["--json"], board_json(board))
         print(f"wrote {outputs['--json']}")
     return 0
+
+
+def _verify_board(board: Board, args: argparse.Namespace) -> set[str]:
+    """Rerun the submissions ``--verify`` names (all of them when it names none); the paths
+    verified. CliError on one that is not among the submissions or that differs."""
+    if args.verify is None:
+        return set()
+    paths = [path for path, _ in board.sources]
+    chosen = list(args.verify) or paths
+    for name in chosen:
+        if name not in paths:
+            raise CliError(f"--verify: {name} is not among the submissions {paths}")
+    for path, document in board.sources:
+        if path not in chosen:
+            continue
+        verdict = verify(document, workers=args.workers, progress=not args.no_progress)
+        if not verdict.identical:
+            raise CliError(f"{path}: differs: {verdict.difference}")
+        print(f"{path}: verified ({verdict.cells} cells, {verdict.episodes} episodes)")
+    return set(chosen)
 
 
 def _read_submission(path: str) -> dict[str, Any]:
@@ -987,8 +1002,11 @@ def build_parser() -> argparse.ArgumentParser:
     board.add_argument("submissions", nargs="+", metavar="SUBMISSION", help="submission files")
     board.add_argument(
         "--verify",
-        action="store_true",
-        help="rerun every submission first and refuse any that does not give the same bytes",
+        nargs="*",
+        default=None,
+        metavar="SUBMISSION",
+        help="rerun these submissions first (all of them when none is named) and refuse any "
+        "that does not give the same bytes",
     )
     board.add_argument(
         "--reference",

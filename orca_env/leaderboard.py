@@ -18,7 +18,7 @@ import base64
 import html
 import json
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -98,10 +98,16 @@ def build_board(paths: Sequence[str | Path], reference: str | None = None) -> Bo
     return Board(sources, rows, comparisons)
 
 
-def _provenance(board: Board) -> list[str]:
-    """One markdown bullet per submission: its file, orca-env version, command, and files."""
+def _provenance(board: Board, verified: Collection[str]) -> list[str]:
+    """One markdown bullet per submission: its file, orca-env version, command, files, and
+    whether this build reran it (its path in ``verified``)."""
     lines = []
     for path, document in board.sources:
+        check = (
+            "verified by a byte-identical rerun"
+            if path in verified
+            else "not rerun by this build (orca-env verify checks it)"
+        )
         files = [
             f"`{name}` (SHA-256 {digest[:12]}...)"
             for spec_files in document["files"].values()
@@ -110,24 +116,21 @@ def _provenance(board: Board) -> list[str]:
         lines.append(
             f"- `{path}`: made by `{document['command']}` (orca-env {document['orca_env']})"
             + (f"; policy files {', '.join(files)}" if files else "")
+            + f"; {check}"
         )
     return lines
 
 
-def board_markdown(board: Board, command: str, verified: bool) -> str:
-    """The board as markdown: where it comes from (the command, each submission, whether it
-    was verified by a rerun), the bench table of every row, and the paired comparisons."""
+def board_markdown(board: Board, command: str, verified: Collection[str] = ()) -> str:
+    """The board as markdown: where it comes from (the command, each submission, whether this
+    build reran it: its path in ``verified``), the bench table of every row, and the paired
+    comparisons."""
     first = board.sources[0][1]
     lines = [
         f"Built by `{command}` from {len(board.sources)} submission(s), bench seed "
-        f"{first['seed']}, {first['episodes']} episodes a cell"
-        + (
-            ", each verified by a byte-identical rerun."
-            if verified
-            else " (not rerun by this build: `orca-env verify` checks a submission)."
-        ),
+        f"{first['seed']}, {first['episodes']} episodes a cell:",
         "",
-        *_provenance(board),
+        *_provenance(board, verified),
         "",
         format_markdown(board.rows),
     ]
@@ -336,7 +339,7 @@ window.addEventListener("load", () => {
 def board_html(
     board: Board,
     command: str,
-    verified: bool,
+    verified: Collection[str] = (),
     pictures: Sequence[str | Path] = (),
     fronts: bool = True,
 ) -> str:
@@ -351,7 +354,8 @@ def board_html(
     scenes = list(dict.fromkeys(str(r["scene"]) for r in board.rows))
     markdown = board_markdown(board, command, verified)
     provenance = "".join(
-        f"<li>{html.escape(line[2:].replace('`', ''))}</li>" for line in _provenance(board)
+        f"<li>{html.escape(line[2:].replace('`', ''))}</li>"
+        for line in _provenance(board, verified)
     )
     options = "".join(f'<option value="{html.escape(s)}">{html.escape(s)}</option>' for s in scenes)
     parts = [

@@ -50,10 +50,12 @@ def test_the_board_groups_rows_by_scene_and_pairs_against_the_reference(folder: 
         ("scene3", "orca_cvkf"),
     ]
     assert [c["policy"] for c in board.comparisons[1]["comparisons"]] == ["orca", "greedy"]
-    text = board_markdown(board, "orca-env leaderboard ...", verified=False)
+    text = board_markdown(board, "orca-env leaderboard ...", verified={str(folder / "b.json")})
     assert format_markdown(board.rows) in text
     assert all(format_comparison(c) in text for c in board.comparisons)
-    assert "not rerun by this build" in text and "a.json" in text
+    assert f"`{folder / 'a.json'}`: made by `orca-env bench --scenes scene1 scene3" in text
+    assert text.count("not rerun by this build") == 1
+    assert text.count("verified by a byte-identical rerun") == 1
     chosen = build_board([folder / "a.json", folder / "b.json"], reference="greedy")
     assert [c["reference"] for c in chosen.comparisons] == ["orca_cvkf", "greedy"]
 
@@ -74,9 +76,13 @@ def test_leaderboard_command_verifies_and_writes_three_files(
         "--markdown", str(tmp_path / "board.md"), "--html", str(tmp_path / "board.html"),
         "--json", str(tmp_path / "board.json"), "--no-progress", "--no-fronts",
     ]  # fmt: skip
-    assert main(["leaderboard", str(folder / "a.json"), "--verify", *out]) == 0
-    assert f"{folder / 'a.json'}: verified (4 cells, 12 episodes)" in capsys.readouterr().out
-    assert "each verified by a byte-identical rerun" in (tmp_path / "board.md").read_text()
+    a, b = str(folder / "a.json"), str(folder / "b.json")
+    assert main(["leaderboard", a, b, "--verify", b, *out]) == 0
+    printed = capsys.readouterr().out
+    assert f"{b}: verified (1 cells, 3 episodes)" in printed and f"{a}: verified" not in printed
+    assert main(["leaderboard", a, "--verify", *out]) == 0
+    assert f"{a}: verified (4 cells, 12 episodes)" in capsys.readouterr().out
+    assert "verified by a byte-identical rerun" in (tmp_path / "board.md").read_text()
     assert len(json.loads((tmp_path / "board.json").read_text())["rows"]) == 4
     tampered = json.loads((folder / "a.json").read_text())
     tampered["cells"][0]["episodes"][2]["stuck"] += 1
@@ -85,6 +91,9 @@ def test_leaderboard_command_verifies_and_writes_three_files(
         main(["leaderboard", str(tmp_path / "t.json"), "--verify", *out])
     error = capsys.readouterr().err
     assert "t.json: differs: scene1 x orca, episode 2: field 'stuck'" in error
+    with pytest.raises(SystemExit):
+        main(["leaderboard", a, "--verify", b, *out])
+    assert "--verify: " in capsys.readouterr().err
 
 
 def _browser() -> str:
@@ -116,7 +125,7 @@ def test_the_html_page_sorts_and_shows_its_figures_in_a_headless_browser(
     board = build_board([folder / "a.json", folder / "b.json"])
     picture = ROOT / "docs" / "scenes" / "scene1.png"
     page = tmp_path / "board.html"
-    page.write_text(board_html(board, "orca-env leaderboard ...", False, [picture]))
+    page.write_text(board_html(board, "orca-env leaderboard ...", (), [picture]))
     report = _open_in_browser(page)
     assert report["errors"] == []
     assert report["tables"] == 1 + len(board.comparisons)
@@ -138,4 +147,4 @@ def test_the_html_page_sorts_and_shows_its_figures_in_a_headless_browser(
 def test_the_html_page_refuses_a_picture_that_is_not_png(folder: Path, tmp_path: Path) -> None:
     (tmp_path / "x.png").write_text("not an image")
     with pytest.raises(ValueError, match=r"x\.png is not a PNG file"):
-        board_html(build_board([folder / "a.json"]), "c", False, [tmp_path / "x.png"])
+        board_html(build_board([folder / "a.json"]), "c", (), [tmp_path / "x.png"])
