@@ -18,10 +18,17 @@ import pytest
 
 from orca_env.bench import TEST_SEED, bench, format_markdown
 from orca_env.compare import compare_records, format_comparison
+from orca_env.leaderboard import board_markdown, build_board
 from orca_env.records import merge_records, read_records
+from orca_env.submission import read_submission
 
 ROOT = Path(__file__).resolve().parent.parent
 ROWS = ROOT / "docs" / "leaderboard" / "main.json"
+RECORDS = ROWS.with_name("main_episodes.json")
+SUBMISSION = ROWS.with_name("main_submission.json")
+"""The project's submission of every built-in policy on every scene but blocks."""
+BOARD = ROWS.with_name("board.md")
+"""The main table of LEADERBOARD.md: ``orca-env leaderboard`` of :data:`SUBMISSION`."""
 BLOCKS = ROOT / "docs" / "leaderboard" / "blocks.json"
 LEARNED = ROOT / "docs" / "leaderboard" / "generalist_learned.json"
 SECTIONS = {
@@ -54,13 +61,31 @@ COMPARISONS = sorted((ROOT / "docs" / "leaderboard").glob("*_compare*.json"))
 """The paired comparisons LEADERBOARD.md shows, each made by ``orca-env compare --records``."""
 
 
-def test_leaderboard_shows_the_committed_rows() -> None:
+def test_leaderboard_shows_the_committed_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The main table is the board of the project's own submission, built by ``orca-env
+    leaderboard`` as anyone's would be: its rows are the submission's and ``main.json``, and
+    the board's markdown (rows, then every policy paired against orca_cvkf) is what the
+    submission gives."""
     rows = json.loads(ROWS.read_text())
     text = (ROOT / "LEADERBOARD.md").read_text()
     assert text.startswith("# Leaderboard\n")
-    command = _command_of(text, format_markdown(rows))
+    submission = read_submission(SUBMISSION)
+    assert submission["rows"] == rows and submission["seed"] == TEST_SEED
+    command = submission["command"]
     assert command.startswith("orca-env bench") and "--json docs/leaderboard/main.json" in command
+    assert f"--episodes-json docs/leaderboard/{RECORDS.name}" in command
+    assert submission["cells"] == read_records(RECORDS)["cells"]
     assert all(r["episodes"] >= 200 for r in rows)
+    shown = BOARD.read_text()
+    assert shown in text and format_markdown(rows) in shown
+    built = shown.splitlines()[0].split("`")[1]
+    assert built.startswith(f"orca-env leaderboard docs/leaderboard/{SUBMISSION.name} --verify")
+    monkeypatch.chdir(ROOT)  # the board names the submission as the command did
+    path = f"docs/leaderboard/{SUBMISSION.name}"
+    board = build_board([path])
+    assert shown == board_markdown(board, built, verified={path})
+    assert json.loads(BOARD.with_suffix(".json").read_text())["rows"] == rows
+    assert [c["reference"] for c in board.comparisons] == ["orca_cvkf"] * 7
 
 
 @pytest.mark.parametrize("path", list(SECTIONS.values()), ids=list(SECTIONS))
@@ -92,7 +117,10 @@ def _command_of(text: str, table: str) -> str:
 def test_every_table_is_on_the_test_seed_with_its_records() -> None:
     text = (ROOT / "LEADERBOARD.md").read_text()
     for path in [ROWS, *SECTIONS.values()]:
-        command = _command_of(text, format_markdown(json.loads(path.read_text())))
+        if path == ROWS:
+            command = read_submission(SUBMISSION)["command"]
+        else:
+            command = _command_of(text, format_markdown(json.loads(path.read_text())))
         assert f"--seed {TEST_SEED} " in command, command
         records = path.with_name(path.stem + "_episodes.json")
         assert f"--episodes-json docs/leaderboard/{records.name}" in command

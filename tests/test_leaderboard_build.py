@@ -148,3 +148,12 @@ def test_the_html_page_refuses_a_picture_that_is_not_png(folder: Path, tmp_path:
     (tmp_path / "x.png").write_text("not an image")
     with pytest.raises(ValueError, match=r"x\.png is not a PNG file"):
         board_html(build_board([folder / "a.json"]), "c", (), [tmp_path / "x.png"])
+
+
+def test_the_committed_leaderboard_page_opens_sorts_and_shows_every_figure() -> None:
+    report = _open_in_browser(ROOT / "docs" / "leaderboard" / "index.html")
+    assert report["errors"] == []
+    assert report["tables"] == 1 + 7  # every row, and the comparison of each scene
+    assert len(report["images"]) == 14 and all(i["width"] > 0 for i in report["images"])
+    rows = [s for s in report["sorted"] if s["table"] == "rows"]
+    assert rows and all(s["ascending"] for s in rows) and len(rows[0]["order"]) == 42

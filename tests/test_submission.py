@@ -151,3 +151,37 @@ def test_bench_submission_refuses_a_missing_model_before_running(
         main([*args, "--policies", "residual:nothing/here", "--submission", "s.json"])
     assert "nothing/here" in capsys.readouterr().err
     assert not Path("s.json").exists()
+
+
+def test_the_readme_takes_a_policy_file_to_a_verified_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """README's "Your policy on the leaderboard": its file and its two commands, as written but
+    with 2 episodes (and the project's submission made here with 2 episodes too)."""
+    import shlex
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("## Your policy on the leaderboard")[1].split("\n## ")[0]
+    code = section.split("```python\n")[1].split("```")[0]
+    commands = section.split("```bash\n")[1].split("```")[0].strip().splitlines()
+    assert len(commands) == 2 and code.startswith("# my_policy.py\n")
+    monkeypatch.chdir(tmp_path)
+    Path("my_policy.py").write_text(code)
+    bench, board = (shlex.split(c)[1:] for c in commands)
+    bench[bench.index("--episodes") + 1] = "2"
+    assert main(bench) == 0
+    ours = ["bench", "--scenes", "scene1", "scene2", "scene3", "--policies", "orca", "orca_cvkf"]
+    assert main([*ours, "--episodes", "2", "--seed", "2", "--no-progress",
+                 "--submission", "docs/leaderboard/main_submission.json"]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(board) == 0
+    printed = capsys.readouterr().out
+    assert "mine.json: verified (3 cells, 6 episodes)" in printed
+    assert "main_submission.json: verified" not in printed
+    assert "my_policy.py:cautious" in Path("board.html").read_text()
+
+
+def test_the_docs_list_every_field_of_a_submission() -> None:
+    text = (Path(__file__).resolve().parents[1] / "docs" / "benchmark.md").read_text()
+    for key, meaning in SUBMISSION_FIELDS.items():
+        assert f"| `{key}` | {meaning} |" in text
