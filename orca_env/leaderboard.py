@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from orca_env.compare import compare_cells, format_comparison
+from orca_env.records import merge_records
 from orca_env.reporting import format_markdown
 from orca_env.submission import read_submission
 
@@ -63,23 +64,11 @@ def build_board(paths: Sequence[str | Path], reference: str | None = None) -> Bo
     if not paths:
         raise ValueError("leaderboard: no submission files")
     sources = [(str(p), read_submission(p)) for p in paths]
-    first_path, first = sources[0]
-    seen: dict[tuple[str, str], str] = {}
-    for path, document in sources:
-        for key in ("seed", "episodes", "options"):
-            if document[key] != first[key]:
-                raise ValueError(
-                    f"{path}: field {key!r} is {document[key]!r}, {first_path} has "
-                    f"{first[key]!r}: not the same episodes, so not one leaderboard"
-                )
-        for row in document["rows"]:
-            pair = (row["scene"], row["policy"])
-            if pair in seen:
-                raise ValueError(f"{path}: {pair[0]} x {pair[1]} is in {seen[pair]} too")
-            seen[pair] = path
+    merged = merge_records(paths)  # the same episodes, no scene x policy twice
+    first = sources[0][1]
     scenes = list(dict.fromkeys(s for _, d in sources for s in d["scenes"]))
     rows = [r for s in scenes for _, d in sources for r in d["rows"] if r["scene"] == s]
-    cells = [c for s in scenes for _, d in sources for c in d["cells"] if c["scene"] == s]
+    cells = merged["cells"]
     if reference is not None and not any(c["policy"] == reference for c in cells):
         raise ValueError(f"--reference {reference!r}: no submission has this policy")
     comparisons = []

@@ -63,7 +63,7 @@ def test_the_board_groups_rows_by_scene_and_pairs_against_the_reference(folder: 
 def test_the_board_refuses_what_is_not_one_leaderboard(folder: Path) -> None:
     with pytest.raises(ValueError, match=r"other_seed\.json: field 'seed' is 5"):
         build_board([folder / "a.json", folder / "other_seed.json"])
-    with pytest.raises(ValueError, match=r"scene3 x greedy is in .*b\.json too"):
+    with pytest.raises(ValueError, match=r"b\.json: scene3 x greedy is in an earlier file too"):
         build_board([folder / "b.json", folder / "b.json"])
     with pytest.raises(ValueError, match="no submission has this policy"):
         build_board([folder / "a.json"], reference="apf")
