@@ -113,6 +113,32 @@ def warn_few_neighbors(label: str, orca: OrcaParams, num_robots: int, num_dynami
         )
 
 
+DENSE_SENSING_LIMIT = 1000
+"""Robots plus dynamic obstacles above which a scene that measures every entity (no
+``sensing_neighbors``) warns: the dense measurement is N x (N + M). Measured with ``random``
+on 2 cores: 1,000 robots 0.11 s and 230 MB a step, 2,000 robots 0.35 s and 380 MB, 10,000
+robots 11 s and 5 GB."""
+
+
+class DenseSensingWarning(UserWarning):
+    """A scene of many robots measures every entity: ``sensing_neighbors`` bounds it."""
+
+
+def warn_dense_sensing(
+    label: str, num_robots: int, num_dynamic: int, sensing_neighbors: int | None
+) -> None:
+    """Warn when more than :data:`DENSE_SENSING_LIMIT` entities are measured densely."""
+    entities = num_robots + num_dynamic
+    if sensing_neighbors is None and entities > DENSE_SENSING_LIMIT:
+        warnings.warn(
+            f"{label}: each of {num_robots} robots measures all {entities} entities (the dense "
+            "measurement grows with the square of the count: 10,000 robots take 11 s and 5 GB "
+            "a step); the option sensing_neighbors=K (e.g. 16) measures the K nearest instead",
+            DenseSensingWarning,
+            stacklevel=4,
+        )
+
+
 def read_robots(
     t: Table, num_robots: int | None, obstacles: tuple[NDArray[np.float64], ...]
 ) -> Robots:

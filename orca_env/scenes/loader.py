@@ -24,7 +24,7 @@ from typing import Any
 
 from orca_env.core.constants import TIME_RANGE
 from orca_env.scenes import builders
-from orca_env.scenes.builders import NeighborCountWarning, frozen
+from orca_env.scenes.builders import DenseSensingWarning, NeighborCountWarning, frozen
 from orca_env.scenes.options import MAX_CYCLES, MAX_ROBOTS, SCENE_OPTIONS, check_scene_options
 from orca_env.scenes.spec import Scene
 from orca_env.scenes.toml_table import Table, did_you_mean
@@ -34,6 +34,7 @@ __all__ = [
     "MAX_CYCLES",
     "MAX_ROBOTS",
     "SCENE_OPTIONS",
+    "DenseSensingWarning",
     "NeighborCountWarning",
     "list_scenes",
     "load_scene",
@@ -174,4 +175,7 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
     # An option named like a Scene field replaces the file's value (or the field's default).
     fields.update((k, v) for k, v in options.items() if k in _SCENE_FIELDS)
     fields.update(time_step=time_step, max_cycles=max_cycles)
+    builders.warn_dense_sensing(
+        top.label, robots.starts.shape[0], len(movers), fields.get("sensing_neighbors")
+    )
     return Scene(**fields)

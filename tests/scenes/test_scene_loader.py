@@ -776,3 +776,20 @@ def test_other_motions(tmp_path: Path, motion: str, fields: str, expected: str |
             np.testing.assert_array_equal(ob.start, ob.points[0])
     else:
         assert error(path).startswith(f"{path}: {expected}")
+
+
+@more_robots
+def test_many_robots_without_bounded_sensing_warn_and_name_the_option() -> None:
+    from orca_env.scenes.loader import DenseSensingWarning
+
+    def dense(**options: object) -> list[str]:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            load_scene("random", **options)  # type: ignore[arg-type]
+        return [str(w.message) for w in caught if issubclass(w.category, DenseSensingWarning)]
+
+    (message,) = dense(num_robots=1001)
+    assert "1001 robots measures all 1001 entities" in message
+    assert "sensing_neighbors" in message
+    assert dense(num_robots=1000) == []
+    assert dense(num_robots=5000, sensing_neighbors=16) == []
