@@ -73,23 +73,17 @@ def sha256_of(path: Path) -> str:
 
 def policy_files(spec: str) -> list[Path]:
     """The files policy ``spec`` depends on beyond orca-env itself: a reference's file or
-    module (``file.py:name``, ``module:Name``), a residual's model (``residual:PATH``: its
-    ``.zip`` and ``.json``; ``residual`` alone: the shipped model), an RLlib checkpoint
-    folder and its ``.json``; none for a built-in or a registered name."""
-    from baselines.registry import RESIDUAL, parse_policy_spec
+    module (``file.py:name``, ``module:Name``), or what a policy class's ``files(**options)``
+    names (a residual's ``.zip`` and ``.json``, an RLlib checkpoint folder and its ``.json``);
+    none for a built-in."""
+    from baselines.registry import parse_policy_spec, policy_class
     from baselines.user import split_reference
 
     name, options = parse_policy_spec(spec)
-    if name == RESIDUAL:
-        from training.policy import SHIPPED_MODEL, model_paths
-
-        return list(model_paths(options.get("path") or SHIPPED_MODEL))
-    if name == "rllib":
-        folder = Path(options["path"])
-        return [folder, folder.with_name(folder.name + ".json")]
     reference = split_reference(name)
     if reference is None:
-        return []
+        files = getattr(policy_class(spec), "files", None)
+        return [Path(p) for p in files(**options)] if callable(files) else []
     where = reference[0]
     if where.endswith(".py"):
         return [Path(where)]

@@ -244,6 +244,12 @@ class ResidualPolicy:
     name: ClassVar[str] = "residual"
     needs_true_state: ClassVar[bool] = False
 
+    @staticmethod
+    def files(path: str | Path | None = None) -> list[Path]:
+        """The files the policy of ``residual:PATH`` reads: NAME.zip and NAME.json (the
+        shipped model's without a path), for a leaderboard submission's hashes."""
+        return list(model_paths(SHIPPED_MODEL if path is None or not str(path) else path))
+
     def __init__(self, path: str | Path | None = None) -> None:
         try:
             import stable_baselines3  # noqa: F401  (fail here, not in the middle of a load)

@@ -119,6 +119,13 @@ class RLlibPolicy:
     name: ClassVar[str] = "rllib"
     needs_true_state: ClassVar[bool] = False
 
+    @staticmethod
+    def files(path: str | Path) -> list[Path]:
+        """The files the policy of ``rllib:PATH`` reads: the checkpoint folder and PATH.json,
+        for a leaderboard submission's hashes."""
+        folder = Path(path)
+        return [folder, folder.with_name(folder.name + ".json")]
+
     def __init__(self, path: str | Path | None = None) -> None:
         if path is None or not str(path):
             raise ValueError(
