@@ -75,3 +75,20 @@ FAST_TREE_SAMPLE = 512
 """Edges the fast obstacle tree scores each candidate against: this many, evenly spaced in the
 node's edge order (all of them in a smaller node). Without the sample a convex polygon, whose
 tree is a chain of E nodes, costs E^2 x ``FAST_TREE_CANDIDATES``."""
+
+PAPER_WHEEL_MASS = 0.2
+"""kg: the mass of one wheel of the paper's robots (its section 3.1)."""
+PAPER_WHEEL_INERTIA = 9e-5
+"""kg m^2: the principal moment of inertia of one wheel (the paper's section 3.1)."""
+PAPER_MAX_TORQUE = 10.0
+"""N m: the maximum motor torque (the paper's section 3.1)."""
+PAPER_ROBOT_MASS = 1.1
+"""kg: the mass of the whole robot (the paper's section 3.1)."""
+PAPER_WHEEL_RADIUS = (2.0 * PAPER_WHEEL_INERTIA / PAPER_WHEEL_MASS) ** 0.5
+"""m: 0.03, the radius of a solid disc of the wheel's mass and moment of inertia
+(I = m r^2 / 2); the paper does not give it."""
+PAPER_MAX_WHEEL_ACCEL = PAPER_MAX_TORQUE / (
+    PAPER_WHEEL_RADIUS * (PAPER_ROBOT_MASS / 2.0 + PAPER_WHEEL_INERTIA / PAPER_WHEEL_RADIUS**2)
+)
+"""m/s^2: about 513, the largest rim acceleration of a wheel: its torque tau drives half the
+robot's mass plus its own inertia, tau / r = (M / 2 + I / r^2) a (docs/environment.md)."""

@@ -81,10 +81,9 @@ def _solve_agents(
     tree_right: np.ndarray,
     tree_bounds: np.ndarray,
     hard_noncooperative: bool,
-    tree_stack: np.ndarray,
-    tree_sides: np.ndarray,
-    edge_idx: np.ndarray,
-    edge_dist: np.ndarray,
+    hard_lines: np.ndarray,
+    index_buffer: np.ndarray,
+    distance_buffer: np.ndarray,
     lines: np.ndarray,
     scratch: np.ndarray,
     line_agents: np.ndarray,
@@ -94,9 +93,12 @@ def _solve_agents(
     into ``out``, from agent i's ``nbr_count[i]`` neighbours ``nbr_idx[i]`` (nearest first);
     returns the last agent's ``(num_lines, num_obstacle_lines, num_hard_lines)``.
 
-    Arguments as in :func:`_solve_all`, with its buffers (``tree_stack``, ``tree_sides``: one more
-    than the tree's nodes; ``edge_idx``, ``edge_dist``: the edges; ``lines``, ``scratch``:
-    neighbours plus edges, 4 columns; ``line_agents``: neighbours), reused from agent to agent.
+    Arguments as in :func:`_solve_all`, with its buffers (``index_buffer``, ``distance_buffer``:
+    the tree's stack and sides, one more than its nodes, then the edges found; ``lines``,
+    ``scratch``: neighbours plus edges plus hard lines, 4 columns; ``line_agents``:
+    neighbours), reused from agent to agent. ``hard_lines`` (n, P, 4), or (0, 0, 4) for none,
+    holds P extra half-planes per agent (NH-ORCA's trackable velocities,
+    :mod:`orca_env.core.nonholonomic`), kept hard like the obstacle lines and placed after them.
     A non-empty ``line_agents`` receives each agent line's neighbour, in line order.
     ``horizons`` is (1 / time_step, 1 / time_horizon, time_horizon_obst, 1 / time_horizon_obst).
 
@@ -105,6 +107,10 @@ def _solve_agents(
     """
     n_edges = points.shape[0]
     record = line_agents.shape[0] > 0
+    tree_nodes = max(n_edges, 1) + 1
+    tree_stack, edge_idx = index_buffer[:tree_nodes], index_buffer[tree_nodes:]
+    tree_sides, edge_dist = distance_buffer[:tree_nodes], distance_buffer[tree_nodes:]
+    num_hard_lines = hard_lines.shape[1] if hard_lines.shape[0] > 0 else 0
     inv_time_step, inv_time_horizon = horizons[0], horizons[1]
     time_horizon_obst, inv_time_horizon_obst = horizons[2], horizons[3]
     num_lines = num_obst = num_hard = 0
@@ -147,6 +153,10 @@ def _solve_agents(
                 convex=convex,
                 lines=lines,
             )
+        for h in range(num_hard_lines):
+            for c in range(4):
+                lines[num_obst, c] = hard_lines[i, h, c]
+            num_obst += 1
         num_lines = num_obst
         num_hard = num_obst
         # RVO2 order: agents nearest first. Kept hard: non-cooperative ones first (pass 0).
@@ -237,6 +247,7 @@ def _solve_all(
     tree_right: np.ndarray,
     tree_bounds: np.ndarray,
     hard_noncooperative: bool,
+    hard_lines: np.ndarray,
     only_agent: int,
     out: np.ndarray,
 ) -> tuple[np.ndarray, int, np.ndarray]:
@@ -248,6 +259,8 @@ def _solve_all(
 
     With ``hard_noncooperative`` the lines against non-cooperative neighbours (share 1) come
     right after the obstacle lines and linearProgram3 keeps them hard too (RVO2 relaxes them).
+    ``hard_lines`` (N, P, 4), or (0, 0, 4) for none: P extra hard half-planes per agent, after
+    its obstacle lines (see :func:`_solve_agents`).
     With ``only_agent >= 0`` just that agent is solved, and its lines, number of hard lines
     (obstacle lines, then the non-cooperative ones if kept hard) and agent neighbours in line
     order are returned (for inspection); otherwise empty arrays are returned.
@@ -260,7 +273,8 @@ def _solve_all(
         only_agent=only_agent,
     )
     k_cap = max(max_neighbors, 1)
-    tree_stack, tree_sides, edge_idx, edge_dist, lines, scratch = _buffers(points.shape[0], k_cap)
+    n_hard = hard_lines.shape[1] if hard_lines.shape[0] > 0 else 0
+    index_buffer, distance_buffer, lines, scratch = _buffers(points.shape[0], k_cap, n_hard)
     line_agents = np.empty(k_cap if only_agent >= 0 else 0, dtype=np.int64)
     horizons = _horizons(time_step, time_horizon, time_horizon_obst)
     num_lines, num_obst, num_hard = _solve_agents(
@@ -285,10 +299,9 @@ def _solve_all(
         tree_right,
         tree_bounds,
         hard_noncooperative,
-        tree_stack,
-        tree_sides,
-        edge_idx,
-        edge_dist,
+        hard_lines,
+        index_buffer,
+        distance_buffer,
         lines,
         scratch,
         line_agents,
@@ -310,19 +323,17 @@ def _horizons(time_step: float, time_horizon: float, time_horizon_obst: float) -
 
 @compiled_inline
 def _buffers(
-    n_edges: int, k_cap: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_solve_agents`'s buffers for ``n_edges`` obstacle edges and ``k_cap`` agent
-    neighbours: ``tree_stack``, ``tree_sides``, ``edge_idx``, ``edge_dist``, ``lines``,
-    ``scratch``."""
+    n_edges: int, k_cap: int, n_hard: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_solve_agents`'s buffers for ``n_edges`` obstacle edges, ``k_cap`` agent
+    neighbours and ``n_hard`` hard lines per agent: ``index_buffer``, ``distance_buffer``,
+    ``lines``, ``scratch``."""
     m_cap = max(n_edges, 1)
     return (
-        np.empty(m_cap + 1, dtype=np.int64),
-        np.empty(m_cap + 1, dtype=np.float64),
-        np.empty(m_cap, dtype=np.int64),
-        np.empty(m_cap, dtype=np.float64),
-        np.empty((k_cap + n_edges, 4), dtype=np.float64),
-        np.empty((k_cap + n_edges, 4), dtype=np.float64),
+        np.empty(2 * m_cap + 1, dtype=np.int64),
+        np.empty(2 * m_cap + 1, dtype=np.float64),
+        np.empty((k_cap + n_edges + n_hard, 4), dtype=np.float64),
+        np.empty((k_cap + n_edges + n_hard, 4), dtype=np.float64),
     )
 
 
@@ -342,6 +353,15 @@ class SolverInputs(NamedTuple):
     time_horizon_obst: float
     obstacles: PreparedObstacles
     hard_noncooperative: bool = False
+    hard_lines: NDArray[np.float64] | None = None
+    """(N, P, 4) extra hard half-planes per agent (stacked (G, N, P, 4) for
+    :func:`solve_groups`), or None: NH-ORCA's trackable velocities."""
+
+
+NO_HARD_LINES = np.zeros((0, 0, 4))
+"""The kernels' ``hard_lines`` when there are none."""
+NO_GROUP_HARD_LINES = np.zeros((0, 0, 0, 4))
+""":func:`solve_groups`' ``hard_lines`` when there are none."""
 
 
 class AgentParams(TypedDict):
@@ -727,6 +747,7 @@ def _run_kernel(
         obstacles.tree_right,  # tree_right
         obstacles.tree_bounds,  # tree_bounds
         bool(inputs.hard_noncooperative),  # hard_noncooperative
+        NO_HARD_LINES if inputs.hard_lines is None else inputs.hard_lines,  # hard_lines
         only_agent,  # only_agent
         out,  # out
     )
@@ -795,11 +816,15 @@ def _solve_groups(
     tree_right: np.ndarray,
     tree_bounds: np.ndarray,
     hard_noncooperative: bool,
+    hard_lines: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """Write group g's new velocities into ``out[g]`` (G, n, 2): :func:`_solve_all` on each
-    group's rows of the (G, n, ...) arrays; see :func:`solve_groups`."""
+    group's rows of the (G, n, ...) arrays (``hard_lines`` (G, n, P, 4), or (0, 0, 0, 4) for
+    none); see :func:`solve_groups`."""
+    none = np.zeros((0, 0, 4))
     for g in range(positions.shape[0]):
+        group_lines = hard_lines[g] if hard_lines.shape[0] > 0 else none
         _solve_all(
             positions[g],
             velocities[g],
@@ -822,6 +847,7 @@ def _solve_groups(
             tree_right,
             tree_bounds,
             hard_noncooperative,
+            group_lines,
             -1,
             out[g],
         )
@@ -859,6 +885,7 @@ def solve_groups(inputs: SolverInputs) -> NDArray[np.float64]:
         obstacles.tree_right,
         obstacles.tree_bounds,
         bool(inputs.hard_noncooperative),
+        NO_GROUP_HARD_LINES if inputs.hard_lines is None else inputs.hard_lines,
         out,
     )
     if not _all_finite(out.reshape(-1, 2)):  # pragma: no cover - as in solve
@@ -891,6 +918,7 @@ def _solve_views(
     tree_right: np.ndarray,
     tree_bounds: np.ndarray,
     hard_noncooperative: bool,
+    hard_lines: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """Write each view's own new velocity into ``out`` (A, 2); see :func:`solve_views`.
@@ -918,7 +946,9 @@ def _solve_views(
     no_line_agents = np.empty(0, dtype=np.int64)
     horizons = _horizons(time_step, time_horizon, time_horizon_obst)
     nbr_dist = np.empty(k_cap + 1, dtype=np.float64)
-    tree_stack, tree_sides, edge_idx, edge_dist, lines, scratch = _buffers(points.shape[0], k_cap)
+    n_hard = hard_lines.shape[1] if hard_lines.shape[0] > 0 else 0
+    index_buffer, distance_buffer, lines, scratch = _buffers(points.shape[0], k_cap, n_hard)
+    own_hard = np.empty((1 if n_hard > 0 else 0, n_hard, 4), dtype=np.float64)
     for a in range(agents.shape[0]):
         own = agents[a]
         members[0] = own
@@ -953,6 +983,9 @@ def _solve_views(
         own_pref[0, 0] = pref_velocities[a, 0]
         own_pref[0, 1] = pref_velocities[a, 1]
         own_max_speed[0] = max_speed[a]
+        for h in range(n_hard):
+            for c in range(4):
+                own_hard[0, h, c] = hard_lines[a, h, c]
         _solve_agents(
             1,
             0,
@@ -975,10 +1008,9 @@ def _solve_views(
             tree_right,
             tree_bounds,
             hard_noncooperative,
-            tree_stack,
-            tree_sides,
-            edge_idx,
-            edge_dist,
+            own_hard,
+            index_buffer,
+            distance_buffer,
             lines,
             scratch,
             no_line_agents,
@@ -1005,6 +1037,7 @@ def solve_views(
     time_horizon_obst: float,
     obstacles: PreparedObstacles,
     hard_noncooperative: bool = False,
+    hard_lines: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """(A, 2) new velocities (m/s) of A agents, each solving its own view of E entities.
 
@@ -1030,6 +1063,9 @@ def solve_views(
         time_step, neighbor_dist, max_neighbors, time_horizon, time_horizon_obst,
             hard_noncooperative: as in :func:`orca_velocities`, shared by every view.
         obstacles: from :func:`~orca_env.core.obstacles.prepare_obstacles`.
+        hard_lines: (A, P, 4) C-contiguous float64, P extra half-planes (point, unit
+            direction, permitted to the left) each view's agent must keep, like its obstacle
+            lines (NH-ORCA's trackable velocities); None: none.
     """
     out = np.empty((agents.shape[0], 2))
     _solve_views(
@@ -1056,6 +1092,7 @@ def solve_views(
         obstacles.tree_right,
         obstacles.tree_bounds,
         bool(hard_noncooperative),
+        NO_HARD_LINES if hard_lines is None else hard_lines,
         out,
     )
     if not _all_finite(out):  # pragma: no cover - guarded by the fallbacks of the kernel

@@ -12,6 +12,11 @@ L = ``k_static``:
 | own | 2 | max speed, radius |
 | entities | 7K | K nearest others, nearest first, each: see below |
 | static | 3L | L nearest static edges, each: closest point relative (2), mask |
+| heading | 2 | cos and sin of the robot's heading; only where the dynamics has one |
+
+The heading columns exist only in scenes whose robots have a heading
+(``differential_drive``, :attr:`~orca_env.scenes.spec.Scene.has_heading`); every other scene's
+observation ends with the static slots, as before.
 
 Each of the K entity slots (other robots and dynamic obstacles, nearest first by measured
 distance) holds: relative position now (2), relative position one step earlier (2), kind
@@ -46,9 +51,21 @@ ORCA), a parked robot (done with its task, motionless; scenes with ``finished_ro
 parked``)."""
 
 
-def observation_size(k_nearest: int, k_static: int, history: int) -> int:
-    """Length of one robot's observation vector."""
-    return 6 + 2 * history + ENTITY_FIELDS * k_nearest + STATIC_FIELDS * k_static
+HEADING_FIELDS = 2
+"""The heading columns at the end of an observation with a heading: cos, sin."""
+
+
+def observation_size(k_nearest: int, k_static: int, history: int, heading: bool = False) -> int:
+    """Length of one robot's observation vector (``heading``: with the heading columns)."""
+    size = 6 + 2 * history + ENTITY_FIELDS * k_nearest + STATIC_FIELDS * k_static
+    return size + (HEADING_FIELDS if heading else 0)
+
+
+def fill_heading(out: NDArray[np.float64], headings: NDArray[np.float64]) -> None:
+    """The heading columns, the last two of the (..., D) observations ``out``, from the (...)
+    ``headings`` in rad: cos, sin."""
+    out[..., -2] = np.cos(headings)
+    out[..., -1] = np.sin(headings)
 
 
 class Measurement(NamedTuple):
@@ -86,6 +103,8 @@ class Measurement(NamedTuple):
         time_step: s.
         entities: (S,) int64, the entity of each slot of a bounded measurement; None when
             dense.
+        heading: rad, the robot's heading (odometry, exact), in scenes whose dynamics has one
+            (``differential_drive``); None in the others.
     """
 
     time: float
@@ -102,6 +121,7 @@ class Measurement(NamedTuple):
     radius: float
     time_step: float
     entities: NDArray[np.int64] | None = None
+    heading: float | None = None
 
     @property
     def own_slot(self) -> int:
@@ -215,6 +235,7 @@ _SCALAR_DTYPES: dict[str, type[np.generic]] = {
     "max_speed": np.float64,
     "radius": np.float64,
     "time_step": np.float64,
+    "heading": np.float64,
 }
 """The dtype of each scalar field of :class:`Measurement` in :meth:`Measurement.as_arrays`."""
 
@@ -240,6 +261,7 @@ class BatchMeasurement(NamedTuple):
         max_speed: (N,) m/s.
         radius: (N,) m.
         time_step: s.
+        heading: (E, N) rad, each robot's heading where the dynamics has one, else None.
     """
 
     time: NDArray[np.float64]
@@ -253,6 +275,7 @@ class BatchMeasurement(NamedTuple):
     max_speed: NDArray[np.float64]
     radius: NDArray[np.float64]
     time_step: float
+    heading: NDArray[np.float64] | None = None
 
     @property
     def num_robots(self) -> int:
@@ -275,6 +298,7 @@ class BatchMeasurement(NamedTuple):
             max_speed=float(self.max_speed[robot]),
             radius=float(self.radius[robot]),
             time_step=float(self.time_step),
+            heading=None if self.heading is None else float(self.heading[copy, robot]),
         )
 
     @classmethod
@@ -296,6 +320,11 @@ class BatchMeasurement(NamedTuple):
             max_speed=np.array([m.max_speed for m in copies[0]], dtype=np.float64),
             radius=np.array([m.radius for m in copies[0]], dtype=np.float64),
             time_step=float(first.time_step),
+            heading=(
+                None
+                if first.heading is None
+                else np.array([[m.heading for m in c] for c in copies], dtype=np.float64)
+            ),
         )
 
 
@@ -316,6 +345,7 @@ def build_observations(
     k_static: int,
     entities: NDArray[np.int64] | None = None,
     previous_entities: NDArray[np.int64] | None = None,
+    headings: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float32]:
     """(N, D) observations of every robot (layout in the module docstring); every argument
     is given by name.
@@ -330,6 +360,7 @@ def build_observations(
         history: (N, H, 2) commands, newest first.
         max_speed: (N,).
         static_map: the static edges (the map is known exactly).
+        headings: (N,) rad, the heading columns' source; None: no heading columns.
     """
     n = measured.shape[0]
     h = history.shape[1]
@@ -337,7 +368,9 @@ def build_observations(
         own = measured.diagonal(axis1=0, axis2=1).T  # (N, 2): observer i's entity i
     else:
         own = measured[np.arange(n), own_slots(entities)]
-    out = np.zeros((n, observation_size(k_nearest, k_static, h)))
+    out = np.zeros((n, observation_size(k_nearest, k_static, h, headings is not None)))
+    if headings is not None:
+        fill_heading(out, headings)
     _fill_own_fields(targets, own, prefs, history, max_speed, radii, out)
     entity_offset = 6 + 2 * h
     if entities is not None:

@@ -317,7 +317,9 @@ class OrcaParallelEnv(ParallelEnv):
         m = len(self.world.dynamic)
         self.entity_names = tuple(self.possible_agents) + tuple(f"dynamic_{k}" for k in range(m))
         self.entity_kinds = np.array([KIND_ROBOT] * n + [KIND_DYNAMIC] * m, dtype=np.int64)
-        self._obs_size = observation_size(self.k_nearest, self.k_static, self.history)
+        self._obs_size = observation_size(
+            self.k_nearest, self.k_static, self.history, self.scene.has_heading
+        )
         self.max_cycles = self.scene.max_cycles
         self.agents: list[str] = []
         self.num_steps = 0
@@ -491,6 +493,7 @@ class OrcaParallelEnv(ParallelEnv):
             k_static=self.k_static,
             entities=entities,
             previous_entities=self._previous_entities,
+            headings=world.headings if scene.has_heading else None,
         )
         info_format = self.info_format
         index = self._agent_index(agents)
@@ -511,6 +514,9 @@ class OrcaParallelEnv(ParallelEnv):
             speeds = [self._speed_list[i] for i in index]
             sizes = [self._radius_list[i] for i in index]
             slot_entities = None if entities is None else entities[index]
+        headings: list[float | None] = (
+            [world.headings[i] for i in index] if scene.has_heading else [None] * len(index)
+        )
         rows = zip(
             index,
             measured,
@@ -521,13 +527,17 @@ class OrcaParallelEnv(ParallelEnv):
             speeds,
             sizes,
             [None] * len(index) if slot_entities is None else slot_entities,
+            headings,
             strict=True,
         )
         t, dt = world.time, scene.time_step
         new = tuple.__new__  # Measurement._make without its length check; fields in order
         measurements = [
-            new(Measurement, (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, ent))
-            for i, pos, vis, cmd, pr, tg, speed, size, ent in rows
+            new(
+                Measurement,
+                (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speed, size, dt, ent, heading),
+            )
+            for i, pos, vis, cmd, pr, tg, speed, size, ent, heading in rows
         ]
         if info_format == "measurement" and len(index) >= ROWS_FROM:
             # Kept until the next step: policies find these rows of the step's measurements.

@@ -44,6 +44,7 @@ from orca_env.env.observations import (
     KIND_PARKED,
     BatchMeasurement,
     Measurement,
+    fill_heading,
     push_history,
 )
 from orca_env.env.parallel import (
@@ -471,6 +472,8 @@ class OrcaVectorEnv:
             entity_offset + ENTITY_FIELDS * self.k_nearest,
             out,
         )
+        if scene.has_heading:
+            fill_heading(out, pick(world.headings))
         if whole:
             self._kinds, self._target, self._pref = kinds, target, pref
         else:
@@ -495,6 +498,11 @@ class OrcaVectorEnv:
         t, dt = float(world.time[k]), float(self.scene.time_step)
         kinds, radii = self._kinds[k], self._radii.copy()
         full = len(index) == n
+        headings: list[float | None] = (
+            [float(world.headings[k, i]) for i in index]
+            if self.scene.has_heading
+            else [None] * len(index)
+        )
         rows = zip(
             index,
             self._measured[k] if full else self._measured[k, index],
@@ -502,6 +510,7 @@ class OrcaVectorEnv:
             world.commands[k] if full else world.commands[k, index],
             self._pref[k] if full else self._pref[k, index],
             self._target[k] if full else self._target[k, index],
+            headings,
             strict=True,
         )
         speeds, sizes = self._speed_list, self._radius_list
@@ -509,9 +518,9 @@ class OrcaVectorEnv:
         measurements = [
             new(
                 Measurement,
-                (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speeds[i], sizes[i], dt, None),
+                (t, i, n, pos, vis, kinds, radii, cmd, pr, tg, speeds[i], sizes[i], dt, None, hd),
             )
-            for i, pos, vis, cmd, pr, tg in rows
+            for i, pos, vis, cmd, pr, tg, hd in rows
         ]
         if self.info_format == "arrays":
             return {agents[m.robot]: m.as_arrays() for m in measurements}
@@ -550,6 +559,7 @@ class OrcaVectorEnv:
             max_speed=world.max_speed,
             radius=world.radius,
             time_step=float(self.scene.time_step),
+            heading=pick(world.headings) if self.scene.has_heading else None,
         )
 
     def episode_metrics(self, copy: int) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from orca_env.scenes import layouts
 from orca_env.scenes.motions import MOTIONS
 from orca_env.scenes.options import MAX_NOISE, MAX_ROBOTS
 from orca_env.scenes.spec import (
+    ActionMode,
     DynamicObstacleSpec,
     DynamicsKind,
     OrcaParams,
@@ -54,7 +55,10 @@ TASK_FIELDS: dict[str, tuple[str, ...]] = {
 }  # fmt: skip
 ORCA_FIELDS = ("neighbor_dist", "max_neighbors", "time_horizon", "time_horizon_obst")
 SENSING_FIELDS = ("noise_std", "range", "neighbors")
-DYNAMICS_FIELDS = ("model", "max_accel", "max_angular_speed")
+DYNAMICS_FIELDS = (
+    "model", "max_accel", "max_angular_speed", "axle_length", "max_wheel_accel", "tracking_time",
+    "action_mode",
+)  # fmt: skip
 OBSTACLE_FIELDS = ("vertices",)
 DYNAMIC_FIELDS = ("motion", "radius", "max_speed", "start")
 """The fields of every dynamic obstacle; each motion adds its own (``Motion.fields``)."""
@@ -281,13 +285,24 @@ def read_sensing(t: Table) -> dict[str, Any]:
 
 def read_dynamics(t: Table) -> dict[str, Any]:
     """``[dynamics]``: the :class:`Scene` fields ``dynamics``, ``max_accel``,
-    ``max_angular_speed``."""
+    ``max_angular_speed``, ``axle_length`` (absent: the robot's diameter), ``max_wheel_accel``,
+    ``tracking_time`` and ``action_mode``."""
     t.reject_unknown(DYNAMICS_FIELDS)
     return {
         "dynamics": t.string("model", scene_default("dynamics"), choices=get_args(DynamicsKind)),
         "max_accel": t.number("max_accel", scene_default("max_accel"), gt=0.0),
         "max_angular_speed": t.number(
             "max_angular_speed", scene_default("max_angular_speed"), gt=0.0
+        ),
+        "axle_length": (
+            t.number("axle_length", gt=0.0, le=MAX_RADIUS) if "axle_length" in t.data else None
+        ),
+        "max_wheel_accel": t.number("max_wheel_accel", scene_default("max_wheel_accel"), gt=0.0),
+        "tracking_time": t.number(
+            "tracking_time", scene_default("tracking_time"), gt=0.0, le=TIME_RANGE[1]
+        ),
+        "action_mode": t.string(
+            "action_mode", scene_default("action_mode"), choices=get_args(ActionMode)
         ),
     }
 

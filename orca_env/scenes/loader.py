@@ -174,4 +174,9 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
     # An option named like a Scene field replaces the file's value (or the field's default).
     fields.update((k, v) for k, v in options.items() if k in _SCENE_FIELDS)
     fields.update(time_step=time_step, max_cycles=max_cycles)
+    if fields["action_mode"] == "wheels" and fields["dynamics"] != "differential_drive":
+        raise ValueError(
+            f"{top.label}: action_mode = 'wheels' needs dynamics = 'differential_drive' (the "
+            f"only model with wheels), got dynamics = {fields['dynamics']!r}"
+        )
     return Scene(**fields)

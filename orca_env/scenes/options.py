@@ -15,8 +15,8 @@ from typing import Any, get_args
 
 import numpy as np
 
-from orca_env.core.constants import MAX_SPEED, TIME_RANGE
-from orca_env.scenes.spec import DynamicsKind, FinishedKind
+from orca_env.core.constants import MAX_RADIUS, MAX_SPEED, TIME_RANGE
+from orca_env.scenes.spec import ActionMode, DynamicsKind, FinishedKind
 
 MAX_ROBOTS = 10_000
 """The most robots a scene may have (file fields and the ``num_robots`` option)."""
@@ -115,6 +115,16 @@ SCENE_OPTION_TABLE: tuple[SceneOption, ...] = (
     SceneOption(
         "dynamics", "--dynamics", str, "the robots' motion model",
         choices=get_args(DynamicsKind),
+    ),
+    SceneOption(
+        "axle_length", "--axle-length", float,
+        "distance between the wheels of differential_drive, m (unset: the robot's diameter)",
+        low=0.0, low_inclusive=False, high=MAX_RADIUS,
+    ),
+    SceneOption(
+        "action_mode", "--action-mode", str,
+        "what an action is: velocity (desired velocity, m/s; default) or wheels (left and "
+        "right wheel speeds, m/s; differential_drive only)", choices=get_args(ActionMode),
     ),
     SceneOption(
         "obstacle_speed", "--obstacle-speed", float,

@@ -14,10 +14,13 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.core.constants import PAPER_MAX_WHEEL_ACCEL
+
 TaskKind = Literal["approach_orbit_return", "goto", "waypoints"]
 MotionKind = str
 """A dynamic obstacle's motion: a name in :data:`orca_env.scenes.motions.MOTIONS`."""
-DynamicsKind = Literal["holonomic", "holonomic_accel", "unicycle"]
+DynamicsKind = Literal["holonomic", "holonomic_accel", "unicycle", "differential_drive"]
+ActionMode = Literal["velocity", "wheels"]
 FinishedKind = Literal["parked", "cooperative", "rvo2"]
 
 
@@ -117,9 +120,21 @@ class Scene:
         sensing_neighbors: the most other entities a robot measures per step, the nearest
             within ``sensing_range`` (true centre distance, ties by entity index); None (the
             default) measures every entity in range (see :mod:`orca_env.world.sensing`).
-        dynamics: ``holonomic`` (RVO2's model), ``holonomic_accel`` or ``unicycle``.
+        dynamics: ``holonomic`` (RVO2's model), ``holonomic_accel``, ``unicycle`` or
+            ``differential_drive`` (two wheels with speed and acceleration limits, see
+            :mod:`orca_env.core.differential_drive`).
         max_accel: m/s², for ``holonomic_accel``.
         max_angular_speed: rad/s, for ``unicycle``.
+        axle_length: m, distance between the two wheels of ``differential_drive``; None (the
+            default) is the robot's diameter, ``2 * radius`` (wheels on its rim).
+        max_wheel_accel: m/s², the largest change of a wheel's rim speed per second
+            (``differential_drive``); the default is what the paper's motor torque allows
+            against its masses and wheel inertia (docs/environment.md).
+        tracking_time: s, the time constant of ``differential_drive``'s tracking controller
+            (it turns at heading error / ``tracking_time``; at least one step is used).
+        action_mode: ``velocity`` (default): an action is the desired velocity (m/s, 2
+            floats) in every model; ``wheels`` (``differential_drive`` only): the (left, right)
+            wheel rim speeds, m/s, each clipped to [-max_speed, max_speed].
         random_layout: for the ``random`` scene: starts and goals are drawn at every reset
             inside ``random_area`` (4,) at the density the robot count implies.
         random_area: (4,) m.
@@ -155,6 +170,10 @@ class Scene:
     dynamics: DynamicsKind = "holonomic"
     max_accel: float = 2.0
     max_angular_speed: float = 4.0
+    axle_length: float | None = None
+    max_wheel_accel: float = PAPER_MAX_WHEEL_ACCEL
+    tracking_time: float = 0.1
+    action_mode: ActionMode = "velocity"
     random_layout: bool = False
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float = 0.0
@@ -163,3 +182,14 @@ class Scene:
     @property
     def num_robots(self) -> int:
         return int(self.starts.shape[0])
+
+    @property
+    def wheel_axle(self) -> float:
+        """m: ``axle_length``, or the robot's diameter when it is None."""
+        return 2.0 * self.radius if self.axle_length is None else float(self.axle_length)
+
+    @property
+    def has_heading(self) -> bool:
+        """Whether the robots' state and observations carry a heading
+        (``differential_drive``)."""
+        return self.dynamics == "differential_drive"

@@ -54,7 +54,8 @@ class BatchedWorld:
             arrays are not kept up to date: read this object's, or :meth:`copy_world`).
         positions, velocities, commands: (E, N, 2) robots, m and m/s (true; commands as
             executed).
-        headings: (E, N) rad. starts, goals: (E, N, 2) m (goals None when the task has none).
+        headings: (E, N) rad. wheel_speeds: (E, N, 2) m/s (differential drive).
+        starts, goals: (E, N, 2) m (goals None when the task has none).
         dynamic_positions, dynamic_velocities: (E, M, 2) dynamic obstacles, m and m/s.
         task_state: the copies' task state, (E * N,) arrays.
         time: (E,) s since each copy's reset.
@@ -76,6 +77,7 @@ class BatchedWorld:
         self.velocities = np.zeros((e, n, 2))
         self.commands = np.zeros((e, n, 2))
         self.headings = np.zeros((e, n))
+        self.wheel_speeds = np.zeros((e, n, 2))
         self.starts = np.zeros((e, n, 2))
         self.goals = None if first.goals is None else np.zeros((e, n, 2))
         self.dynamic_positions = np.zeros((e, m, 2))
@@ -106,6 +108,7 @@ class BatchedWorld:
         self.velocities[copy] = world.velocities
         self.commands[copy] = world.commands
         self.headings[copy] = world.headings
+        self.wheel_speeds[copy] = world.wheel_speeds
         self.starts[copy] = world.starts
         if self.goals is not None:
             self.goals[copy] = world.goals
@@ -138,6 +141,7 @@ class BatchedWorld:
         world.velocities = self.velocities[copy]
         world.commands = self.commands[copy]
         world.headings = self.headings[copy]
+        world.wheel_speeds = self.wheel_speeds[copy]
         world.starts = self.starts[copy]
         world.goals = None if self.goals is None else self.goals[copy]
         state = self.task_state
@@ -223,7 +227,11 @@ class BatchedWorld:
         dt = scene.time_step
         state = self.task_state
         done = state.done
-        flat = dyn.clip_to_disc(commands.reshape(e * n, 2), self._max_speed_rows)
+        wheel_commands = scene.action_mode == "wheels"
+        if wheel_commands:
+            flat = dyn.clip_wheels(commands.reshape(e * n, 2), self._max_speed_rows)
+        else:
+            flat = dyn.clip_to_disc(commands.reshape(e * n, 2), self._max_speed_rows)
         any_done = bool(done.any())
         if any_done:
             flat = np.where(done[:, None], 0.0, flat)
@@ -238,11 +246,25 @@ class BatchedWorld:
             vel = dyn.holonomic_accel(
                 flat, self.velocities.reshape(e * n, 2), speeds, scene.max_accel, dt
             )
-        else:
+        elif scene.dynamics == "unicycle":
             vel, headings = dyn.unicycle(
                 flat, self.headings.reshape(e * n), speeds, scene.max_angular_speed, dt
             )
             self.headings = headings.reshape(e, n)
+        else:
+            vel, headings, wheels = dyn.differential_drive(
+                flat,
+                self.headings.reshape(e * n),
+                self.wheel_speeds.reshape(e * n, 2),
+                speeds,
+                scene.wheel_axle,
+                scene.tracking_time,
+                scene.max_wheel_accel,
+                dt,
+                wheel_commands,
+            )
+            self.headings = headings.reshape(e, n)
+            self.wheel_speeds = wheels.reshape(e, n, 2)
         robots_before = self.positions
         self.velocities = vel.reshape(e, n, 2)
         self.positions = self.positions + self.velocities * dt
@@ -288,6 +310,7 @@ class BatchedWorld:
         )
         if scene.finished_robots == "parked" and finished.any():
             self.velocities = np.where(finished.reshape(e, n, 1), 0.0, self.velocities)
+            self.wheel_speeds = np.where(finished.reshape(e, n, 1), 0.0, self.wheel_speeds)
         return BatchStepResult(contacts, clearance.reshape(-1), finished)
 
     def _rvo2_finished_commands(self, done: NDArray[np.bool_]) -> None:
@@ -298,4 +321,14 @@ class BatchedWorld:
         for c in np.flatnonzero(done.any(axis=1)):
             world = self.copy_world(int(c))
             avoid = solve(world.orca_inputs(np.zeros((n, 2))))[:n]
+            if self.scene.action_mode == "wheels":
+                scene = self.scene
+                avoid = dyn.tracking_wheel_targets(
+                    avoid,
+                    self.headings[c],
+                    self.max_speed,
+                    scene.wheel_axle,
+                    scene.tracking_time,
+                    scene.time_step,
+                )
             self.commands[c][done[c]] = avoid[done[c]]

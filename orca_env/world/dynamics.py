@@ -10,6 +10,11 @@ Three models, chosen per scene (``Scene.dynamics``) or option (``dynamics=``):
   command's speed times the cosine of the heading error left after turning (zero when that
   error exceeds 90 degrees): the component of the command it can follow. A command below 1e-9
   m/s stops it without turning.
+- ``differential_drive``: two wheels whose rim speeds are bounded by the max speed and change
+  by at most ``max_wheel_accel * dt`` a step, an axle of ``axle_length``; a desired velocity is
+  tracked by the controller of :mod:`orca_env.core.differential_drive` (or, with
+  ``action_mode = "wheels"``, the action is the wheel speeds), and the robot moves on the exact
+  arc of its wheel speeds.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core._jit import compiled_inline, compiled_leaf
+from orca_env.core.differential_drive import differential_drive_rows, tracking_wheel_rows
 
 
 def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
@@ -172,3 +178,76 @@ def unicycle(
     forward = np.where(moving, speed * np.maximum(np.cos(error - turn), 0.0), 0.0)
     velocities = forward[:, None] * np.column_stack([np.cos(new_headings), np.sin(new_headings)])
     return velocities, new_headings
+
+
+def differential_drive(
+    commands: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    wheels: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    axle: float,
+    tracking_time: float,
+    max_wheel_accel: float,
+    dt: float,
+    wheel_commands: bool = False,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(velocities (N, 2) m/s, new headings (N,) rad, new wheel speeds (N, 2) m/s) of
+    differential-drive robots after one step of ``dt`` s.
+
+    ``commands`` (N, 2): desired velocities, m/s, inside the max-speed discs, or with
+    ``wheel_commands`` the (left, right) wheel speeds inside [-max_speed, max_speed];
+    ``headings`` (N,) rad; ``wheels`` (N, 2) the current (left, right) rim speeds, m/s;
+    ``max_speed`` (N,) m/s; ``axle`` m; ``tracking_time`` s (``dt`` when shorter);
+    ``max_wheel_accel`` m/s². The velocities are each step's chord over ``dt``.
+    """
+    n = commands.shape[0]
+    velocities, new_headings, new_wheels = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
+    differential_drive_rows(
+        np.ascontiguousarray(commands, dtype=np.float64),
+        np.ascontiguousarray(headings, dtype=np.float64),
+        np.ascontiguousarray(wheels, dtype=np.float64),
+        np.ascontiguousarray(max_speed, dtype=np.float64),
+        float(axle),
+        max(float(tracking_time), float(dt)),
+        float(max_wheel_accel) * float(dt),
+        float(dt),
+        bool(wheel_commands),
+        velocities,
+        new_headings,
+        new_wheels,
+    )
+    return velocities, new_headings, new_wheels
+
+
+def clip_wheels(
+    commands: NDArray[np.float64], max_speed: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """(N, 2) (left, right) wheel-speed commands, m/s, each clipped to [-max_speed, max_speed]
+    ((N,) m/s)."""
+    limit = np.asarray(max_speed, dtype=np.float64)[:, None]
+    return np.clip(commands, -limit, limit)
+
+
+def tracking_wheel_targets(
+    velocities: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    axle: float,
+    tracking_time: float,
+    dt: float,
+) -> NDArray[np.float64]:
+    """(N, 2) (left, right) wheel speeds, m/s, with which the tracking controller follows the
+    (N, 2) holonomic ``velocities`` (m/s, clipped to the max-speed discs) from ``headings``
+    (N,) rad: what ``differential_drive`` does with a velocity command, for a policy that
+    sends wheel speeds (``action_mode = "wheels"``)."""
+    target = clip_to_disc(np.ascontiguousarray(velocities, dtype=np.float64), max_speed)
+    out = np.empty_like(target)
+    tracking_wheel_rows(
+        target,
+        np.ascontiguousarray(headings, dtype=np.float64),
+        np.ascontiguousarray(np.broadcast_to(max_speed, headings.shape), dtype=np.float64),
+        float(axle),
+        max(float(tracking_time), float(dt)),
+        out,
+    )
+    return out

@@ -85,7 +85,8 @@ class World:
     Attributes:
         scene: the validated scene.
         positions, velocities: (N, 2) robots, m and m/s (true).
-        headings: (N,) rad (used by the unicycle model).
+        headings: (N,) rad (used by the unicycle and differential-drive models).
+        wheel_speeds: (N, 2) m/s, the (left, right) wheel rim speeds (differential drive).
         commands: (N, 2) m/s, the last commands as executed: clipped to the max-speed disc, zero
             for robots that are done (the robots' odometry).
         starts, goals: (N, 2) m, this episode's (random scenes draw them at reset).
@@ -107,6 +108,7 @@ class World:
         self.positions = np.zeros((n, 2))
         self.velocities = np.zeros((n, 2))
         self.headings = np.zeros(n)
+        self.wheel_speeds = np.zeros((n, 2))
         self.commands = np.zeros((n, 2))
         self.starts = np.asarray(scene.starts, dtype=np.float64).copy()
         goals = scene.task.goals
@@ -131,6 +133,7 @@ class World:
         # New arrays, not zeroed in place: infos handed out earlier hold views of the old ones.
         self.velocities = np.zeros_like(self.positions)
         self.commands = np.zeros_like(self.positions)
+        self.wheel_speeds = np.zeros_like(self.positions)
         to_target = (
             tasks.targets(
                 scene.task,
@@ -244,13 +247,21 @@ class World:
             if fused is not None:
                 self.commands, self.velocities, moved = fused
                 return self._finish_step(moved, rng)
-        commands = dyn.clip_to_disc(commands, self.max_speed)
+        wheel_commands = scene.action_mode == "wheels"
+        if wheel_commands:
+            commands = dyn.clip_wheels(commands, self.max_speed)
+        else:
+            commands = dyn.clip_to_disc(commands, self.max_speed)
         any_done = bool(done.any())
         if any_done:
             commands = np.where(done[:, None], 0.0, commands)
         if scene.finished_robots == "rvo2" and any_done:
             # RVO2's agents keep running ORCA at their goals: zero preference, share 0.5.
             avoid = solve(self.orca_inputs(np.zeros_like(self.positions)))[: self.num_robots]
+            if wheel_commands:
+                avoid = dyn.tracking_wheel_targets(
+                    avoid, self.headings, self.max_speed, scene.wheel_axle, scene.tracking_time, dt
+                )
             commands[done] = avoid[done]
         self.commands = commands
         if scene.dynamics == "holonomic":
@@ -259,9 +270,21 @@ class World:
             vel = dyn.holonomic_accel(
                 commands, self.velocities, self.max_speed, scene.max_accel, dt
             )
-        else:
+        elif scene.dynamics == "unicycle":
             vel, self.headings = dyn.unicycle(
                 commands, self.headings, self.max_speed, scene.max_angular_speed, dt
+            )
+        else:
+            vel, self.headings, self.wheel_speeds = dyn.differential_drive(
+                commands,
+                self.headings,
+                self.wheel_speeds,
+                self.max_speed,
+                scene.wheel_axle,
+                scene.tracking_time,
+                scene.max_wheel_accel,
+                dt,
+                wheel_commands,
             )
         self.velocities = vel
         return self._finish_step(self.positions + vel * dt, rng)
@@ -288,4 +311,5 @@ class World:
         if scene.finished_robots == "parked" and finished.any():
             # Parked from the step it finishes: nobody sees a stale velocity.
             self.velocities = np.where(finished[:, None], 0.0, self.velocities)
+            self.wheel_speeds = np.where(finished[:, None], 0.0, self.wheel_speeds)
         return StepResult(contacts, clearance, finished)
