@@ -36,8 +36,9 @@ from baselines.apf import PotentialFieldPolicy
 from baselines.base import PolicyContext
 from baselines.greedy import GreedyPolicy
 from baselines.helpers import clip_speeds
-from baselines.oracle import OrcaOraclePolicy
-from baselines.orca_common import MeasuredOrcaPolicy, orca_commands
+from baselines.nonholonomic import nh_plan
+from baselines.oracle import OrcaOraclePolicy, oracle_nh_inputs
+from baselines.orca_common import MeasuredOrcaPolicy, nh_solver_inputs, orca_commands
 from baselines.perturbation import draw_angles, rotate
 from baselines.registry import BUILTIN_POLICIES, make_policy, parse_policy_spec
 from orca_env.core.solver import solve_groups
@@ -244,22 +245,38 @@ class BatchedOrcaPolicy:
             radii += views(estimates.margins)
         radii[np.arange(robots.size), robots] += policy.margin
         kinds = np.asarray(batch.kinds, dtype=np.int64)
-        out[copies, robots] = orca_commands(
+        view_kinds = np.repeat(kinds, n, axis=0) if everyone else kinds[copies]
+        commands = views(np.asarray(batch.command, dtype=np.float64))
+        max_speeds = np.asarray(batch.max_speed, dtype=np.float64)[robots]
+        hard_lines = headings = None
+        if policy.nh is not None:
+            if batch.heading is None:
+                raise ValueError(f"{self.name}: kinematics=nh needs the robots' headings")
+            headings = np.asarray(batch.heading, dtype=np.float64)[copies, robots]
+            radii, commands, hard_lines = nh_solver_inputs(
+                policy.nh, robots, radii, view_kinds, commands, headings
+            )
+        velocities = orca_commands(
             robots,
             views(estimates.positions),
             views(estimates.velocities),
             views(estimates.mask),
             radii,
-            np.repeat(kinds, n, axis=0) if everyone else kinds[copies],
-            views(np.asarray(batch.command, dtype=np.float64)),
+            view_kinds,
+            commands,
             prefs,
-            np.asarray(batch.max_speed, dtype=np.float64)[robots],
+            max_speeds,
             policy.dynamic_share,  # the instance's (the spec's option)
             policy.context.scene.orca,
             batch.time_step,
             policy.obstacles,
             policy.hard_noncooperative,
+            hard_lines,
         )
+        if policy.nh is not None:
+            assert headings is not None
+            velocities = policy.nh.commands(velocities, headings, max_speeds)
+        out[copies, robots] = velocities
         return out
 
     def act(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -347,6 +364,9 @@ class BatchedOracle:
         if context.world is None:
             raise ValueError("orca_oracle needs the true state: PolicyContext.world is None")
         self.world = context.world
+        self.policy.nh = nh_plan(
+            context.scene, self.policy.kinematics, self.policy.epsilon, self.policy.name
+        )
         self.num_envs = int(num_envs)
         self._rngs = [
             np.random.default_rng(None if seed is None else seed + k) for k in range(num_envs)
@@ -373,10 +393,16 @@ class BatchedOracle:
         inputs = world.orca_inputs(pref, dynamic_share=1.0, dynamic_velocities=upcoming)
         radius = inputs.radius.copy()
         radius[:, :n] += policy.margin
-        solved = solve_groups(
-            inputs._replace(radius=radius, hard_noncooperative=policy.hard_noncooperative)
-        )
-        return np.where(active[:, :, None], solved[:, :n], 0.0)
+        inputs = inputs._replace(radius=radius, hard_noncooperative=policy.hard_noncooperative)
+        if policy.nh is not None:
+            inputs = oracle_nh_inputs(policy.nh, inputs, world.commands, world.headings, n)
+        solved = solve_groups(inputs)[:, :n]
+        if policy.nh is not None:
+            rows = solved.reshape(e * n, 2)
+            solved = policy.nh.commands(
+                rows, world.headings.reshape(-1), np.tile(world.max_speed, e)
+            ).reshape(e, n, 2)
+        return np.where(active[:, :, None], solved, 0.0)
 
 
 BatchedPolicy = BatchedOrcaPolicy | BatchedGreedy | BatchedPotentialField | BatchedOracle

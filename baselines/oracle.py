@@ -35,8 +35,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
+from baselines.nonholonomic import NhPlan, check_kinematics, nh_plan
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
-from orca_env.core.solver import solve
+from orca_env.core.solver import SolverInputs, solve
 from orca_env.scenes import tasks
 
 ORACLE_MARGIN = 0.005
@@ -51,6 +52,10 @@ class OrcaOraclePolicy:
         margin: m added to every robot's radius in the solver (default ``ORACLE_MARGIN``).
         preview: give ORCA the dynamic obstacles' next velocities (True) or their last ones.
         hard_noncooperative: keep lines against non-cooperative entities hard in LP 3.
+        kinematics: ``holonomic`` (default) or ``nh``: NH-ORCA for differential-drive robots
+            (:mod:`baselines.nonholonomic`; the robots' own velocities are their last
+            holonomic commands, as the paper has them).
+        epsilon: m, NH-ORCA's tracking error bound (None: half the robot's radius).
     """
 
     name: ClassVar[str] = "orca_oracle"
@@ -62,7 +67,10 @@ class OrcaOraclePolicy:
         margin: float = ORACLE_MARGIN,
         preview: bool = True,
         hard_noncooperative: bool = True,
+        kinematics: str = "holonomic",
+        epsilon: float | None = None,
     ) -> None:
+        self.kinematics, self.epsilon = check_kinematics(kinematics, epsilon)
         if not np.isfinite(perturbation) or perturbation < 0:
             raise ValueError(f"perturbation must be a finite angle >= 0 (rad), got {perturbation}")
         if not np.isfinite(margin) or margin < 0:
@@ -72,6 +80,7 @@ class OrcaOraclePolicy:
         self.preview = bool(preview)
         self.hard_noncooperative = bool(hard_noncooperative)
         self.world: Any = None
+        self.nh: NhPlan | None = None
 
     def reset(self, context: PolicyContext, seed: int | None = None) -> None:
         """Start an episode; ``context.world`` must be the true state (a World)."""
@@ -80,6 +89,7 @@ class OrcaOraclePolicy:
         self.context = context
         self.world = context.world
         self.rng = np.random.default_rng(seed)
+        self.nh = nh_plan(context.scene, self.kinematics, self.epsilon, self.name)
 
     def act(
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
@@ -102,7 +112,12 @@ class OrcaOraclePolicy:
         inputs = world.orca_inputs(pref, dynamic_share=1.0, dynamic_velocities=upcoming)
         radius = inputs.radius.copy()
         radius[:n] += self.margin
-        out = solve(inputs._replace(radius=radius, hard_noncooperative=self.hard_noncooperative))
+        inputs = inputs._replace(radius=radius, hard_noncooperative=self.hard_noncooperative)
+        if self.nh is not None:
+            inputs = oracle_nh_inputs(self.nh, inputs, world.commands, world.headings, n)
+        out = solve(inputs)[:n]
+        if self.nh is not None:
+            out = self.nh.commands(out, world.headings, world.max_speed)
         index = {name: i for i, name in enumerate(self.context.entity_names[:n])}
         commands = {}
         for agent in observations:
@@ -110,3 +125,26 @@ class OrcaOraclePolicy:
                 raise ValueError(f"orca_oracle: unknown agent {agent!r}")
             commands[agent] = out[index[agent]].copy()
         return commands
+
+
+def oracle_nh_inputs(
+    nh: NhPlan,
+    inputs: SolverInputs,
+    commands: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    n: int,
+) -> SolverInputs:
+    """The oracle's solver inputs (one world's (E, ...) rows, or (G, E, ...) of G copies) for
+    NH-ORCA: the first ``n`` entities' (the robots') radii enlarged by ``epsilon`` (parked
+    ones too: on the true state they are robots like the others) and velocities replaced by
+    their own velocities from the last ``commands`` ((..., n, 2) m/s), and every entity's
+    trackable half-planes (the robots' at their ``headings`` (..., n) rad; the dynamic
+    obstacles', whose results are unused, at heading 0)."""
+    radius = inputs.radius.copy()
+    radius[..., :n] += nh.epsilon
+    velocities = inputs.velocities.copy()
+    velocities[..., :n, :] = nh.own_velocities(commands, headings)
+    all_headings = np.zeros(inputs.radius.shape)
+    all_headings[..., :n] = headings
+    lines = nh.hard_lines(all_headings.reshape(-1)).reshape(*all_headings.shape, -1, 4)
+    return inputs._replace(radius=radius, velocities=velocities, hard_lines=lines)

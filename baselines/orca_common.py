@@ -32,11 +32,12 @@ from numpy.typing import NDArray
 
 from baselines.base import PolicyContext
 from baselines.helpers import measurements_of
+from baselines.nonholonomic import NhPlan, check_kinematics, nh_plan
 from baselines.perturbation import PERTURBATION_ANGLE, draw_angles, rotate
 from orca_env.core.constants import COOPERATIVE_SHARE, NONCOOPERATIVE_SHARE
 from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
 from orca_env.core.solver import solve_views
-from orca_env.env.observations import KIND_DYNAMIC, KIND_PARKED, Measurement
+from orca_env.env.observations import KIND_DYNAMIC, KIND_PARKED, KIND_ROBOT, Measurement
 from orca_env.scenes.spec import OrcaParams
 
 
@@ -75,6 +76,7 @@ def orca_commands(
     time_step: float,
     obstacles: PreparedObstacles,
     hard_noncooperative: bool = False,
+    hard_lines: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """The (A, 2) velocities (m/s) ORCA picks for A robots, each from its own estimates.
 
@@ -88,7 +90,9 @@ def orca_commands(
         visible: (A, E) bool, the entities each robot avoids (itself skipped).
         radii: (A, E) m. kinds: (A, E) 0 robot, 1 dynamic obstacle, 2 parked robot.
         own_velocities: (A, 2) m/s (the last commands). pref_velocities: (A, 2) m/s.
-        max_speeds: (A,) m/s. The rest: as in :func:`orca_command`.
+        max_speeds: (A,) m/s. hard_lines: (A, P, 4) extra hard half-planes per robot
+            (NH-ORCA's trackable velocities, :mod:`baselines.nonholonomic`) or None. The rest:
+            as in :func:`orca_command`.
     """
     robots = np.asarray(robots, dtype=np.int64)
     views = np.arange(robots.size)
@@ -117,6 +121,7 @@ def orca_commands(
         time_horizon_obst=float(params.time_horizon_obst),
         obstacles=obstacles,
         hard_noncooperative=bool(hard_noncooperative),
+        hard_lines=None if hard_lines is None else np.ascontiguousarray(hard_lines),
     )
 
 
@@ -174,6 +179,22 @@ def orca_command(
     )[0]
 
 
+def nh_solver_inputs(
+    nh: NhPlan,
+    robots: NDArray[np.int64],
+    radii: NDArray[np.float64],
+    kinds: NDArray[np.int64],
+    commands: NDArray[np.float64],
+    headings: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """NH-ORCA's changes to the solver inputs of A robots (:mod:`baselines.nonholonomic`):
+    the (A, E) ``radii`` (m) with ``epsilon`` added to each robot's own and to every robot of
+    kind 0 it avoids, the (A, 2) own velocities (m/s) from the (A, 2) last ``commands``, and
+    the (A, P, 4) trackable half-planes at the (A,) ``headings`` (rad)."""
+    radii = radii + np.where(kinds == KIND_ROBOT, nh.epsilon, 0.0)
+    return radii, nh.own_velocities(commands, headings), nh.hard_lines(headings)
+
+
 class OrcaEstimates(NamedTuple):
     """One step's estimates of every acting robot (:meth:`MeasuredOrcaPolicy.track`).
 
@@ -205,6 +226,9 @@ class MeasuredOrcaPolicy:
         dynamic_share: share of u taken against dynamic obstacles, a number in [0, 1] (0.5
             ORCA's reciprocity, 1.0 the paper's Eq. 5); None: the class's
             ``DEFAULT_DYNAMIC_SHARE``. Held in ``self.dynamic_share``.
+        kinematics: ``holonomic`` (default) or ``nh``: NH-ORCA for differential-drive robots
+            (:mod:`baselines.nonholonomic`).
+        epsilon: m, NH-ORCA's tracking error bound (None: half the robot's radius).
 
     Subclasses set ``name``, ``DEFAULT_DYNAMIC_SHARE`` and implement ``_reset_estimator``,
     ``_reset_tracks`` and ``_estimate`` (and may override ``_radius_margins``), elementwise per
@@ -227,7 +251,10 @@ class MeasuredOrcaPolicy:
         margin: float = 0.0,
         hard_noncooperative: bool = False,
         dynamic_share: float | None = None,
+        kinematics: str = "holonomic",
+        epsilon: float | None = None,
     ) -> None:
+        self.kinematics, self.epsilon = check_kinematics(kinematics, epsilon)
         if not np.isfinite(perturbation) or perturbation < 0:
             raise ValueError(f"perturbation must be a finite angle >= 0 (rad), got {perturbation}")
         if not np.isfinite(margin) or margin < 0:
@@ -263,6 +290,12 @@ class MeasuredOrcaPolicy:
         self.measurement_var = float(scene.noise_std) ** 2
         self.max_speed = float(scene.max_speed)
         self.obstacles = prepare_obstacles(scene.obstacles)
+        self.nh = nh_plan(scene, self.kinematics, self.epsilon, self.name)
+        if self.nh is not None and scene.sensing_neighbors is not None:
+            raise ValueError(
+                f"{self.name}: kinematics=nh takes the dense measurement; the scene's "
+                f"sensing_neighbors = {scene.sensing_neighbors} is not supported"
+            )
         self.kinds = np.zeros((self.num_copies, self.num_entities), dtype=np.int64)
         self.own_commands = np.zeros((self.num_copies, self.num_robots, 2))
         self._reset_estimator()
@@ -373,22 +406,35 @@ class MeasuredOrcaPolicy:
         if estimates.margins is not None:
             radii += estimates.margins[robots]
         radii[np.arange(robots.size), robots] += self.margin
+        kinds = np.array([m.kinds for m in measurements])
+        commands = np.array([m.command for m in measurements], dtype=np.float64)
+        max_speeds = np.array([m.max_speed for m in measurements], dtype=np.float64)
+        hard_lines = headings = None
+        if self.nh is not None:
+            headings = np.array([m.heading for m in measurements], dtype=np.float64)
+            radii, commands, hard_lines = nh_solver_inputs(
+                self.nh, robots, radii, kinds, commands, headings
+            )
         velocities = orca_commands(
             robots,
             estimates.positions[robots],
             estimates.velocities[robots],
             estimates.mask[robots],
             radii,
-            np.array([m.kinds for m in measurements]),
-            np.array([m.command for m in measurements], dtype=np.float64),
+            kinds,
+            commands,
             np.array([pref for _, pref in solved], dtype=np.float64),
-            np.array([m.max_speed for m in measurements], dtype=np.float64),
+            max_speeds,
             self.dynamic_share,
             self.context.scene.orca,
             measurements[0].time_step,
             self.obstacles,
             self.hard_noncooperative,
+            hard_lines,
         )
+        if self.nh is not None:
+            assert headings is not None
+            velocities = self.nh.commands(velocities, headings, max_speeds)
         return dict(zip([agent for (agent, _), _ in solved], velocities, strict=True))
 
     def act(

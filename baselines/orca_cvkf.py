@@ -123,8 +123,12 @@ class OrcaCVKalmanPolicy(MeasuredOrcaPolicy):
         hard_noncooperative: bool = False,
         dynamic_share: float | None = None,
         filter: str = FILTERS[0],
+        kinematics: str = "holonomic",
+        epsilon: float | None = None,
     ) -> None:
-        super().__init__(perturbation, margin, hard_noncooperative, dynamic_share)
+        super().__init__(
+            perturbation, margin, hard_noncooperative, dynamic_share, kinematics, epsilon
+        )
         self.accel_std_robot = _check("accel_std_robot", accel_std_robot, "m/s²")
         self.accel_std_dynamic = _check("accel_std_dynamic", accel_std_dynamic, "m/s²")
         self.margin_sigmas = _check("margin_sigmas", margin_sigmas, "standard deviations")

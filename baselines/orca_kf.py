@@ -90,8 +90,12 @@ class OrcaKalmanPolicy(MeasuredOrcaPolicy):
         margin: float = 0.0,
         hard_noncooperative: bool = False,
         dynamic_share: float | None = None,
+        kinematics: str = "holonomic",
+        epsilon: float | None = None,
     ) -> None:
-        super().__init__(perturbation, margin, hard_noncooperative, dynamic_share)
+        super().__init__(
+            perturbation, margin, hard_noncooperative, dynamic_share, kinematics, epsilon
+        )
         if reading not in READINGS:
             raise ValueError(f"reading must be one of {READINGS}, got {reading!r}")
         if process_var is not None and not (np.isfinite(process_var) and process_var >= 0):

@@ -147,3 +147,25 @@ def tracking_wheel_rows(
         out[i, 0], out[i, 1] = tracking_wheels(
             velocities[i, 0], velocities[i, 1], headings[i], max_speed[i], axle, tracking_time
         )
+
+
+def wheel_targets(
+    velocities: np.ndarray,
+    headings: np.ndarray,
+    max_speed: np.ndarray,
+    axle: float,
+    tracking_time: float,
+) -> np.ndarray:
+    """(N, 2) (left, right) wheel speeds, m/s: :func:`tracking_wheels` of each of the (N, 2)
+    holonomic ``velocities`` (m/s, inside the (N,) ``max_speed`` discs) from the (N,)
+    ``headings`` (rad), for ``axle`` m and ``tracking_time`` s (already at least one step)."""
+    out = np.empty((velocities.shape[0], 2))
+    tracking_wheel_rows(
+        np.ascontiguousarray(velocities, dtype=np.float64),
+        np.ascontiguousarray(headings, dtype=np.float64),
+        np.ascontiguousarray(max_speed, dtype=np.float64),
+        float(axle),
+        float(tracking_time),
+        out,
+    )
+    return out

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core._jit import compiled_inline, compiled_leaf
-from orca_env.core.differential_drive import differential_drive_rows, tracking_wheel_rows
+from orca_env.core.differential_drive import differential_drive_rows, wheel_targets
 
 
 def clip_to_disc(vectors: NDArray[np.float64], max_norm: NDArray | float) -> NDArray[np.float64]:
@@ -237,17 +237,8 @@ def tracking_wheel_targets(
     dt: float,
 ) -> NDArray[np.float64]:
     """(N, 2) (left, right) wheel speeds, m/s, with which the tracking controller follows the
-    (N, 2) holonomic ``velocities`` (m/s, clipped to the max-speed discs) from ``headings``
+    (N, 2) holonomic ``velocities`` (m/s, clipped to the (N,) max-speed discs) from ``headings``
     (N,) rad: what ``differential_drive`` does with a velocity command, for a policy that
     sends wheel speeds (``action_mode = "wheels"``)."""
     target = clip_to_disc(np.ascontiguousarray(velocities, dtype=np.float64), max_speed)
-    out = np.empty_like(target)
-    tracking_wheel_rows(
-        target,
-        np.ascontiguousarray(headings, dtype=np.float64),
-        np.ascontiguousarray(np.broadcast_to(max_speed, headings.shape), dtype=np.float64),
-        float(axle),
-        max(float(tracking_time), float(dt)),
-        out,
-    )
-    return out
+    return wheel_targets(target, headings, max_speed, axle, max(float(tracking_time), float(dt)))

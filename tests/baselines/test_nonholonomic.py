@@ -1,0 +1,163 @@
+"""NH-ORCA (``kinematics=nh``) on differential-drive robots: the trackable set, the guarantee
+(no overlap of the true discs, noise-free), the batched form and the bad inputs."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.registry import make_policy
+from baselines.rollout import run_episode, run_episodes
+from orca_env.core.constants import PAPER_MAX_WHEEL_ACCEL
+from orca_env.core.nonholonomic import radial_extent, trackable_polygon
+from orca_env.env.parallel import parallel_env
+from orca_env.scenes.loader import DATA_DIR
+from orca_env.world import dynamics as dyn
+
+MAX_SPEED, AXLE, DT, TRACKING_TIME = 0.94, 0.2, 0.05, 0.1
+NH_SPECS = (
+    "orca:kinematics=nh",
+    "orca_kf:kinematics=nh",
+    "orca_cvkf:kinematics=nh",
+    "orca_oracle:kinematics=nh",
+)
+
+
+def _inside_polygon(polygon: np.ndarray, rng: np.random.Generator, count: int) -> np.ndarray:
+    """(count, 2) velocities drawn uniformly inside the convex ``polygon`` (rejection)."""
+    out: list[np.ndarray] = []
+    while len(out) < count:
+        v = rng.uniform(-MAX_SPEED, MAX_SPEED, 2)
+        reach = radial_extent(polygon, np.array([math.atan2(v[1], v[0])]))[0]
+        if np.hypot(*v) <= reach:
+            out.append(v)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("epsilon", [0.02, 0.05, 0.1])
+def test_trackable_set_holds_what_the_controller_reaches(epsilon: float) -> None:
+    """From random headings and wheel speeds, every velocity inside the polygon (turned to the
+    robot's heading) is followed by the world's differential-drive step within epsilon."""
+    polygon = trackable_polygon(epsilon, MAX_SPEED, AXLE, TRACKING_TIME, DT)
+    rng = np.random.default_rng(7)
+    count, steps = 300, 60
+    local = _inside_polygon(polygon, rng, count)
+    headings = rng.uniform(-np.pi, np.pi, count)
+    wheels = rng.uniform(-MAX_SPEED, MAX_SPEED, (count, 2))
+    c, s = np.cos(headings), np.sin(headings)
+    commands = np.column_stack(
+        [c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1]]
+    )
+    speeds = np.full(count, MAX_SPEED)
+    positions = np.zeros((count, 2))
+    worst = 0.0
+    for k in range(1, steps + 1):
+        vel, headings, wheels = dyn.differential_drive(
+            commands, headings, wheels, speeds, AXLE, TRACKING_TIME, PAPER_MAX_WHEEL_ACCEL, DT
+        )
+        assert np.all(np.abs(wheels) <= MAX_SPEED + 1e-12)
+        positions = positions + vel * DT
+        worst = max(worst, float(np.hypot(*(positions - commands * k * DT).T).max()))
+    assert worst <= epsilon + 1e-9
+    # The set is not trivially small: straight ahead reaches most of the max speed.
+    assert radial_extent(polygon, np.array([0.0]))[0] > 0.8 * MAX_SPEED
+
+
+def test_outside_the_set_the_error_is_larger() -> None:
+    """Just beyond the true boundary (sideways, at 1.2 times the polygon's reach) the error
+    exceeds epsilon: the set is not merely a safe under-estimate of everything."""
+    epsilon = 0.05
+    polygon = trackable_polygon(epsilon, MAX_SPEED, AXLE, TRACKING_TIME, DT)
+    reach = radial_extent(polygon, np.array([np.pi / 2]))[0]
+    command = np.array([[0.0, 1.5 * reach]])
+    headings, wheels = np.zeros(1), np.zeros((1, 2))
+    positions, worst = np.zeros((1, 2)), 0.0
+    for k in range(1, 80):
+        vel, headings, wheels = dyn.differential_drive(
+            command, headings, wheels, np.full(1, MAX_SPEED), AXLE, TRACKING_TIME, 1e3, DT
+        )
+        positions = positions + vel * DT
+        worst = max(worst, float(np.hypot(*(positions - command * k * DT)[0])))
+    assert worst > epsilon
+
+
+def _big_circle(tmp_path: Path) -> Path:
+    """The circle scene on an 8 m ring (100 robots fit)."""
+    text = (DATA_DIR / "circle.toml").read_text()
+    path = tmp_path / "circle.toml"
+    path.write_text(text.replace("circle_radius = 3.0", "circle_radius = 8.0", 1))
+    return path
+
+
+@pytest.mark.parametrize("spec", NH_SPECS)
+@pytest.mark.parametrize("scene", ["circle", "crossing", "scene1"])
+def test_no_overlap_noise_free(spec: str, scene: str) -> None:
+    """NH-ORCA on differential-drive robots, noise-free: no two true discs ever overlap."""
+    for m in run_episodes(scene, spec, [0, 1], dynamics="differential_drive", noise_std=0.0):
+        assert m["min_clearance"] >= 0.0, (spec, scene, m["min_clearance"])
+        assert m["collisions"]["robot"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", ["orca:kinematics=nh", "orca_oracle:kinematics=nh"])
+def test_no_overlap_circle_100(spec: str, tmp_path: Path) -> None:
+    """The same with 100 robots on a circle."""
+    with pytest.warns(UserWarning):  # max_neighbors below the robot count
+        (m,) = run_episodes(
+            _big_circle(tmp_path),
+            spec,
+            [0],
+            dynamics="differential_drive",
+            noise_std=0.0,
+            num_robots=100,
+        )
+    assert m["min_clearance"] >= 0.0
+    assert m["collisions"]["robot"] == 0
+
+
+def test_holonomic_planning_overlaps_on_wheels() -> None:
+    """What NH-ORCA fixes: plain ORCA on the same differential-drive crossing collides."""
+    m = run_episodes("crossing", "orca", [0], dynamics="differential_drive", noise_std=0.0)[0]
+    assert m["min_clearance"] < 0.0
+
+
+@pytest.mark.parametrize("spec", ["orca:kinematics=nh", "orca_cvkf:kinematics=nh,epsilon=0.03"])
+def test_batched_is_the_single_policy(spec: str) -> None:
+    """The batched form gives the single policy's episodes bit for bit (noise on)."""
+    env = parallel_env("crossing", dynamics="differential_drive")
+    single = [run_episode(env, make_policy(spec), seed=s) for s in (0, 1)]
+    batched = run_episodes("crossing", spec, [0, 1], dynamics="differential_drive")
+    for a, b in zip(single, batched, strict=True):
+        assert a["completion_time"] == b["completion_time"]
+        assert a["min_clearance"] == b["min_clearance"]
+        assert a["path_length"] == b["path_length"]
+
+
+def test_wheel_actions() -> None:
+    """With ``action_mode = "wheels"`` NH-ORCA sends wheel speeds, within the limits, and
+    still keeps the discs apart."""
+    env = parallel_env("crossing", dynamics="differential_drive", action_mode="wheels", noise_std=0)
+    policy = make_policy("orca:kinematics=nh")
+    m = run_episode(env, policy, seed=0)
+    assert m["min_clearance"] >= 0.0
+    assert np.all(np.abs(env.world.wheel_speeds) <= env.scene.max_speed + 1e-12)
+
+
+@pytest.mark.parametrize(
+    ("spec", "options", "match"),
+    [
+        ("orca:kinematics=nh", {}, "kinematics=nh plans for differential-drive robots"),
+        ("orca:kinematics=wheels", {"dynamics": "differential_drive"}, "kinematics must be"),
+        ("orca:kinematics=nh,epsilon=0", {"dynamics": "differential_drive"}, "epsilon must be"),
+        ("orca:kinematics=nh,epsilon=0.5", {"dynamics": "differential_drive"}, "epsilon must be"),
+        ("orca_kf:epsilon=0.05", {"dynamics": "differential_drive"}, "needs kinematics=nh"),
+        ("orca_oracle:kinematics=nh", {"dynamics": "unicycle"}, "kinematics=nh plans"),
+    ],
+)
+def test_bad_nh_options(spec: str, options: dict, match: str) -> None:
+    """Bad NH options are refused with a message naming the option."""
+    with pytest.raises(ValueError, match=match):
+        run_episodes("crossing", spec, [0], **options)
