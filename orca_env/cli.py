@@ -55,7 +55,9 @@ from orca_env.env.single_agent import orca_on_true_state
 from orca_env.files import atomic_path, check_writable, write_atomic
 from orca_env.journal import Interrupted, Journal, JournalError
 from orca_env.perf import (
+    BATCHED_SCALE_COPIES,
     VMAS_INSTALL,
+    batched_scale_row,
     env_steps_per_second,
     format_scale,
     obstacle_prep_report,
@@ -297,13 +299,23 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
 
 def _perf_env_scale(args: argparse.Namespace, options: dict[str, Any]) -> int:
     """``perf-env`` with scene options: each ``--policy`` (default orca) driving the scene with
-    those options for ``--steps`` steps, against R (pyrvo, 12 agents) timed in the same run."""
-    if args.num_envs:
-        raise ValueError("perf-env: --num-envs does not take scene options")
+    those options for ``--steps`` steps, and each one with a batched form driving
+    ``vector_env`` with them (``--num-envs`` copies, default 64, ``--steps // E`` batched
+    steps, at least 20; not with ``sensing_neighbors``, which the batched env does not take),
+    against R (pyrvo, 12 agents) timed in the same run."""
+    specs = args.policy or ["orca"]
     rows = [
-        scale_steps_per_second(args.scene, spec, args.steps, args.seed, **options)
-        for spec in args.policy or ["orca"]
+        scale_steps_per_second(args.scene, spec, args.steps, args.seed, **options) for spec in specs
     ]
+    if "sensing_neighbors" not in options:
+        for copies in args.num_envs or [BATCHED_SCALE_COPIES]:
+            rows += [
+                batched_scale_row(
+                    args.scene, spec, copies, max(20, args.steps // copies), args.seed, **options
+                )
+                for spec in specs
+                if has_batched_form(spec)
+            ]
     try:
         loop: float | None = pyrvo_loop_steps_per_second(12)
     except ImportError:

@@ -424,6 +424,56 @@ def scale_steps_per_second(
     )
 
 
+BATCHED_SCALE_COPIES = 64
+"""Copies of :func:`batched_scale_row` in ``perf-env`` with scene options, unless
+``--num-envs`` gives others."""
+
+
+def batched_scale_row(
+    scene: str,
+    policy: str,
+    num_envs: int = 64,
+    steps: int = 50,
+    seed: int = 0,
+    **options: Any,
+) -> ScaleRow:
+    """:class:`ScaleRow` of ``vector_env(scene, num_envs, info_format="none", **options)``
+    driven by the batched form of ``policy`` (:func:`baselines.batched.make_batched_policy`,
+    on the env's ``measurements``), timed over ``steps`` batched steps after two untimed ones;
+    copies reset themselves, a copy's new episode restarts the policy's copy with its seed.
+    ``env_ms`` and ``policy_ms`` are per batched step of all copies. Its ``policy`` reads
+    ``SPEC (vector_env, E copies)``."""
+    env = vector_env(scene, num_envs, info_format="none", **options)
+    batched = make_batched_policy(policy)
+    env.reset(seed=seed)
+    world = env.world if getattr(batched, "needs_true_state", False) else None
+    batched.reset(PolicyContext(env.scene, env.entity_names, env.num_robots, world), num_envs, seed)
+    env_s = policy_s = 0.0
+    robot_steps = 0
+    for step in range(steps + 2):
+        for k in env.ended.tolist():
+            batched.reset_copy(k, env.episode_seeds[k])
+        acting = int(env.active.sum())
+        start = time.perf_counter()
+        commands = batched.act(env.measurements, env.active)
+        middle = time.perf_counter()
+        env.step(commands)
+        end = time.perf_counter()
+        if step >= 2:
+            policy_s += middle - start
+            env_s += end - middle
+            robot_steps += acting
+    total = env_s + policy_s
+    return ScaleRow(
+        policy=f"{policy} (vector_env, {num_envs} copies)",
+        robots=env.num_robots,
+        robot_steps_per_second=robot_steps / total,
+        steps_per_second=steps / total,
+        env_ms=1e3 * env_s / steps,
+        policy_ms=1e3 * policy_s / steps,
+    )
+
+
 def format_scale(
     scene: str, options: dict[str, Any], rows: list[ScaleRow], pyrvo_loop: float | None
 ) -> str:
