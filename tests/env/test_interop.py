@@ -113,8 +113,9 @@ def test_array_infos_are_the_measurement_fields_with_fixed_keys_and_shapes() -> 
     np.testing.assert_array_equal(same_trajectory, trajectory)  # infos change nothing else
     assert set(objects[-1]) == {"measurement", EPISODE_METRICS_KEY}
     first = arrays[0]
-    # Every field but ``entities``, which only bounded measurements (sensing_neighbors) have.
-    assert list(first) == [f for f in Measurement._fields if f != "entities"]
+    # Every field but ``entities``, which only bounded measurements (sensing_neighbors) have,
+    # and ``heading``, which only robots with a heading (differential_drive) have.
+    assert list(first) == [f for f in Measurement._fields if f not in ("entities", "heading")]
     expected_shapes = {"positions": (3, 2), "visible": (3,), "kinds": (3,), "radii": (3,)}
     expected_shapes |= {"command": (2,), "pref_velocity": (2,), "target": (2,)}
     for info, objects_info in zip(arrays, objects, strict=True):
