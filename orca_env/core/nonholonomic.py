@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
 
 from orca_env.core._jit import compiled_leaf
 from orca_env.core.differential_drive import arc_step, tracking_wheels

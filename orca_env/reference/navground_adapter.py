@@ -43,18 +43,20 @@ def navground_episode(scene: str, **options: Any) -> dict[str, Any]:
     agents = []
     for start, goal in zip(starts, goals, strict=True):
         kinematics = core.Kinematics.make_type("2WDiff")
+        behavior = core.Behavior.make_type("ORCA")
+        task = sim.Task.make_type("Waypoints")
+        sensing = sim.StateEstimation.make_type("Bounded")
+        if kinematics is None or behavior is None or task is None or sensing is None:
+            raise ImportError("navground lacks 2WDiff, ORCA, Waypoints or Bounded")
         kinematics.max_speed = spec.max_speed
         kinematics.set("wheel_axis", spec.wheel_axle)
-        behavior = core.Behavior.make_type("ORCA")
         behavior.optimal_speed = spec.max_speed
         behavior.horizon = spec.orca.neighbor_dist
         behavior.set("time_horizon", spec.orca.time_horizon)
         behavior.set("max_neighbors", spec.orca.max_neighbors)
-        task = sim.Task.make_type("Waypoints")
         task.set("waypoints", [goal.tolist()])
         task.set("tolerance", spec.task.goal_tolerance)
         task.set("loop", False)
-        sensing = sim.StateEstimation.make_type("Bounded")
         sensing.set("range", spec.orca.neighbor_dist)
         agent = sim.Agent(
             radius=spec.radius,

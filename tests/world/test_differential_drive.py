@@ -23,8 +23,8 @@ SPEED = np.full(1, 0.94)
 def test_paper_wheel_figures() -> None:
     """A solid 0.2 kg disc of 9e-5 kg m^2 has a 3 cm radius; 10 N m then accelerates the rim of
     a wheel carrying half of 1.1 kg at 10 / (0.03 (0.55 + 0.1)) m/s^2."""
-    assert PAPER_WHEEL_RADIUS == pytest.approx(0.03)
-    assert PAPER_MAX_WHEEL_ACCEL == pytest.approx(10.0 / (0.03 * 0.65))
+    assert math.isclose(PAPER_WHEEL_RADIUS, 0.03, rel_tol=1e-12)
+    assert math.isclose(PAPER_MAX_WHEEL_ACCEL, 10.0 / (0.03 * 0.65), rel_tol=1e-12)
     assert load_scene("circle", dynamics="differential_drive").max_wheel_accel == (
         PAPER_MAX_WHEEL_ACCEL
     )
