@@ -161,3 +161,18 @@ def test_bad_nh_options(spec: str, options: dict, match: str) -> None:
     """Bad NH options are refused with a message naming the option."""
     with pytest.raises(ValueError, match=match):
         run_episodes("crossing", spec, [0], **options)
+
+
+def test_perf_env_prints_the_batched_nh_rows(capsys: pytest.CaptureFixture[str]) -> None:
+    """``perf-env --dynamics differential_drive --policy ...`` prints each policy single and
+    batched (vector_env), each with its ratio to R."""
+    from orca_env.cli import main
+
+    args = ["perf-env", "--scene", "crossing", "--dynamics", "differential_drive"]
+    assert main([*args, "--policy", "orca:kinematics=nh", "--steps", "40", "--num-envs", "4"]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| orca:kinematics=nh")]
+    assert len(rows) == 2 and "(vector_env, 4 copies)" in rows[1]
+    for row in rows:
+        ratio = row.split("|")[4].strip()
+        assert ratio == "-" or float(ratio) > 0
