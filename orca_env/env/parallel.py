@@ -177,10 +177,13 @@ class OrcaParallelEnv(ParallelEnv):
     Commands outside the max-speed disc are scaled onto it (any finite size: ``[1e300, 0]`` is
     max speed along x); NaN, infinite, wrongly shaped or non-real (bool, string, complex)
     commands raise ValueError naming the robot, and ``actions`` that is not a dict agent ->
-    action raises TypeError. The scene's dynamics turn it into motion.
+    action raises TypeError. The scene's dynamics turn it into motion. With
+    ``action_mode = "wheels"`` (``differential_drive`` scenes) an action is instead the (left,
+    right) wheel speeds, m/s, each clipped to [-max_speed, max_speed].
 
     ## Observation Space
-    ``Box(-inf, inf, (D,), float32)`` per robot, D from :func:`observation_size`; the layout is in
+    ``Box(-inf, inf, (D,), float32)`` per robot, D from :func:`observation_size` (two more
+    columns, the heading's cos and sin, with ``differential_drive``); the layout is in
     :mod:`orca_env.env.observations`. The raw measurements with entity ids and kinds are in
     ``infos[agent]["measurement"]`` (a :class:`Measurement`), which the scripted baselines use;
     the ``info_format`` option gives them as plain arrays instead, or leaves them out.

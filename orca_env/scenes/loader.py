@@ -65,7 +65,7 @@ def load_scene(scene: str | os.PathLike[str], **options: Any) -> Scene:
         **options: the scene options, each a row of
             :data:`~orca_env.scenes.options.SCENE_OPTION_TABLE` (``num_robots``,
             ``noise_std``, ``sensing_range``, ``sensing_neighbors``, ``dynamics``,
-            ``obstacle_speed``, ``time_step``,
+            ``axle_length``, ``action_mode``, ``obstacle_speed``, ``time_step``,
             ``max_cycles``, ``finished_robots``; docs/scenes.md, options). None means the
             scene's own value. A ``time_step`` without ``max_cycles`` rescales the step budget
             so that the episode keeps its duration in seconds.
