@@ -10,8 +10,10 @@ enlarged by ``epsilon``, keeps the true discs apart.
 
 :func:`trackable_polygon` computes it in the robot's frame (x forward): the largest trackable
 speed at 361 headings (bisection on a simulation of the discrete controller, checked at four
-points per step), then a convex polygon inside it (the hull of 24 of those points, scaled down
-until it lies under every one of the 361). :func:`polygon_lines` turns it into the solver's
+points per step), then a convex polygon inside it: the hull of 24 of those points, whose edges
+that overreach the set at some of the 361 headings have their ends pulled in, round after
+round, then scaled down uniformly until it lies under every one of the 361.
+:func:`polygon_lines` turns it into the solver's
 half-planes in the world frame for each robot's heading.
 """
 
@@ -33,6 +35,8 @@ POLYGON_VERTICES = 24
 """Candidate vertices of the convex approximation (every 15 degrees)."""
 CHECKS_PER_STEP = 4
 """Points of each simulated step at which the tracking error is measured."""
+SHRINK_ROUNDS = 50
+"""Rounds of pulling in the polygon's overreaching edges before the final uniform scaling."""
 BISECTIONS = 40
 """Bisection steps on the speed (the bracket shrinks to v_max / 2^40)."""
 
@@ -144,9 +148,26 @@ def trackable_polygon(
     fine_speeds = trackable_speeds(np.abs(fine), epsilon, max_speed, axle, tracking_time, dt)
     pick = np.linspace(0, FINE_ANGLES - 1, POLYGON_VERTICES + 1).round().astype(int)[:-1]
     points = fine_speeds[pick, None] * np.column_stack([np.cos(fine[pick]), np.sin(fine[pick])])
-    hull = points[ConvexHull(points).vertices]  # counter-clockwise in 2-D
+    for _ in range(SHRINK_ROUNDS):
+        hull = points[ConvexHull(points).vertices]  # counter-clockwise in 2-D
+        ratio = fine_speeds / radial_extent(hull, fine)
+        if ratio.min() >= 1.0:
+            break
+        # Each hull edge that overreaches at some headings: both its ends pulled in by the
+        # worst ratio under it (which puts that heading's boundary point on the set's).
+        ends = np.arctan2(hull[:, 1], hull[:, 0])
+        edge = np.searchsorted(np.sort(ends), fine, side="right") - 1
+        order = np.argsort(ends)
+        factor = np.ones(len(hull))
+        for k in np.flatnonzero(ratio < 1.0):
+            first = order[edge[k] % len(hull)]
+            second = order[(edge[k] + 1) % len(hull)]
+            factor[first] = min(factor[first], ratio[k])
+            factor[second] = min(factor[second], ratio[k])
+        points = hull * factor[:, None]
+    hull = points[ConvexHull(points).vertices]
     scale = min(1.0, float(np.min(fine_speeds / radial_extent(hull, fine))))
-    polygon = hull * scale
+    polygon = hull * scale  # the guarantee, whatever the rounds left
     polygon.flags.writeable = False
     return polygon
 
