@@ -115,10 +115,16 @@ def nh_plan(scene: Scene, kinematics: str, epsilon: float | None, label: str) ->
     """NH-ORCA's plan for ``scene`` with these options, or None for holonomic planning.
 
     Raises:
-        ValueError: ``kinematics=nh`` on a scene without differential-drive robots, or an
-            ``epsilon`` above the robot's radius (both naming the option and ``label``).
+        ValueError: ``kinematics=nh`` on a scene without differential-drive robots, an
+            ``epsilon`` above the robot's radius, or holonomic planning on a scene whose
+            actions are wheel speeds (each naming the option and ``label``).
     """
     if kinematics != "nh":
+        if scene.action_mode == "wheels":
+            raise ValueError(
+                f"{label}: action_mode = 'wheels' takes wheel speeds, and holonomic planning "
+                f"sends velocities; use kinematics=nh, which sends the controller's wheel speeds"
+            )
         return None
     if scene.dynamics != "differential_drive":
         raise ValueError(

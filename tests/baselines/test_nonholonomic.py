@@ -155,6 +155,11 @@ def test_wheel_actions() -> None:
         ("orca:kinematics=nh,epsilon=0.5", {"dynamics": "differential_drive"}, "epsilon must be"),
         ("orca_kf:epsilon=0.05", {"dynamics": "differential_drive"}, "needs kinematics=nh"),
         ("orca_oracle:kinematics=nh", {"dynamics": "unicycle"}, "kinematics=nh plans"),
+        (
+            "orca_kf",
+            {"dynamics": "differential_drive", "action_mode": "wheels"},
+            "use kinematics=nh",
+        ),
     ],
 )
 def test_bad_nh_options(spec: str, options: dict, match: str) -> None:
