@@ -24,7 +24,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
 
 from orca_env.core._jit import compiled_leaf
 from orca_env.core.differential_drive import arc_step, tracking_wheels
@@ -144,6 +143,8 @@ def trackable_polygon(
     """(P, 2) m/s, counter-clockwise: a convex polygon of holonomic velocities in the robot's
     frame (x forward) that the controller tracks within ``epsilon`` m (module docstring);
     cached per argument set (read-only)."""
+    from scipy.spatial import ConvexHull  # type: ignore[import-untyped]  # only NH-ORCA needs it
+
     fine = np.linspace(-np.pi, np.pi, FINE_ANGLES)
     fine_speeds = trackable_speeds(np.abs(fine), epsilon, max_speed, axle, tracking_time, dt)
     pick = np.linspace(0, FINE_ANGLES - 1, POLYGON_VERTICES + 1).round().astype(int)[:-1]
