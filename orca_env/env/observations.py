@@ -19,6 +19,16 @@ distance) holds: relative position now (2), relative position one step earlier (
 All entity positions are noisy measurements (no true state). Empty slots are zeros with mask 0.
 With a bounded measurement (the scene's ``sensing_neighbors``) the K nearest come from what the
 robot measured, and "one step earlier" is the same entity (by index) in the last measurement.
+
+The lidar observation (the env's ``observation="lidar"``, B = ``lidar_beams``) keeps the own
+fields and replaces the entity and static slots by the lidar's heading and its B ranges
+(:mod:`orca_env.world.lidar`):
+
+| slice | size | content |
+|---|---|---|
+| own | 6 + 2H | as above (world frame) |
+| heading | 2 | cos, sin of the direction the field of view is centred on |
+| ranges | B | m, beam k's reading, in [0, ``lidar_range``]; beam k points at heading - fov/2 + (k + 0.5) fov/B |
 """
 
 from __future__ import annotations
@@ -49,6 +59,57 @@ parked``)."""
 def observation_size(k_nearest: int, k_static: int, history: int) -> int:
     """Length of one robot's observation vector."""
     return 6 + 2 * history + ENTITY_FIELDS * k_nearest + STATIC_FIELDS * k_static
+
+
+OBSERVATIONS: tuple[str, ...] = ("default", "lidar")
+"""Values of the env's ``observation`` option: the layout above, or the lidar's."""
+
+
+def lidar_observation_size(history: int, beams: int) -> int:
+    """Length of one robot's lidar observation vector."""
+    return 8 + 2 * history + beams
+
+
+def lidar_observation_bounds(
+    history: int, beams: int, max_range: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """(D,) float32 ``low`` and ``high`` of the lidar observation: unbounded own fields, the
+    heading's cos and sin in [-1, 1], ranges in [0, ``max_range``] m."""
+    own = 6 + 2 * history
+    low = np.full(lidar_observation_size(history, beams), -np.inf, dtype=np.float32)
+    high = np.full(low.shape, np.inf, dtype=np.float32)
+    low[own : own + 2], high[own : own + 2] = -1.0, 1.0
+    low[own + 2 :], high[own + 2 :] = 0.0, np.float32(max_range)
+    return low, high
+
+
+def build_lidar_observations(
+    *,
+    targets: NDArray[np.float64],
+    own: NDArray[np.float64],
+    prefs: NDArray[np.float64],
+    history: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    heading_vectors: NDArray[np.float64],
+    ranges: NDArray[np.float64],
+) -> NDArray[np.float32]:
+    """(..., N, D) lidar observations (layout in the module docstring); every argument by name,
+    each with the same leading (..., N) axes: ``targets``, ``own`` (measured own positions),
+    ``prefs`` (..., 2) m and m/s; ``history`` (..., H, 2) m/s, newest first; ``max_speed``,
+    ``radius`` (...,) (broadcast); ``heading_vectors`` (..., 2); ``ranges`` (..., B) m."""
+    lead = targets.shape[:-1]
+    h = history.shape[-2]
+    own_size = 6 + 2 * h
+    out = np.empty((*lead, own_size + 2 + ranges.shape[-1]))
+    out[..., 0:2] = targets - own
+    out[..., 2:4] = prefs
+    out[..., 4 : 4 + 2 * h] = history.reshape(*lead, 2 * h)
+    out[..., 4 + 2 * h] = max_speed
+    out[..., 5 + 2 * h] = radius
+    out[..., own_size : own_size + 2] = heading_vectors
+    out[..., own_size + 2 :] = ranges
+    return out.astype(np.float32)
 
 
 class Measurement(NamedTuple):

@@ -26,9 +26,13 @@ from orca_env.env.observations import (
     KIND_DYNAMIC,
     KIND_PARKED,
     KIND_ROBOT,
+    OBSERVATIONS,
     Measurement,
     MeasurementRows,
+    build_lidar_observations,
     build_observations,
+    lidar_observation_bounds,
+    lidar_observation_size,
     observation_size,
     own_slots,
     push_history,
@@ -48,6 +52,7 @@ from orca_env.scenes import load_scene, tasks
 from orca_env.scenes.options import SCENE_OPTIONS
 from orca_env.scenes.spec import Scene
 from orca_env.world import World
+from orca_env.world.lidar import Lidar, LidarSpec, lidar_headings
 from orca_env.world.sensing import measure, measure_nearest
 
 __all__ = [
@@ -265,6 +270,12 @@ class OrcaParallelEnv(ParallelEnv):
         history: int = 3,
         record_trajectory: bool | int = True,
         info_format: str = "measurement",
+        observation: str = "default",
+        lidar_beams: int = 64,
+        lidar_range: float = 5.0,
+        lidar_fov: float = 2.0 * math.pi,
+        lidar_noise: float = 0.01,
+        lidar_robot: int | None = 0,
         **scene_options: Any,
     ) -> None:
         unknown = sorted(set(scene_options) - set(SCENE_OPTIONS))
@@ -296,6 +307,22 @@ class OrcaParallelEnv(ParallelEnv):
                 f"info_format must be one of {list(INFO_FORMATS)}, got {info_format!r}"
             )
         self.info_format = str(info_format)
+        if not isinstance(observation, str) or observation not in OBSERVATIONS:
+            raise ValueError(
+                f"observation must be one of {list(OBSERVATIONS)}, got {observation!r}"
+            )
+        self.observation = str(observation)
+        self.lidar_spec = LidarSpec(lidar_beams, lidar_range, lidar_fov, lidar_noise)
+        n = self.scene.num_robots
+        if lidar_robot is not None and (
+            isinstance(lidar_robot, (bool, np.bool_))
+            or not isinstance(lidar_robot, (int, np.integer))
+            or not 0 <= lidar_robot < n
+        ):
+            raise ValueError(
+                f"lidar_robot must be None or a robot index from 0 to {n - 1}, got {lidar_robot!r}"
+            )
+        self.lidar_robot = None if lidar_robot is None else int(lidar_robot)
         self.record_trajectory: bool | int = (
             bool(record_trajectory)
             if isinstance(record_trajectory, (bool, np.bool_))
@@ -310,14 +337,27 @@ class OrcaParallelEnv(ParallelEnv):
             "render_fps": max(1, round(1.0 / self.scene.time_step)),
         }
         self.world = World(self.scene)
-        n = self.scene.num_robots
+        self.lidar: Lidar | None = None
+        """The robots' lidar with ``observation="lidar"`` (None otherwise)."""
+        if self.observation == "lidar":
+            self.lidar = Lidar(self.lidar_spec, self.world.prepared_obstacles)
+        self.lidar_ranges: NDArray[np.float64] | None = None
+        """(N, B) m, this step's lidar readings (``observation="lidar"``; None before reset)."""
+        self.lidar_headings: NDArray[np.float64] | None = None
+        """(N,) rad, where each robot's field of view points this step (``observation="lidar"``)."""
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         self._possible_set = frozenset(self.possible_agents)
         m = len(self.world.dynamic)
         self.entity_names = tuple(self.possible_agents) + tuple(f"dynamic_{k}" for k in range(m))
         self.entity_kinds = np.array([KIND_ROBOT] * n + [KIND_DYNAMIC] * m, dtype=np.int64)
-        self._obs_size = observation_size(self.k_nearest, self.k_static, self.history)
+        if self.lidar is None:
+            self._obs_size = observation_size(self.k_nearest, self.k_static, self.history)
+            low, high = np.float32(-np.inf), np.float32(np.inf)
+        else:
+            spec = self.lidar_spec
+            self._obs_size = lidar_observation_size(self.history, spec.beams)
+            low, high = lidar_observation_bounds(self.history, spec.beams, spec.max_range)
         self.max_cycles = self.scene.max_cycles
         self.agents: list[str] = []
         self.num_steps = 0
@@ -338,8 +378,7 @@ class OrcaParallelEnv(ParallelEnv):
         # here rather than cached on the method, which kept every env ever made alive.
         s = float(self.scene.max_speed)
         self.observation_spaces = {
-            a: spaces.Box(-np.inf, np.inf, (self._obs_size,), np.float32)
-            for a in self.possible_agents
+            a: spaces.Box(low, high, (self._obs_size,), np.float32) for a in self.possible_agents
         }
         self.action_spaces = {a: spaces.Box(-s, s, (2,), np.float32) for a in self.possible_agents}
 
@@ -398,6 +437,7 @@ class OrcaParallelEnv(ParallelEnv):
         self._previous, self._previous_visible = self._measured, self._visible
         self._previous_entities = self._entities
         self._metrics = EpisodeAccumulator(n, self.scene.time_step)
+        self._motion_headings = self.world.headings.copy()  # the lidar's, see lidar_headings
         rt = self.record_trajectory
         self._frame_bound = (self.max_cycles + 1) if rt is True else (1 if rt is False else rt)
         self._frames = 0
@@ -475,23 +515,26 @@ class OrcaParallelEnv(ParallelEnv):
             scene.task, world.task_state, own, world.max_speed, world.starts, world.goals
         )
         radii = self._radii
-        obs_all = build_observations(
-            measured=self._measured,
-            previous=self._previous,
-            visible=self._visible,
-            previous_visible=self._previous_visible,
-            kinds=kinds,
-            radii=radii,
-            targets=target,
-            prefs=pref,
-            history=self._history,
-            max_speed=world.max_speed,
-            static_map=world.static_map,
-            k_nearest=self.k_nearest,
-            k_static=self.k_static,
-            entities=entities,
-            previous_entities=self._previous_entities,
-        )
+        if self.lidar is not None:
+            obs_all = self._lidar_observations(target, own, pref)
+        else:
+            obs_all = build_observations(
+                measured=self._measured,
+                previous=self._previous,
+                visible=self._visible,
+                previous_visible=self._previous_visible,
+                kinds=kinds,
+                radii=radii,
+                targets=target,
+                prefs=pref,
+                history=self._history,
+                max_speed=world.max_speed,
+                static_map=world.static_map,
+                k_nearest=self.k_nearest,
+                k_static=self.k_static,
+                entities=entities,
+                previous_entities=self._previous_entities,
+            )
         info_format = self.info_format
         index = self._agent_index(agents)
         full = len(index) == n
@@ -548,6 +591,37 @@ class OrcaParallelEnv(ParallelEnv):
         else:
             self._rows = None
         return obs, self._infos(agents, measurements)
+
+    def _lidar_observations(
+        self, target: NDArray[np.float64], own: NDArray[np.float64], pref: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
+        """(N, D) lidar observations of this step (the scan drawn here: B normals per robot
+        from the episode's generator when ``lidar_noise`` > 0); keeps the readings and
+        headings in :attr:`lidar_ranges` and :attr:`lidar_headings`."""
+        world, lidar = self.world, self.lidar
+        assert lidar is not None
+        headings = lidar_headings(
+            self.scene.dynamics, world.headings, world.velocities, self._motion_headings
+        )
+        true, vectors = lidar.true_ranges(
+            world.positions[None], headings[None], world.entity_positions()[None], self._radii
+        )
+        n, beams = self.scene.num_robots, lidar.spec.beams
+        normals = (
+            self.np_random.standard_normal(size=(1, n, beams)) if lidar.spec.noise > 0 else None
+        )
+        readings = lidar.readings(true, normals)[0]
+        self.lidar_ranges, self.lidar_headings = readings, headings.copy()
+        return build_lidar_observations(
+            targets=target,
+            own=own,
+            prefs=pref,
+            history=self._history,
+            max_speed=world.max_speed,
+            radius=world.radius,
+            heading_vectors=vectors[0],
+            ranges=readings,
+        )
 
     def _infos(self, agents: list[str], measurements: list[Measurement]) -> dict[str, dict]:
         """The agents' infos of their measurements, in the ``info_format``."""

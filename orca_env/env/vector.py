@@ -44,6 +44,7 @@ from orca_env.env.observations import (
     KIND_PARKED,
     BatchMeasurement,
     Measurement,
+    build_lidar_observations,
     push_history,
 )
 from orca_env.env.parallel import (
@@ -56,6 +57,7 @@ from orca_env.env.rewards import StepOutcome, step_outcome, step_rewards, task_s
 from orca_env.scenes import tasks
 from orca_env.scenes.spec import Scene
 from orca_env.world.batch import BatchedWorld
+from orca_env.world.lidar import Lidar, follows_velocity, lidar_headings
 
 __all__ = [
     "FINAL_INFO_KEY",
@@ -142,9 +144,16 @@ class OrcaVectorEnv:
         self.scene = template.scene
         self.k_nearest, self.k_static = template.k_nearest, template.k_static
         self.history, self.info_format = template.history, template.info_format
+        self.observation, self.lidar_spec = template.observation, template.lidar_spec
         self.max_cycles = template.max_cycles
         self.render_mode = None
         self.world = BatchedWorld(self.scene, e)
+        self.lidar: Lidar | None = None
+        if self.observation == "lidar":
+            self.lidar = Lidar(self.lidar_spec, self.world.copies[0].prepared_obstacles)
+        self.lidar_ranges: NDArray[np.float64] | None = None
+        """(E, N, B) m, this step's lidar readings (``observation="lidar"``)."""
+        self._motion_headings = np.zeros((e, len(template.possible_agents)))
         self.possible_agents: list[str] = list(template.possible_agents)
         self.num_robots = n = len(self.possible_agents)
         self.single_observation_space = template.observation_space(self.possible_agents[0])
@@ -205,6 +214,7 @@ class OrcaVectorEnv:
         self.num_steps[k] = 0
         self.active[k] = True
         self._history[k] = 0.0
+        self._motion_headings[k] = self.world.headings[k]
         rows = self.world.rows(k)
         self._metrics.rows(rows.start, rows.stop).clear()
         return True
@@ -447,6 +457,12 @@ class OrcaVectorEnv:
         kinds = np.tile(self._entity_kinds, (c, 1))
         if scene.finished_robots == "parked":
             kinds[:, :n][state.done.reshape(c, n)] = KIND_PARKED
+        if whole:
+            self._kinds, self._target, self._pref = kinds, target, pref
+        else:
+            self._kinds[copies], self._target[copies], self._pref[copies] = kinds, target, pref
+        if self.lidar is not None:
+            return self._lidar_observations(copies, whole, target, own, pref)
         h = self.history
         out = np.zeros((c, n, self.obs_dim))
         out[:, :, 0:2] = target - own
@@ -471,11 +487,51 @@ class OrcaVectorEnv:
             entity_offset + ENTITY_FIELDS * self.k_nearest,
             out,
         )
-        if whole:
-            self._kinds, self._target, self._pref = kinds, target, pref
-        else:
-            self._kinds[copies], self._target[copies], self._pref[copies] = kinds, target, pref
         return out.astype(np.float32)
+
+    def _lidar_observations(
+        self,
+        copies: NDArray[np.int64],
+        whole: bool,
+        target: NDArray[np.float64],
+        own: NDArray[np.float64],
+        pref: NDArray[np.float64],
+    ) -> NDArray[np.float32]:
+        """(C, N, D) lidar observations of the copies ``copies`` (the single env's
+        ``_lidar_observations``, copy k's normals from its own generator)."""
+        world, lidar = self.world, self.lidar
+        assert lidar is not None
+        pick = (lambda a: a) if whole else (lambda a: a[copies])
+        motion = pick(self._motion_headings)  # a copy unless whole: written back below
+        headings = lidar_headings(
+            self.scene.dynamics, pick(world.headings), pick(world.velocities), motion
+        )
+        if not whole and follows_velocity(self.scene.dynamics):
+            self._motion_headings[copies] = motion
+        true, vectors = lidar.true_ranges(
+            pick(world.positions), headings, pick(world.entity_positions()), self._radii
+        )
+        normals = None
+        if lidar.spec.noise > 0:
+            normals = np.empty(true.shape)
+            for j, k in enumerate(copies.tolist()):
+                self._rngs[k].standard_normal(out=normals[j])
+        readings = lidar.readings(true, normals)
+        if whole:
+            self.lidar_ranges = readings
+        elif self.lidar_ranges is not None:
+            self.lidar_ranges = self.lidar_ranges.copy()
+            self.lidar_ranges[copies] = readings
+        return build_lidar_observations(
+            targets=target,
+            own=own,
+            prefs=pref,
+            history=pick(self._history),
+            max_speed=world.max_speed,
+            radius=world.radius,
+            heading_vectors=vectors,
+            ranges=readings,
+        )
 
     def _step_infos(self, acting: NDArray[np.bool_]) -> list[dict[str, Any]]:
         """Every copy's infos (:meth:`_copy_infos`) for its ``acting`` (E, N) robots."""

@@ -1,0 +1,225 @@
+"""Compiled 2-D lidar: the range of every beam of every robot to the first thing it meets.
+
+A beam is a ray from a robot's centre. It meets the static edges (segments of the obstacle
+polygons, walked on the obstacle tree of :class:`~orca_env.core.obstacles.PreparedObstacles`)
+and the discs of the other robots and of the dynamic obstacles. Its range is the smallest
+t >= 0 with origin + t * direction on an edge or in a disc (closed sets: an origin inside a
+disc, or exactly on an edge, reads 0), and ``max_range`` where it meets nothing closer. A robot
+never sees itself.
+
+Beam layout (:func:`beam_offsets`): B beams over a field of view ``fov`` (rad) centred on the
+robot's heading, beam k at ``heading - fov / 2 + (k + 0.5) * fov / B``: the centres of B equal
+sectors, counter-clockwise, so a full circle (``fov`` = 2 pi) has no beam twice.
+
+Cost per robot: one pass over the other discs and over the tree's edges near it (subtrees
+whose bounding box is out of range are skipped); each disc or edge in range is tested only
+against the beams of its angular window, so a robot pays for what is near it, not for B times
+everything. Pure functions on arrays, batched over a leading copy axis; no random numbers (the
+range noise is the environment's).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from orca_env.core._jit import compiled_inline, compiled_leaf
+
+TWO_PI = 2.0 * math.pi
+
+
+def beam_offsets(beams: int, fov: float) -> NDArray[np.float64]:
+    """(B,) rad, each beam's angle from the heading (module docstring: sector centres)."""
+    return -0.5 * fov + (np.arange(beams, dtype=np.float64) + 0.5) * (fov / beams)
+
+
+@compiled_inline
+def _box_in_range(bounds: np.ndarray, node: int, px: float, py: float, range_sq: float) -> bool:
+    """Whether the subtree's bounding box comes within sqrt(range_sq) of (px, py)."""
+    bx = max(bounds[node, 0] - px, px - bounds[node, 2], 0.0)
+    by = max(bounds[node, 1] - py, py - bounds[node, 3], 0.0)
+    return bx * bx + by * by <= range_sq
+
+
+@compiled_inline
+def _window(
+    arc_start: float, arc_width: float, fov_start: float, delta: float, beams: int, shift: float
+) -> tuple[int, int]:
+    """The beams (first, last) whose angles may lie in the arc [arc_start, arc_start +
+    arc_width] (rad), with the arc taken ``shift`` (0 or -2 pi) turns from its place in
+    [fov_start, fov_start + 2 pi): one beam of margin on each side, clipped to [0, B - 1]."""
+    rel = arc_start - fov_start
+    rel -= TWO_PI * math.floor(rel / TWO_PI)
+    lo = rel + shift
+    hi = lo + arc_width
+    first = math.floor(lo / delta - 0.5) - 1.0
+    last = math.ceil(hi / delta - 0.5) + 1.0
+    return int(max(first, 0.0)), int(min(last, beams - 1.0))
+
+
+@compiled_inline
+def disc_hit(ox: float, oy: float, ux: float, uy: float, cx: float, cy: float, r: float) -> float:
+    """Range along the unit direction (ux, uy) from (ox, oy) to the disc (c, r), m; inf when
+    the ray misses it. The origin must lie outside the disc."""
+    wx, wy = cx - ox, cy - oy
+    b = wx * ux + wy * uy
+    if b <= 0.0:
+        return math.inf
+    c2 = wx * wx + wy * wy - r * r
+    disc = b * b - c2
+    if disc < 0.0:
+        return math.inf
+    return c2 / (b + math.sqrt(disc))  # b - sqrt(disc), without the cancellation
+
+
+@compiled_inline
+def segment_hit(
+    ox: float, oy: float, ux: float, uy: float, ax: float, ay: float, bx: float, by: float
+) -> float:
+    """Range along the unit direction (ux, uy) from (ox, oy) to the segment a-b, m; inf when
+    the ray misses it (a collinear segment ahead is met at its nearer end)."""
+    ex, ey = bx - ax, by - ay
+    wx, wy = ax - ox, ay - oy
+    denom = ux * ey - uy * ex
+    if denom == 0.0:
+        if wx * uy - wy * ux != 0.0:
+            return math.inf
+        ta = wx * ux + wy * uy
+        tb = (bx - ox) * ux + (by - oy) * uy
+        if ta * tb <= 0.0:
+            return 0.0
+        return min(ta, tb) if ta > 0.0 else math.inf
+    t = (wx * ey - wy * ex) / denom
+    s = (wx * uy - wy * ux) / denom
+    if t >= 0.0 and 0.0 <= s <= 1.0:
+        return t
+    return math.inf
+
+
+@compiled_leaf
+def cast_beams(
+    origins: np.ndarray,
+    headings: np.ndarray,
+    entity_positions: np.ndarray,
+    entity_radii: np.ndarray,
+    beam_cos: np.ndarray,
+    beam_sin: np.ndarray,
+    fov: float,
+    max_range: float,
+    points: np.ndarray,
+    next_vertex: np.ndarray,
+    tree_vertex: np.ndarray,
+    tree_left: np.ndarray,
+    tree_right: np.ndarray,
+    tree_bounds: np.ndarray,
+    stack: np.ndarray,
+    ranges: np.ndarray,
+    heading_vectors: np.ndarray,
+) -> None:
+    """Fill ``ranges`` (C, N, B) with every beam's range, m (``max_range`` where it meets
+    nothing nearer), and ``heading_vectors`` (C, N, 2) with (cos, sin) of each heading.
+
+    Args:
+        origins: (C, N, 2) m, the robots' true centres, copy by copy.
+        headings: (C, N) rad, the direction each robot's field of view is centred on.
+        entity_positions: (C, E, 2) m, robots first (entity i is robot i), then the dynamic
+            obstacles.
+        entity_radii: (E,) m.
+        beam_cos, beam_sin: (B,) of :func:`beam_offsets`.
+        fov: rad, in (0, 2 pi]. max_range: m, > 0.
+        points ... tree_bounds: the static edges and their tree (:class:`PreparedObstacles`).
+        stack: int64 scratch of at least ``len(tree_vertex) + 1`` entries.
+    """
+    copies, n, beams = ranges.shape
+    ent = entity_positions.shape[1]
+    delta = fov / beams
+    range_sq = max_range * max_range
+    has_tree = tree_vertex.shape[0] > 0
+    for c in range(copies):
+        for i in range(n):
+            ox, oy = origins[c, i, 0], origins[c, i, 1]
+            h = headings[c, i]
+            ch, sh = math.cos(h), math.sin(h)
+            heading_vectors[c, i, 0], heading_vectors[c, i, 1] = ch, sh
+            fov_start = h - 0.5 * fov
+            for k in range(beams):
+                ranges[c, i, k] = max_range
+            for j in range(ent):
+                if j == i:
+                    continue
+                cx, cy = entity_positions[c, j, 0], entity_positions[c, j, 1]
+                r = entity_radii[j]
+                dx, dy = cx - ox, cy - oy
+                d2 = dx * dx + dy * dy
+                if d2 <= r * r:
+                    for k in range(beams):
+                        ranges[c, i, k] = 0.0
+                    continue
+                d = math.sqrt(d2)
+                if d - r >= max_range:
+                    continue
+                half = math.asin(min(r / d, 1.0))
+                arc_start = math.atan2(dy, dx) - half
+                for shift in (0.0, -TWO_PI):
+                    first, last = _window(arc_start, 2.0 * half, fov_start, delta, beams, shift)
+                    for k in range(first, last + 1):
+                        ux = ch * beam_cos[k] - sh * beam_sin[k]
+                        uy = sh * beam_cos[k] + ch * beam_sin[k]
+                        t = disc_hit(ox, oy, ux, uy, cx, cy, r)
+                        if t < ranges[c, i, k]:
+                            ranges[c, i, k] = t
+            if not has_tree or not _box_in_range(tree_bounds, 0, ox, oy, range_sq):
+                continue
+            stack[0] = 0
+            top = 1
+            while top > 0:
+                top -= 1
+                node = stack[top]
+                for child in (tree_left[node], tree_right[node]):
+                    if child >= 0 and _box_in_range(tree_bounds, child, ox, oy, range_sq):
+                        stack[top] = child
+                        top += 1
+                v = tree_vertex[node]
+                ax, ay = points[v, 0], points[v, 1]
+                w = next_vertex[v]
+                bx, by = points[w, 0], points[w, 1]
+                ex, ey = bx - ax, by - ay
+                length_sq = ex * ex + ey * ey
+                if length_sq == 0.0:
+                    continue
+                s = ((ox - ax) * ex + (oy - ay) * ey) / length_sq
+                s = min(max(s, 0.0), 1.0)
+                qx, qy = ax + s * ex - ox, ay + s * ey - oy
+                gap_sq = qx * qx + qy * qy
+                if gap_sq >= range_sq:
+                    continue
+                if gap_sq == 0.0:
+                    for k in range(beams):
+                        ranges[c, i, k] = 0.0
+                    continue
+                angle_a = math.atan2(ay - oy, ax - ox)
+                width = math.atan2(by - oy, bx - ox) - angle_a
+                width -= TWO_PI * math.floor((width + math.pi) / TWO_PI)  # into [-pi, pi)
+                arc_start = angle_a
+                if width < 0.0:
+                    arc_start, width = angle_a + width, -width
+                for shift in (0.0, -TWO_PI):
+                    first, last = _window(arc_start, width, fov_start, delta, beams, shift)
+                    for k in range(first, last + 1):
+                        ux = ch * beam_cos[k] - sh * beam_sin[k]
+                        uy = sh * beam_cos[k] + ch * beam_sin[k]
+                        t = segment_hit(ox, oy, ux, uy, ax, ay, bx, by)
+                        if t < ranges[c, i, k]:
+                            ranges[c, i, k] = t
+
+
+@compiled_leaf
+def follow_velocity(velocities: np.ndarray, headings: np.ndarray) -> None:
+    """In place: each of the (R,) ``headings`` (rad) becomes the direction of its (R, 2)
+    velocity (m/s), and stays as it was while that velocity is zero."""
+    for i in range(headings.shape[0]):
+        vx, vy = velocities[i, 0], velocities[i, 1]
+        if vx != 0.0 or vy != 0.0:
+            headings[i] = math.atan2(vy, vx)
