@@ -235,6 +235,9 @@ def test_non_finite_action_names_copy_and_robot(bad: float) -> None:
         ("circle", {"finished_robots": "rvo2"}),
         ("crossing", {"finished_robots": "cooperative", "info_format": "arrays"}),
         ("scene1", {"history": 0, "k_static": 0, "info_format": "none"}),
+        ("scene3", {"observation": "lidar", "lidar_beams": 32}),
+        ("scene2", {"observation": "lidar", "dynamics": "unicycle", "lidar_fov": 2.0}),
+        ("crossing", {"observation": "lidar", "lidar_noise": 0.0, "finished_robots": "rvo2"}),
     ],
 )
 def test_every_model_and_option_reproduces_the_single_env(
@@ -242,7 +245,8 @@ def test_every_model_and_option_reproduces_the_single_env(
 ) -> None:
     """The batched step against the single env for each dynamics model, a sensing range, no
     noise, each way of finishing and each info format (robots driven by their preferred
-    velocities, so they finish and park or keep avoiding)."""
+    velocities, so they finish and park or keep avoiding); the lidar observation on holonomic
+    robots (beams following the velocity) and on unicycles (their heading)."""
     rng = np.random.default_rng(3)
 
     def choose(env: OrcaVectorEnv, _: Any) -> Actions:
