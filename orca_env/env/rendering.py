@@ -2,7 +2,8 @@
 
 :class:`Renderer` draws the current state: static polygons (grey), robots (one colour each,
 faded once done), dynamic obstacles (red), starts, goals and the orbit ring (faint), the robots'
-trails and the time. It keeps one Agg figure and only updates the moving artists over a cached
+trails and the time; with the lidar observation, the beams of the env's ``lidar_robot`` (thin
+lines to each reading, a dot where a beam met something). It keeps one Agg figure and only updates the moving artists over a cached
 background (blitting), so a frame costs a few milliseconds. ``"human"`` shows the same frames in
 a matplotlib window when an interactive backend is available and is a no-op otherwise.
 
@@ -33,7 +34,7 @@ from orca_env.plotting import (
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import EllipseCollection, LineCollection
+    from matplotlib.collections import EllipseCollection, LineCollection, PathCollection
     from matplotlib.figure import Figure
     from matplotlib.text import Text
 
@@ -70,6 +71,8 @@ TOP_BAND = 0.07
 
 CONTACT_RIM = (0.9, 0.0, 0.0, 1.0)
 """RGBA of the rim of a robot in contact, in the frames."""
+LIDAR_COLOUR = (0.0, 0.55, 0.35)
+"""RGB of the drawn lidar beams and their hit points."""
 
 
 def _bounds(points: NDArray[np.float64], aspect: float, margin: float) -> tuple[float, ...]:
@@ -222,9 +225,18 @@ class Renderer:
         self._dynamic = self._dynamic_artist(ax, dyn)
         self._robots = self._robot_artist(ax, traj[-1], radius, colours)
         self._text = self._draw_labels(ax)
-        for artist in (self._dyn_trail, self._trails, self._dynamic, self._robots):
+        self._beams, self._hits = self._lidar_artists(ax)
+        for artist in (self._dyn_trail, self._trails, self._beams, self._dynamic, self._robots):
             ax.add_collection(artist)
-        self._animated = (self._dyn_trail, self._trails, self._dynamic, self._robots, self._text)
+        self._animated = (
+            self._dyn_trail,
+            self._trails,
+            self._beams,
+            self._hits,
+            self._dynamic,
+            self._robots,
+            self._text,
+        )
         canvas.draw()  # animated artists are skipped: this is the background
         self._background = canvas.copy_from_bbox(fig.bbox)
         self._fig, self._ax = fig, ax
@@ -337,6 +349,35 @@ class Renderer:
         )
         return dyn_trail, trails
 
+    @staticmethod
+    def _lidar_artists(ax: Axes) -> tuple[LineCollection, PathCollection]:
+        """The (animated) lidar beams of the env's ``lidar_robot`` and their hit points (empty
+        without the lidar observation)."""
+        from matplotlib.collections import LineCollection
+
+        beams = LineCollection(
+            [], colors=[(*LIDAR_COLOUR, 0.35)], linewidths=0.5, zorder=3.5, animated=True
+        )
+        hits = ax.scatter(
+            [], [], s=4, color=[(*LIDAR_COLOUR, 0.9)], linewidths=0, zorder=4.5, animated=True
+        )
+        return beams, hits
+
+    def _lidar_segments(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(B, 2, 2) m, the beams of the env's ``lidar_robot`` from its centre to each reading,
+        and (H, 2) m the readings short of the max range; empty without the lidar."""
+        env = self.env
+        lidar, robot = getattr(env, "lidar", None), getattr(env, "lidar_robot", None)
+        ranges = getattr(env, "lidar_ranges", None)
+        if lidar is None or robot is None or ranges is None:
+            return np.zeros((0, 2, 2)), np.zeros((0, 2))
+        origin = np.asarray(env.world.positions, dtype=np.float64)[robot]
+        angles = float(env.lidar_headings[robot]) + lidar.offsets
+        reach = np.asarray(ranges[robot], dtype=np.float64)
+        ends = origin + reach[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+        segments = np.stack([np.broadcast_to(origin, ends.shape), ends], axis=1)
+        return segments, ends[reach < lidar.spec.max_range]
+
     def _dynamic_artist(self, ax: Axes, dyn: NDArray[np.float64]) -> EllipseCollection:
         """The (animated) dynamic obstacles, red discs at ``dyn`` (M, 2) m."""
         from matplotlib.collections import EllipseCollection
@@ -430,6 +471,9 @@ class Renderer:
                 self._dyn_trail.set_segments(segments)  # type: ignore[arg-type]  # as above
             else:
                 self._dyn_trail.set_segments([])
+        segments, hits = self._lidar_segments()
+        self._beams.set_segments(segments)  # type: ignore[arg-type]  # as above
+        self._hits.set_offsets(hits)
         self._text.set_text(f"t = {float(world.time):6.2f} s   done {int(done.sum())}/{done.size}")
 
     def _in_contact(self, robots: NDArray[np.float64], dyn: NDArray[np.float64]) -> NDArray:
