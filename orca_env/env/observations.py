@@ -28,7 +28,9 @@ fields and replaces the entity and static slots by the lidar's heading and its B
 |---|---|---|
 | own | 6 + 2H | as above (world frame) |
 | heading | 2 | cos, sin of the direction the field of view is centred on |
-| ranges | B | m, beam k's reading, in [0, ``lidar_range``]; beam k points at heading - fov/2 + (k + 0.5) fov/B |
+| ranges | B | m, beam k's reading, in [0, ``lidar_range``] |
+
+Beam k points at heading - fov / 2 + (k + 0.5) fov / B (counter-clockwise).
 """
 
 from __future__ import annotations

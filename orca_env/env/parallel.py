@@ -186,9 +186,12 @@ class OrcaParallelEnv(ParallelEnv):
 
     ## Observation Space
     ``Box(-inf, inf, (D,), float32)`` per robot, D from :func:`observation_size`; the layout is in
-    :mod:`orca_env.env.observations`. The raw measurements with entity ids and kinds are in
-    ``infos[agent]["measurement"]`` (a :class:`Measurement`), which the scripted baselines use;
-    the ``info_format`` option gives them as plain arrays instead, or leaves them out.
+    :mod:`orca_env.env.observations`. With ``observation="lidar"``: the own fields, the lidar's
+    heading and its B ranges, D from :func:`lidar_observation_size`, the Box bounded where the
+    values are (cos and sin in [-1, 1], ranges in [0, ``lidar_range``]). The raw measurements
+    with entity ids and kinds are in ``infos[agent]["measurement"]`` (a :class:`Measurement`),
+    which the scripted baselines use; the ``info_format`` option gives them as plain arrays
+    instead, or leaves them out.
     Actions for robots that already finished are ignored.
 
     ## Rewards
@@ -235,6 +238,15 @@ class OrcaParallelEnv(ParallelEnv):
       info value from the reset's infos (TorchRL's ``PettingZooWrapper``);
     * ``"none"``: no measurement; ``infos[agent]`` is empty but for the episode metrics at the
       end (the cheapest; TorchRL then reads no infos at all).
+
+    ``observation``: ``"default"`` (the K nearest entities and L nearest static edges) or
+    ``"lidar"`` (B beams, :mod:`orca_env.world.lidar`): ``lidar_beams`` B (int >= 1, default
+    64), ``lidar_range`` (m, > 0, default 5), ``lidar_fov`` (rad, in (0, 2 pi], default 2 pi,
+    centred on the robot's heading, or its direction of motion when the robot model has none),
+    ``lidar_noise`` (m, the range noise's standard deviation, >= 0, default 0.01);
+    ``lidar_robot``: the robot whose beams ``render`` draws (None: none). The lidar options are
+    checked (ValueError naming the option) with either observation. The infos are the same
+    with both.
 
     Unknown options raise TypeError.
 
@@ -353,7 +365,8 @@ class OrcaParallelEnv(ParallelEnv):
         self.entity_kinds = np.array([KIND_ROBOT] * n + [KIND_DYNAMIC] * m, dtype=np.int64)
         if self.lidar is None:
             self._obs_size = observation_size(self.k_nearest, self.k_static, self.history)
-            low, high = np.float32(-np.inf), np.float32(np.inf)
+            low: Any = np.float32(-np.inf)
+            high: Any = np.float32(np.inf)
         else:
             spec = self.lidar_spec
             self._obs_size = lidar_observation_size(self.history, spec.beams)

@@ -3,9 +3,10 @@
 :class:`Renderer` draws the current state: static polygons (grey), robots (one colour each,
 faded once done), dynamic obstacles (red), starts, goals and the orbit ring (faint), the robots'
 trails and the time; with the lidar observation, the beams of the env's ``lidar_robot`` (thin
-lines to each reading, a dot where a beam met something). It keeps one Agg figure and only updates the moving artists over a cached
-background (blitting), so a frame costs a few milliseconds. ``"human"`` shows the same frames in
-a matplotlib window when an interactive backend is available and is a no-op otherwise.
+lines to each reading, a dot where a beam met something). It keeps one Agg figure and only
+updates the moving artists over a cached background (blitting), so a frame costs a few
+milliseconds. ``"human"`` shows the same frames in a matplotlib window when an interactive
+backend is available and is a no-op otherwise.
 
 :func:`trajectory_figure` writes the paper-style figure (Figs. 5-6) of the episode so far.
 """

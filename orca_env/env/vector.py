@@ -110,7 +110,10 @@ class OrcaVectorEnv:
             episodes spread over the copies).
         idle: (E,) bool, the copies the seed schedule gave no further episode.
         episodes_started: episodes started since the last ``reset`` (over all copies).
-        k_nearest, k_static, history, info_format: the single env's options.
+        k_nearest, k_static, history, info_format, observation, lidar_spec: the single env's
+            options.
+        lidar: the robots' :class:`~orca_env.world.lidar.Lidar` (``observation="lidar"``), or
+            None; lidar_ranges: (E, N, B) m, this step's readings (None without the lidar).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}

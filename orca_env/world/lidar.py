@@ -34,7 +34,9 @@ MAX_BEAMS = 100_000
 
 
 def _number(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """``value`` as a float; ValueError naming the option ``name`` unless a real number."""
+    real = (int, float, np.integer, np.floating)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, real):
         raise ValueError(f"{name} must be a number ({unit}), got {value!r}")
     value = float(value)
     if math.isnan(value):

@@ -610,6 +610,12 @@ def test_options_are_the_scene_options_then_the_env_ones() -> None:
         "history",
         "record_trajectory",
         "info_format",
+        "observation",
+        "lidar_beams",
+        "lidar_range",
+        "lidar_fov",
+        "lidar_noise",
+        "lidar_robot",
     )
     assert OPTIONS[: len(SCENE_OPTIONS)] == SCENE_OPTIONS
     assert OPTIONS[len(SCENE_OPTIONS) :] == env_options

@@ -67,6 +67,7 @@ OPTION_SETS: dict[str, dict[str, Any]] = {
     "small_obs": {"k_nearest": 2, "k_static": 0, "history": 0},
     "finished_cooperative": {"finished_robots": "cooperative"},
     "finished_rvo2": {"finished_robots": "rvo2"},
+    "lidar": {"observation": "lidar", "lidar_beams": 16, "lidar_fov": 3.0},
 }
 
 
