@@ -48,6 +48,7 @@ from orca_env.compare import (
     compare_records,
     format_comparison,
 )
+from orca_env.env.observations import OBSERVATIONS
 from orca_env.env.parallel import parallel_env
 from orca_env.env.recording import SUFFIXES, record_episode
 from orca_env.env.rendering import trajectory_figure
@@ -57,7 +58,9 @@ from orca_env.journal import Interrupted, Journal, JournalError
 from orca_env.perf import (
     VMAS_INSTALL,
     env_steps_per_second,
+    format_observation_figures,
     format_scale,
+    observation_figures,
     obstacle_prep_report,
     policy_steps_per_second,
     pyrvo_loop_steps_per_second,
@@ -259,6 +262,16 @@ def _cmd_example(args: argparse.Namespace) -> int:
 def _cmd_perf_env(args: argparse.Namespace) -> int:
     _check_names([args.scene], args.policy or [])
     options = scene_options(args)
+    observation = observation_options(args)
+    if observation:
+        copies = args.num_envs or [8]
+        rows = observation_figures(args.scene, copies, args.steps, args.seed, options, observation)
+        try:
+            loop: float | None = pyrvo_loop_steps_per_second(12)
+        except ImportError:
+            loop = None
+        print(format_observation_figures(args.scene, options, observation, rows, loop))
+        return 0
     if options:
         return _perf_env_scale(args, options)
     figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
@@ -385,6 +398,51 @@ def add_scene_options(parser: argparse.ArgumentParser) -> None:
                 default=None,
                 help=f"{option.help}; {option.bounds()}",
             )
+
+
+OBSERVATION_FLAGS: tuple[tuple[str, str], ...] = (
+    ("--observation", "observation"),
+    ("--lidar-beams", "lidar_beams"),
+    ("--lidar-range", "lidar_range"),
+    ("--lidar-fov", "lidar_fov"),
+    ("--lidar-noise", "lidar_noise"),
+)
+"""The env's observation options as command-line flags (flag, keyword of ``parallel_env``)."""
+
+
+def add_observation_options(parser: argparse.ArgumentParser) -> None:
+    """The flags of :data:`OBSERVATION_FLAGS`, default None (the env's defaults)."""
+    parser.add_argument(
+        "--observation",
+        choices=list(OBSERVATIONS),
+        default=None,
+        help="the robots' observation: default (nearest entities and edges) or lidar",
+    )
+    parser.add_argument(
+        "--lidar-beams", type=_POSITIVE, default=None, help="lidar beams per robot (>= 1)"
+    )
+    parser.add_argument(
+        "--lidar-range", type=_number(0.0, strict=True), default=None, help="lidar range, m (> 0)"
+    )
+    parser.add_argument(
+        "--lidar-fov",
+        type=_number(0.0, strict=True, high=2.0 * math.pi),
+        default=None,
+        help="lidar field of view, rad (in (0, 2 pi])",
+    )
+    parser.add_argument(
+        "--lidar-noise",
+        type=_number(0.0),
+        default=None,
+        help="lidar range noise (standard deviation), m (>= 0)",
+    )
+
+
+def observation_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The observation options given on the command line, by keyword (unset ones left out):
+    for any parser :func:`add_observation_options` filled."""
+    given = {name: getattr(args, flag[2:].replace("-", "_")) for flag, name in OBSERVATION_FLAGS}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 def _add_backend_options(parser: argparse.ArgumentParser) -> None:
@@ -1067,6 +1125,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _seed_argument(perf_env)
     add_scene_options(perf_env)
+    add_observation_options(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)
 
     scenes = sub.add_parser("scenes", help="list the built-in scenes and draw each one")

@@ -286,8 +286,10 @@ def vector_steps_per_second(
     steps: int = 300,
     seed: int = 0,
     drive: str = "zero",
+    **options: Any,
 ) -> float:
-    """Robot-steps per second of ``vector_env(scene, num_envs, info_format="none")`` driven by
+    """Robot-steps per second of ``vector_env(scene, num_envs, info_format="none", **options)``
+    driven by
     ``drive``: one of :data:`VECTOR_DRIVES` (``"orca"`` is
     :func:`~orca_env.env.vector.orca_on_true_state_batch`, the batched form of the single env's
     ORCA row), or the spec of a policy with a batched form
@@ -304,7 +306,7 @@ def vector_steps_per_second(
             policy = make_batched_policy(drive)
         except ValueError as error:
             raise ValueError(f"drive must be one of {list(VECTOR_DRIVES)} or {error}") from None
-    env = vector_env(scene, num_envs, info_format="none")
+    env = vector_env(scene, num_envs, info_format="none", **options)
     env.reset(seed=seed)
     zero = np.zeros((num_envs, env.num_robots, 2))
     if policy is not None:
@@ -326,6 +328,80 @@ def vector_steps_per_second(
         robot_steps += int(env.active.sum())
         env.step(commands())
     return robot_steps / (time.perf_counter() - start)
+
+
+def lidar_scan_steps_per_second(
+    scene: str = "random", num_envs: int = 8, steps: int = 100, seed: int = 0, **options: Any
+) -> float:
+    """Robot-steps per second of the lidar scan alone (the ray casting of
+    :meth:`~orca_env.world.lidar.Lidar.true_ranges`, no noise) on every robot of
+    ``vector_env(scene, num_envs, observation="lidar", **options)`` after its reset, repeated
+    ``steps`` times after one untimed call."""
+    env = vector_env(scene, num_envs, info_format="none", observation="lidar", **options)
+    env.reset(seed=seed)
+    lidar, world = env.lidar, env.world
+    assert lidar is not None
+    positions, entities = world.positions, world.entity_positions()
+    lidar.true_ranges(positions, world.headings, entities, env._radii)
+    start = time.perf_counter()
+    for _ in range(steps):
+        lidar.true_ranges(positions, world.headings, entities, env._radii)
+    return num_envs * env.num_robots * steps / (time.perf_counter() - start)
+
+
+def observation_figures(
+    scene: str,
+    copies: list[int],
+    steps: int,
+    seed: int,
+    scene_options: dict[str, Any],
+    observation: dict[str, Any],
+) -> list[tuple[str, float]]:
+    """``(label, robot-steps/s)`` rows of the batched env with the ``observation`` options
+    (``perf-env --observation lidar ...``): for each copy count, ORCA on the true state and zero
+    commands, the same with the default observation, and (lidar) the scan alone; ``steps //
+    copies`` batched steps each, at least 100."""
+    lidar = observation.get("observation", "default") == "lidar"
+    rows = []
+    for e in copies:
+        count = max(100, steps // e)
+        beams = observation.get("lidar_beams", 64)
+        what = f"lidar, {beams} beams" if lidar else "default observation"
+        for observed, options in ((what, observation), ("default observation", {})):
+            for drive, driven in (("orca", "ORCA on the true state"), ("zero", "zero commands")):
+                rate = vector_steps_per_second(
+                    scene, e, count, seed, drive, **scene_options, **options
+                )
+                rows.append((f"vector_env, {e} copies, {observed}, {driven}", rate))
+            if not lidar:
+                break
+        if lidar:
+            scan = {k: v for k, v in observation.items() if k != "observation"}
+            rate = lidar_scan_steps_per_second(scene, e, count, seed, **scene_options, **scan)
+            rows.append((f"lidar scan alone ({beams} beams), {e} copies", rate))
+    return rows
+
+
+def format_observation_figures(
+    scene: str,
+    scene_options: dict[str, Any],
+    observation: dict[str, Any],
+    rows: list[tuple[str, float]],
+    pyrvo_loop: float | None,
+) -> str:
+    """A markdown table of :func:`observation_figures` rows with each one's ratio to R
+    (``pyrvo_loop``, agent-steps/s of the bare pyrvo loop with 12 agents; None when pyrvo is not
+    installed)."""
+    given = ", ".join(f"{k}={v}" for k, v in {**scene_options, **observation}.items())
+    lines = [f"{scene} ({given})", "", "| what | robot-steps per second | x R |", "|:--|--:|--:|"]
+    for label, rate in rows:
+        ratio = "-" if pyrvo_loop is None else f"{rate / pyrvo_loop:.2f}"
+        lines.append(f"| {label} | {rate:,.0f} | {ratio} |")
+    lines.append(
+        "| R: bare Python loop around pyrvo, 12 agents | "
+        + ("pyrvo not installed | - |" if pyrvo_loop is None else f"{pyrvo_loop:,.0f} | 1.00 |")
+    )
+    return "\n".join(lines)
 
 
 VMAS_INSTALL = "pip install vmas==1.5.2 gym==0.26.2 six"

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from orca_env.core._jit import compiled_inline, compiled_leaf
 
 TWO_PI = 2.0 * math.pi
+HALF_PI = 0.5 * math.pi
 
 
 def beam_offsets(beams: int, fov: float) -> NDArray[np.float64]:
@@ -45,18 +46,23 @@ def _box_in_range(bounds: np.ndarray, node: int, px: float, py: float, range_sq:
 
 @compiled_inline
 def _window(
-    arc_start: float, arc_width: float, fov_start: float, delta: float, beams: int, shift: float
-) -> tuple[int, int]:
-    """The beams (first, last) whose angles may lie in the arc [arc_start, arc_start +
-    arc_width] (rad), with the arc taken ``shift`` (0 or -2 pi) turns from its place in
-    [fov_start, fov_start + 2 pi): one beam of margin on each side, clipped to [0, B - 1]."""
+    arc_start: float, arc_width: float, fov_start: float, delta: float, beams: int
+) -> tuple[int, int, int, int]:
+    """The beams whose angles may lie in the arc [arc_start, arc_start + arc_width] (rad, width
+    at most pi): (first, last) of the arc at its place in [fov_start, fov_start + 2 pi), and
+    (first, last) of its part past a full turn (empty, last < first, unless it wraps), clipped
+    to [0, B - 1]. Rounded outward (floor, ceil): with rounding errors far below a beam's
+    spacing this keeps every beam of the arc."""
     rel = arc_start - fov_start
     rel -= TWO_PI * math.floor(rel / TWO_PI)
-    lo = rel + shift
-    hi = lo + arc_width
-    first = math.floor(lo / delta - 0.5) - 1.0
-    last = math.ceil(hi / delta - 0.5) + 1.0
-    return int(max(first, 0.0)), int(min(last, beams - 1.0))
+    top = beams - 1.0
+    first = max(math.floor(rel / delta - 0.5), 0.0)
+    last = min(math.ceil((rel + arc_width) / delta - 0.5), top)
+    wrap = rel + arc_width - TWO_PI  # the end of the arc measured from fov_start again
+    last_wrapped = -1.0
+    if wrap > -delta:
+        last_wrapped = min(math.ceil(wrap / delta - 0.5), top)
+    return int(first), int(last), 0, int(last_wrapped)
 
 
 @compiled_inline
@@ -115,6 +121,7 @@ def cast_beams(
     tree_right: np.ndarray,
     tree_bounds: np.ndarray,
     stack: np.ndarray,
+    directions: np.ndarray,
     ranges: np.ndarray,
     heading_vectors: np.ndarray,
 ) -> None:
@@ -130,7 +137,8 @@ def cast_beams(
         beam_cos, beam_sin: (B,) of :func:`beam_offsets`.
         fov: rad, in (0, 2 pi]. max_range: m, > 0.
         points ... tree_bounds: the static edges and their tree (:class:`PreparedObstacles`).
-        stack: int64 scratch of at least ``len(tree_vertex) + 1`` entries.
+        stack: int64 scratch of at least ``len(tree_vertex) + 1`` entries; directions: (B, 2)
+            float64 scratch (one robot's beam directions).
     """
     copies, n, beams = ranges.shape
     ent = entity_positions.shape[1]
@@ -146,6 +154,8 @@ def cast_beams(
             fov_start = h - 0.5 * fov
             for k in range(beams):
                 ranges[c, i, k] = max_range
+                directions[k, 0] = ch * beam_cos[k] - sh * beam_sin[k]
+                directions[k, 1] = sh * beam_cos[k] + ch * beam_sin[k]
             for j in range(ent):
                 if j == i:
                     continue
@@ -157,17 +167,15 @@ def cast_beams(
                     for k in range(beams):
                         ranges[c, i, k] = 0.0
                     continue
-                d = math.sqrt(d2)
-                if d - r >= max_range:
+                if d2 >= (max_range + r) * (max_range + r):
                     continue
-                half = math.asin(min(r / d, 1.0))
+                # Half the angle the disc spans, asin(r / d), bounded above by its tangent.
+                half = min(r / math.sqrt(d2 - r * r), HALF_PI)
                 arc_start = math.atan2(dy, dx) - half
-                for shift in (0.0, -TWO_PI):
-                    first, last = _window(arc_start, 2.0 * half, fov_start, delta, beams, shift)
+                f0, l0, f1, l1 = _window(arc_start, 2.0 * half, fov_start, delta, beams)
+                for first, last in ((f0, l0), (f1, l1)):
                     for k in range(first, last + 1):
-                        ux = ch * beam_cos[k] - sh * beam_sin[k]
-                        uy = sh * beam_cos[k] + ch * beam_sin[k]
-                        t = disc_hit(ox, oy, ux, uy, cx, cy, r)
+                        t = disc_hit(ox, oy, directions[k, 0], directions[k, 1], cx, cy, r)
                         if t < ranges[c, i, k]:
                             ranges[c, i, k] = t
             if not has_tree or not _box_in_range(tree_bounds, 0, ox, oy, range_sq):
@@ -205,11 +213,10 @@ def cast_beams(
                 arc_start = angle_a
                 if width < 0.0:
                     arc_start, width = angle_a + width, -width
-                for shift in (0.0, -TWO_PI):
-                    first, last = _window(arc_start, width, fov_start, delta, beams, shift)
+                f0, l0, f1, l1 = _window(arc_start, width, fov_start, delta, beams)
+                for first, last in ((f0, l0), (f1, l1)):
                     for k in range(first, last + 1):
-                        ux = ch * beam_cos[k] - sh * beam_sin[k]
-                        uy = sh * beam_cos[k] + ch * beam_sin[k]
+                        ux, uy = directions[k, 0], directions[k, 1]
                         t = segment_hit(ox, oy, ux, uy, ax, ay, bx, by)
                         if t < ranges[c, i, k]:
                             ranges[c, i, k] = t

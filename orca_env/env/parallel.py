@@ -608,9 +608,9 @@ class OrcaParallelEnv(ParallelEnv):
     def _lidar_observations(
         self, target: NDArray[np.float64], own: NDArray[np.float64], pref: NDArray[np.float64]
     ) -> NDArray[np.float32]:
-        """(N, D) lidar observations of this step (the scan drawn here: B normals per robot
-        from the episode's generator when ``lidar_noise`` > 0); keeps the readings and
-        headings in :attr:`lidar_ranges` and :attr:`lidar_headings`."""
+        """(N, D) lidar observations of this step (its range noise drawn here from the
+        episode's generator); keeps the readings and headings in :attr:`lidar_ranges` and
+        :attr:`lidar_headings`."""
         world, lidar = self.world, self.lidar
         assert lidar is not None
         headings = lidar_headings(
@@ -619,11 +619,7 @@ class OrcaParallelEnv(ParallelEnv):
         true, vectors = lidar.true_ranges(
             world.positions[None], headings[None], world.entity_positions()[None], self._radii
         )
-        n, beams = self.scene.num_robots, lidar.spec.beams
-        normals = (
-            self.np_random.standard_normal(size=(1, n, beams)) if lidar.spec.noise > 0 else None
-        )
-        readings = lidar.readings(true, normals)[0]
+        readings = lidar.readings(true, [self.np_random])[0]
         self.lidar_ranges, self.lidar_headings = readings, headings.copy()
         return build_lidar_observations(
             targets=target,

@@ -501,7 +501,7 @@ class OrcaVectorEnv:
         pref: NDArray[np.float64],
     ) -> NDArray[np.float32]:
         """(C, N, D) lidar observations of the copies ``copies`` (the single env's
-        ``_lidar_observations``, copy k's normals from its own generator)."""
+        ``_lidar_observations``, copy k's range noise from its own generator)."""
         world, lidar = self.world, self.lidar
         assert lidar is not None
         pick = (lambda a: a) if whole else (lambda a: a[copies])
@@ -514,12 +514,7 @@ class OrcaVectorEnv:
         true, vectors = lidar.true_ranges(
             pick(world.positions), headings, pick(world.entity_positions()), self._radii
         )
-        normals = None
-        if lidar.spec.noise > 0:
-            normals = np.empty(true.shape)
-            for j, k in enumerate(copies.tolist()):
-                self._rngs[k].standard_normal(out=normals[j])
-        readings = lidar.readings(true, normals)
+        readings = lidar.readings(true, [self._rngs[k] for k in copies.tolist()])
         if whole:
             self.lidar_ranges = readings
         elif self.lidar_ranges is not None:

@@ -1,12 +1,12 @@
 """A 2-D lidar on every robot: B beams over a field of view, with range noise and a max range.
 
 The sensor sits at the robot's true centre (its pose is what it is; the noise is on the
-ranges). What a beam meets and the beam layout: :mod:`orca_env.core.lidar`. A reading is the
-beam's true range plus zero-mean Gaussian noise of standard deviation ``noise`` (m), clipped to
-[0, ``max_range``]; a beam that meets nothing within ``max_range`` reads exactly ``max_range``
-(no return). Every step draws B standard normals per robot from the episode's generator
-(whether the beams hit or not, so the stream does not depend on the geometry); none when
-``noise`` is 0.
+ranges). What a beam meets and the beam layout: :mod:`orca_env.core.lidar`. The reading of a
+beam that met something is its true range plus zero-mean Gaussian noise of standard deviation
+``noise`` (m), clipped to [0, ``max_range``]; a beam that meets nothing within ``max_range``
+reads exactly ``max_range`` (no return). Every step draws one standard normal from the
+episode's generator for each beam that met something (robot by robot, beam by beam); none
+when ``noise`` is 0.
 
 Where the field of view points (:func:`lidar_headings`) is one separate choice: a robot model
 with a heading (the scene's ``dynamics`` not in :data:`HEADINGLESS_DYNAMICS`, e.g. the
@@ -18,6 +18,7 @@ still, and at reset along the direction to its first target (the world's initial
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -96,6 +97,7 @@ class Lidar:
         """(B,) rad, each beam's angle from the heading."""
         self._cos, self._sin = np.cos(self.offsets), np.sin(self.offsets)
         self._stack = np.empty(obstacles.tree_vertex.shape[0] + 1, dtype=np.int64)
+        self._directions = np.empty((spec.beams, 2))
 
     def true_ranges(
         self,
@@ -133,23 +135,30 @@ class Lidar:
             obst.tree_right,
             obst.tree_bounds,
             self._stack,
+            self._directions,
             out,
             vectors,
         )
         return out, vectors
 
     def readings(
-        self, true_ranges: NDArray[np.float64], normals: NDArray[np.float64] | None
+        self, true_ranges: NDArray[np.float64], generators: Sequence[np.random.Generator]
     ) -> NDArray[np.float64]:
-        """Noisy readings (module docstring) of ``true_ranges`` (..., B) m, with the standard
-        normals ``normals`` of the same shape (None when ``noise`` is 0); a new array."""
+        """Noisy readings (module docstring) of ``true_ranges`` (C, N, B) m, copy k's noise
+        drawn from ``generators[k]`` (one standard normal per beam that met something, in
+        robot then beam order; nothing when ``noise`` is 0); a new array."""
         spec = self.spec
-        if normals is None or spec.noise == 0.0:
-            return true_ranges.copy()
-        noisy = normals * spec.noise
-        noisy += true_ranges
-        np.clip(noisy, 0.0, spec.max_range, out=noisy)
-        return np.where(true_ranges < spec.max_range, noisy, spec.max_range)
+        readings = true_ranges.copy()
+        if spec.noise == 0.0:
+            return readings
+        for copy, rng in zip(readings, generators, strict=True):
+            hit = copy < spec.max_range
+            noisy = rng.standard_normal(int(np.count_nonzero(hit)))
+            noisy *= spec.noise
+            noisy += copy[hit]
+            np.clip(noisy, 0.0, spec.max_range, out=noisy)
+            copy[hit] = noisy
+        return readings
 
 
 def follows_velocity(dynamics: str) -> bool:
