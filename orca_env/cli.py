@@ -267,10 +267,10 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
         copies = args.num_envs or [8]
         rows = observation_figures(args.scene, copies, args.steps, args.seed, options, observation)
         try:
-            loop: float | None = pyrvo_loop_steps_per_second(12)
+            r: float | None = pyrvo_loop_steps_per_second(12)
         except ImportError:
-            loop = None
-        print(format_observation_figures(args.scene, options, observation, rows, loop))
+            r = None
+        print(format_observation_figures(args.scene, options, observation, rows, r))
         return 0
     if options:
         return _perf_env_scale(args, options)
