@@ -64,6 +64,12 @@ ARGPARSE = [
     (["perf", "--repeats", "0"], "--repeats: must be an integer >= 1"),
     (["perf-env", "--steps", "0"], "--steps: must be an integer >= 1"),
     (["perf-env", "--seed", "-1"], "--seed: must be an integer >= 0"),
+    (["perf-env", "--lidar-beams", "0"], "--lidar-beams: must be an integer >= 1"),
+    (["perf-env", "--lidar-range", "0"], "--lidar-range: must be > 0"),
+    (["perf-env", "--lidar-fov", "7"], "--lidar-fov: must be <= 6.28319"),
+    (["perf-env", "--lidar-noise", "-1"], "--lidar-noise: must be >= 0"),
+    (["perf-env", "--lidar-noise", "nan"], "--lidar-noise: must be a finite number"),
+    (["perf-env", "--observation", "camera"], "--observation: invalid choice: 'camera'"),
     (["scenes", "--seed", "-1"], "--seed: must be an integer >= 0"),
     (["run", "scene1", "--policy", "orca", "--debug"], "unrecognized arguments: --debug"),
     (["bench", "--backend", "dask"], "--backend: invalid choice: 'dask'"),
@@ -262,6 +268,19 @@ def test_perf_env_prints_each_figure_against_r(capsys: pytest.CaptureFixture[str
     assert "vector_env, 2 copies, ORCA on the true state" in out
     assert "vector_env, 2 copies, zero commands" in out
     assert "vector_env, 2 copies, driven by orca_oracle (batched)" in out
+    assert "| R: bare Python loop around pyrvo, 12 agents |" in out
+
+
+def test_perf_env_prints_the_lidar_figures_against_r(capsys: pytest.CaptureFixture[str]) -> None:
+    """``perf-env --observation lidar``: the batched env with the lidar and with the default
+    observation, and the scan alone, each against R."""
+    args = ["perf-env", "--scene", "scene1", "--steps", "20", "--num-envs", "2"]
+    assert main([*args, "--observation", "lidar", "--lidar-beams", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "scene1 (observation=lidar, lidar_beams=8)" in out
+    assert "| vector_env, 2 copies, lidar, 8 beams, ORCA on the true state |" in out
+    assert "| vector_env, 2 copies, default observation, zero commands |" in out
+    assert "| lidar scan alone (8 beams), 2 copies |" in out
     assert "| R: bare Python loop around pyrvo, 12 agents |" in out
 
 

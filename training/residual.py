@@ -45,7 +45,12 @@ from orca_env.bench import (
     format_markdown,
     run_bench,
 )
-from orca_env.cli import add_scene_options, scene_options
+from orca_env.cli import (
+    add_observation_options,
+    add_scene_options,
+    observation_options,
+    scene_options,
+)
 from orca_env.files import atomic_path, copy_atomic, write_atomic
 from training.residual_env import (
     BASES,
@@ -214,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--n-steps", type=int, default=128, help="PPO rollout steps per robot slot (default 128)"
     )
     add_scene_options(parser)
+    add_observation_options(parser)
     return parser
 
 
@@ -729,7 +735,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     torch.set_num_threads(args.torch_threads)
     config = ResidualConfig(base=args.base, mode=args.mode, max_correction=args.max_correction)
-    options: dict[str, Any] = scene_options(args)
+    options: dict[str, Any] = {**scene_options(args), **observation_options(args)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     command = "python -m training.residual " + " ".join(shlex.quote(a) for a in argv)

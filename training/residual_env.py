@@ -128,6 +128,14 @@ class ResidualConfig:
             raise ValueError(f"max_correction must be in (0, 2], got {self.max_correction}")
 
 
+def learning_space(observation_space: spaces.Box) -> spaces.Box:
+    """The learner's Box: the env's ``observation_space`` (its bounds kept: the lidar
+    observation's are finite) followed by the two unbounded entries of v_base / max_speed."""
+    low = np.concatenate([observation_space.low, [-np.inf, -np.inf]]).astype(np.float32)
+    high = np.concatenate([observation_space.high, [np.inf, np.inf]]).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
 class ResidualController:
     """The base policy plus the residual's observation and action maps, for one episode.
 
@@ -235,8 +243,7 @@ class ResidualParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.render_mode = self.env.render_mode
         base_space = self.env.observation_space(self.possible_agents[0])
-        size = base_space.shape[0] + 2
-        self._observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        self._observation_space = learning_space(base_space)
         self._action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self._pref_speeds: dict[str, float] = {}
 

@@ -44,7 +44,7 @@ from orca_env.env.observations import BatchMeasurement
 from orca_env.env.parallel import check_action
 from orca_env.env.vector import FINAL_OBS_KEY, OrcaVectorEnv, vector_env
 from orca_env.scenes.spec import Scene
-from training.residual_env import ResidualConfig, RewardWeights
+from training.residual_env import ResidualConfig, RewardWeights, learning_space
 
 __all__ = ["ResidualVecEnv", "learning_observations", "residual_commands"]
 
@@ -85,7 +85,7 @@ class ResidualVecEnv(VecEnv):
         self.robots = env.num_robots
         self.agent_names = list(env.possible_agents)
         size = env.obs_dim + 2
-        observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        observation_space = learning_space(env.single_observation_space)
         action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         super().__init__(env.num_envs * self.robots, observation_space, action_space)
         self._context = PolicyContext(env.scene, env.entity_names, env.num_robots)

@@ -2,6 +2,7 @@
 
     python -m training.rllib_train --scene scene3 --iterations 20 [--env-runners 2]
     python -m training.rllib_train --residual --base orca_kf --iterations 20
+    python -m training.rllib_train --observation lidar --lidar-beams 64 --iterations 20
     python -m training.rllib_train --address auto ...   # on a running Ray cluster
 
 RLlib's new API stack on ``ParallelPettingZooEnv`` over :func:`orca_env.parallel_env` (plain
@@ -28,7 +29,12 @@ from typing import Any
 import numpy as np
 
 import orca_env
-from orca_env.cli import add_scene_options, scene_options
+from orca_env.cli import (
+    add_observation_options,
+    add_scene_options,
+    observation_options,
+    scene_options,
+)
 from training.residual_env import MODES, ResidualConfig, ResidualParallelEnv
 
 ENV_NAME = "orca_env_rllib"
@@ -293,12 +299,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--epochs", type=int, default=5, help="SGD epochs per iteration")
     parser.add_argument("--learning-rate", type=float, default=3e-4, help="default 3e-4")
     add_scene_options(parser)
+    add_observation_options(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    options = scene_options(args)
+    options = {**scene_options(args), **observation_options(args)}
     residual = (
         ResidualConfig(base=args.base, mode=args.mode, max_correction=args.max_correction)
         if args.residual

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from gymnasium import spaces as gym_spaces
 
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from training.residual_env import ResidualConfig, ResidualParallelEnv
@@ -18,25 +19,33 @@ def _seeds(c: int) -> int:
     return 500 + 7 * c
 
 
+LIDAR = {"observation": "lidar", "lidar_beams": 32}
+
+
 @pytest.mark.parametrize(
-    ("scene", "base", "mode", "cycles", "steps"),
+    ("scene", "base", "mode", "cycles", "steps", "options"),
     [
-        ("scene3", "orca_kf", "output", 25, 60),
-        ("scene3", "orca_cvkf:margin=0.02", "preferred", 20, 45),
-        ("random", "orca", "output", 160, 170),
-        ("scene1", "orca_cvkf", "direct", 30, 40),
+        ("scene3", "orca_kf", "output", 25, 60, {}),
+        ("scene3", "orca_cvkf:margin=0.02", "preferred", 20, 45, {}),
+        ("random", "orca", "output", 160, 170, {}),
+        ("scene1", "orca_cvkf", "direct", 30, 40, {}),
+        ("scene3", "orca_kf", "output", 25, 60, LIDAR),
+        ("scene2", "orca_cvkf", "direct", 20, 45, {**LIDAR, "dynamics": "unicycle"}),
     ],
 )
 def test_slots_match_the_per_environment_form(
-    scene: str, base: str, mode: str, cycles: int, steps: int
+    scene: str, base: str, mode: str, cycles: int, steps: int, options: dict[str, Any]
 ) -> None:
     config = ResidualConfig(base=base, mode=mode)
     copies = 3
-    batched = ResidualVecEnv(scene, copies, config, episode_seeds=_seeds, max_cycles=cycles)
+    batched = ResidualVecEnv(
+        scene, copies, config, episode_seeds=_seeds, max_cycles=cycles, **options
+    )
     single = RobotSlotVecEnv(
-        [lambda: ResidualParallelEnv(scene, config, max_cycles=cycles)] * copies,
+        [lambda: ResidualParallelEnv(scene, config, max_cycles=cycles, **options)] * copies,
         episode_seeds=_seeds,
     )
+    assert batched.observation_space == single.observation_space
     np.testing.assert_array_equal(batched.reset(), single.reset())
     rng = np.random.default_rng(1)
     ended = 0
@@ -89,3 +98,34 @@ def test_sb3_learns_on_it_and_checks_its_spaces() -> None:
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=256, n_epochs=1, device="cpu", seed=0)
     model.learn(2 * 12 * 32 * 2)
     assert model.num_timesteps >= 2 * 12 * 32 * 2
+
+
+def test_sb3_learns_on_the_lidar_observation() -> None:
+    """A quick PPO run on the lidar observation (64 beams); its spaces pass SB3's checks and
+    every observation lies in the learner's Box (the ranges bounded by the lidar's range)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
+
+    env = ResidualVecEnv("scene2", 2, max_cycles=30, observation="lidar", lidar_beams=64)
+    space = env.observation_space
+    assert isinstance(space, gym_spaces.Box) and space.shape == (6 + 6 + 2 + 64 + 2,)
+    assert space.high[14:78].max() == np.float32(5.0) and space.low[14:78].min() == 0.0
+    venv = VecCheckNan(VecMonitor(env), raise_exception=True)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=256, n_epochs=1, device="cpu", seed=0)
+    model.learn(2 * 8 * 32 * 2)
+    assert model.num_timesteps >= 2 * 8 * 32 * 2
+    obs = env.reset()
+    for _ in range(20):
+        assert all(space.contains(o) for o in obs)
+        actions, _ = model.predict(obs, deterministic=True)
+        obs, _, _, _ = venv.step(actions)
+
+
+def test_training_scripts_take_the_observation_flags() -> None:
+    from orca_env.cli import observation_options
+    from training import residual, rllib_train
+
+    for parser in (residual.build_parser(), rllib_train.build_parser()):
+        args = parser.parse_args(["--observation", "lidar", "--lidar-beams", "32"])
+        assert observation_options(args) == {"observation": "lidar", "lidar_beams": 32}
+        assert observation_options(parser.parse_args([])) == {}

@@ -23,6 +23,7 @@ from training.residual_env import ResidualConfig, ResidualParallelEnv
 pytestmark = pytest.mark.filterwarnings("ignore:.*Overriding environment rllib-multi-agent-env")
 
 OPTIONS = {"num_robots": 2, "max_cycles": 40}
+LIDAR = {"observation": "lidar", "lidar_beams": 16}
 TINY = {"train_batch_size": 200, "minibatch_size": 100, "epochs": 2}
 
 
@@ -35,11 +36,12 @@ def ray_local() -> Iterator[None]:
     ray.shutdown()
 
 
-def _train(out: Path, residual: ResidualConfig | None) -> Path:
+def _train(out: Path, residual: ResidualConfig | None, **extra: Any) -> Path:
     from training.rllib_train import train
 
+    options = {**OPTIONS, **extra}
     return train(
-        "scene3", iterations=1, out=out, options=OPTIONS, residual=residual, seed=3, **TINY
+        "scene3", iterations=1, out=out, options=options, residual=residual, seed=3, **TINY
     )
 
 
@@ -56,6 +58,8 @@ def residual_checkpoint(ray_local: None, tmp_path_factory: pytest.TempPathFactor
 ENVS: dict[str, Callable[[], Any]] = {
     "plain": lambda: orca_env.parallel_env("scene3", **OPTIONS),
     "residual": lambda: ResidualParallelEnv("scene3", **OPTIONS),
+    "lidar": lambda: orca_env.parallel_env("scene3", **LIDAR, **OPTIONS),
+    "residual_lidar": lambda: ResidualParallelEnv("scene3", **LIDAR, **OPTIONS),
 }
 
 
@@ -136,3 +140,18 @@ def test_missing_ray_names_the_extra(monkeypatch: pytest.MonkeyPatch, tmp_path: 
 
     with pytest.raises(ImportError, match=r"\[ray\] extra"):
         train(out=tmp_path)
+
+
+def test_lidar_residual_iteration_trains_and_its_checkpoint_acts(
+    ray_local: None, tmp_path: Path
+) -> None:
+    """One iteration of the residual on the lidar observation; the checkpoint keeps the
+    observation options and acts on an env built with them."""
+    checkpoint = _train(tmp_path, ResidualConfig(base="orca_kf"), **LIDAR)
+    metadata = json.loads((checkpoint.parent / "checkpoint.json").read_text())
+    assert metadata["options"] == {**OPTIONS, **LIDAR}
+    policy = make_policy(f"rllib:{checkpoint}")
+    assert policy.size == 6 + 6 + 2 + 16 + 2
+    env = orca_env.parallel_env("scene3", **metadata["options"])
+    metrics = run_episode(env, policy, seed=0)
+    assert 0 < metrics["steps"] <= OPTIONS["max_cycles"]
