@@ -29,11 +29,42 @@ from orca_env.core._jit import compiled_inline, compiled_leaf
 
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
+ANGLE_TOLERANCE = 1e-6
+"""rad: the most :func:`approx_atan2` may be off (its error is below 3e-7); the beam windows are
+widened by it, so no beam is missed (which beams hit and their ranges are computed exactly)."""
+_ATAN_COEFFICIENTS = (
+    0.9999961115422411,
+    -0.3331736800615432,
+    0.19807815022831543,
+    -0.13233339801992777,
+    0.07962362765070152,
+    -0.033604179955574714,
+    0.006811779377373692,
+)
+"""atan(a) ~ a * P(a^2) on [0, 1], P's coefficients from the constant term up (a least-squares
+fit for the smallest largest error)."""
 
 
 def beam_offsets(beams: int, fov: float) -> NDArray[np.float64]:
     """(B,) rad, each beam's angle from the heading (module docstring: sector centres)."""
     return -0.5 * fov + (np.arange(beams, dtype=np.float64) + 0.5) * (fov / beams)
+
+
+@compiled_inline
+def approx_atan2(y: float, x: float) -> float:
+    """``math.atan2(y, x)`` within :data:`ANGLE_TOLERANCE` rad, for (x, y) != (0, 0), at a
+    fraction of its cost: the direction angles only choose which beams to test."""
+    ax, ay = abs(x), abs(y)
+    swap = ay > ax
+    a = ax / ay if swap else ay / ax
+    s = a * a
+    c = _ATAN_COEFFICIENTS
+    angle = a * (c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * (c[5] + s * c[6]))))))
+    if swap:
+        angle = HALF_PI - angle
+    if x < 0.0:
+        angle = math.pi - angle
+    return -angle if y < 0.0 else angle
 
 
 @compiled_inline
@@ -170,8 +201,8 @@ def cast_beams(
                 if d2 >= (max_range + r) * (max_range + r):
                     continue
                 # Half the angle the disc spans, asin(r / d), bounded above by its tangent.
-                half = min(r / math.sqrt(d2 - r * r), HALF_PI)
-                arc_start = math.atan2(dy, dx) - half
+                half = min(r / math.sqrt(d2 - r * r), HALF_PI) + ANGLE_TOLERANCE
+                arc_start = approx_atan2(dy, dx) - half
                 f0, l0, f1, l1 = _window(arc_start, 2.0 * half, fov_start, delta, beams)
                 for first, last in ((f0, l0), (f1, l1)):
                     for k in range(first, last + 1):
@@ -207,12 +238,14 @@ def cast_beams(
                     for k in range(beams):
                         ranges[c, i, k] = 0.0
                     continue
-                angle_a = math.atan2(ay - oy, ax - ox)
-                width = math.atan2(by - oy, bx - ox) - angle_a
+                angle_a = approx_atan2(ay - oy, ax - ox)
+                width = approx_atan2(by - oy, bx - ox) - angle_a
                 width -= TWO_PI * math.floor((width + math.pi) / TWO_PI)  # into [-pi, pi)
                 arc_start = angle_a
                 if width < 0.0:
                     arc_start, width = angle_a + width, -width
+                arc_start -= ANGLE_TOLERANCE
+                width += 2.0 * ANGLE_TOLERANCE
                 f0, l0, f1, l1 = _window(arc_start, width, fov_start, delta, beams)
                 for first, last in ((f0, l0), (f1, l1)):
                     for k in range(first, last + 1):
@@ -230,3 +263,18 @@ def follow_velocity(velocities: np.ndarray, headings: np.ndarray) -> None:
         vx, vy = velocities[i, 0], velocities[i, 1]
         if vx != 0.0 or vy != 0.0:
             headings[i] = math.atan2(vy, vx)
+
+
+@compiled_leaf
+def add_range_noise(ranges: np.ndarray, normals: np.ndarray, std: float, max_range: float) -> None:
+    """In place: each of the (N, B) ``ranges`` (m) below ``max_range`` (a beam that met
+    something), in robot then beam order, becomes itself plus the next of the ``normals``
+    times ``std`` (m), clipped to [0, ``max_range``]; the others stay at ``max_range``."""
+    j = 0
+    for i in range(ranges.shape[0]):
+        for k in range(ranges.shape[1]):
+            value = ranges[i, k]
+            if value < max_range:
+                noisy = normals[j] * std + value
+                j += 1
+                ranges[i, k] = min(max(noisy, 0.0), max_range)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core.lidar import beam_offsets, cast_beams, follow_velocity
+from orca_env.core.lidar import add_range_noise, beam_offsets, cast_beams, follow_velocity
 from orca_env.core.obstacles import PreparedObstacles
 
 HEADINGLESS_DYNAMICS = ("holonomic", "holonomic_accel")
@@ -151,13 +151,9 @@ class Lidar:
         readings = true_ranges.copy()
         if spec.noise == 0.0:
             return readings
-        for copy, rng in zip(readings, generators, strict=True):
-            hit = copy < spec.max_range
-            noisy = rng.standard_normal(int(np.count_nonzero(hit)))
-            noisy *= spec.noise
-            noisy += copy[hit]
-            np.clip(noisy, 0.0, spec.max_range, out=noisy)
-            copy[hit] = noisy
+        hits = np.count_nonzero(readings < spec.max_range, axis=(1, 2)).tolist()
+        for copy, rng, count in zip(readings, generators, hits, strict=True):
+            add_range_noise(copy, rng.standard_normal(count), spec.noise, spec.max_range)
         return readings
 
 

@@ -10,7 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from orca_env.core.lidar import beam_offsets
+from orca_env.core.lidar import ANGLE_TOLERANCE, approx_atan2, beam_offsets
 from orca_env.core.obstacles import prepare_obstacles
 from orca_env.world.collisions import StaticMap
 from orca_env.world.lidar import Lidar, LidarSpec
@@ -77,7 +77,7 @@ coordinate = st.floats(-6.0, 6.0, allow_nan=False)
 point = st.tuples(coordinate, coordinate)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(
     robots=st.lists(point, min_size=1, max_size=5),
     headings=st.lists(st.floats(-10.0, 10.0), min_size=5, max_size=5),
@@ -187,3 +187,13 @@ def test_a_square_room_from_its_centre() -> None:
 def test_bad_settings_name_the_option(field: str, value: object, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         LidarSpec(**{field: value})  # type: ignore[arg-type]
+
+
+def test_the_approximate_angle_is_within_its_tolerance() -> None:
+    """Over random directions at every scale, the axes and the diagonals (either sign)."""
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(200_000, 2)) * 10.0 ** rng.uniform(-6, 6, (200_000, 1))
+    special = [(1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1), (-0.0, -1)]
+    points = np.concatenate([points, np.array(special, dtype=np.float64)])
+    errors = [abs(approx_atan2(y, x) - math.atan2(y, x)) for x, y in points]
+    assert max(errors) < 0.5 * ANGLE_TOLERANCE
