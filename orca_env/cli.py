@@ -545,7 +545,7 @@ REPRODUCE_FIGURES = ("orca", "orca_kf")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    options = scene_options(args)
+    options = {**scene_options(args), **observation_options(args)}
     _check_names([args.scene], [args.policy], options)
     _output_file(args.gif, "--gif", SUFFIXES)
     if args.plot is not None:
@@ -580,7 +580,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     scenes = args.scenes or list(PAPER_SCENES)
     policies = args.policies or policy_names()
-    options = scene_options(args)
+    options = {**scene_options(args), **observation_options(args)}
     _check_backend(args)
     _check_names(scenes, policies, options)
     _warn_workers(args.workers)
@@ -892,6 +892,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the summary)",
     )
     add_scene_options(run)
+    add_observation_options(run)
     run.set_defaults(func=_cmd_run)
 
     bench_cmd = sub.add_parser("bench", help="every scene x policy pair over N episodes")
@@ -936,6 +937,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_backend_options(bench_cmd)
     add_scene_options(bench_cmd)
+    add_observation_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
 
     compare_cmd = sub.add_parser(

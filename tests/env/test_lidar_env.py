@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import orca_env
+from orca_env.cli import main
 from orca_env.env.observations import lidar_observation_size
 
 LIDAR = {"observation": "lidar", "lidar_beams": 24}
@@ -141,3 +142,11 @@ def test_the_chosen_robots_beams_are_drawn() -> None:
 def test_bad_options_name_the_field(options: dict[str, Any], name: str, make: Any) -> None:
     with pytest.raises(ValueError, match=name):
         make("scene3", **{"observation": "lidar", **options})
+
+
+def test_run_and_bench_take_the_observation_flags(capsys: pytest.CaptureFixture[str]) -> None:
+    lidar = ["--observation", "lidar", "--lidar-beams", "8", "--max-cycles", "5"]
+    assert main(["run", "scene1", "--policy", "orca", *lidar]) == 0
+    assert main(["bench", "--scenes", "scene1", "--policies", "orca", "--episodes", "1",
+                 "--no-progress", *lidar]) == 0  # fmt: skip
+    assert "| scene1 | orca | 1 |" in capsys.readouterr().out
