@@ -150,3 +150,19 @@ def test_run_and_bench_take_the_observation_flags(capsys: pytest.CaptureFixture[
     assert main(["bench", "--scenes", "scene1", "--policies", "orca", "--episodes", "1",
                  "--no-progress", *lidar]) == 0  # fmt: skip
     assert "| scene1 | orca | 1 |" in capsys.readouterr().out
+
+
+def test_a_lidar_env_pickles_mid_episode_and_goes_on_the_same() -> None:
+    import copy
+    import pickle
+
+    env = orca_env.parallel_env("scene3", **LIDAR)
+    env.reset(seed=2)
+    env.step({a: np.array([0.3, 0.1]) for a in env.agents})
+    twins = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    actions = {a: np.array([0.1, 0.3]) for a in env.agents}
+    expected = env.step(actions)[0]
+    for twin in twins:
+        got = twin.step(actions)[0]
+        for agent, obs in expected.items():
+            np.testing.assert_array_equal(got[agent], obs)
