@@ -244,9 +244,14 @@ def cast_beams(
                 arc_start = angle_a
                 if width < 0.0:
                     arc_start, width = angle_a + width, -width
-                arc_start -= ANGLE_TOLERANCE
-                width += 2.0 * ANGLE_TOLERANCE
-                f0, l0, f1, l1 = _window(arc_start, width, fov_start, delta, beams)
+                if width > math.pi - 4.0 * ANGLE_TOLERANCE:
+                    # Nearly on the segment's line between its ends: which side the arc lies
+                    # on is within the angles' error, so every beam is tested.
+                    f0, l0, f1, l1 = 0, beams - 1, 0, -1
+                else:
+                    arc_start -= ANGLE_TOLERANCE
+                    width += 2.0 * ANGLE_TOLERANCE
+                    f0, l0, f1, l1 = _window(arc_start, width, fov_start, delta, beams)
                 for first, last in ((f0, l0), (f1, l1)):
                     for k in range(first, last + 1):
                         ux, uy = directions[k, 0], directions[k, 1]

@@ -197,3 +197,17 @@ def test_the_approximate_angle_is_within_its_tolerance() -> None:
     points = np.concatenate([points, np.array(special, dtype=np.float64)])
     errors = [abs(approx_atan2(y, x) - math.atan2(y, x)) for x, y in points]
     assert max(errors) < 0.5 * ANGLE_TOLERANCE
+
+
+def test_a_robot_all_but_on_a_long_wall_sees_it() -> None:
+    """1e-8 m beside a 28 m diagonal wall the wall spans pi less 1e-9 rad, below the error of
+    the angles that choose the beams: every beam toward it still meets it."""
+    along, normal = np.array([1.0, 1.0]) / math.sqrt(2), np.array([-1.0, 1.0]) / math.sqrt(2)
+    gap = 1e-8
+    wall = np.array([-14.0 * along + gap * normal, 14.0 * along + gap * normal])
+    lidar = Lidar(LidarSpec(64, 5.0, 2 * math.pi, 0.0), prepare_obstacles([wall]))
+    got = cast(lidar, np.zeros((1, 2)), np.array([0.3]), np.zeros((1, 2)), np.array([0.2]))[0]
+    angles = 0.3 + lidar.offsets
+    toward = np.cos(angles) * normal[0] + np.sin(angles) * normal[1]  # > 0: facing the wall
+    np.testing.assert_allclose(got[toward > 0], gap / toward[toward > 0], rtol=1e-6)
+    np.testing.assert_array_equal(got[toward < 0], 5.0)
