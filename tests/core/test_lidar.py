@@ -65,6 +65,26 @@ def segment_gaps(points: NDArray[np.float64], starts: NDArray, ends: NDArray) ->
     return np.linalg.norm(w - s[..., None] * e, axis=-1)
 
 
+def closest_graze(
+    origins: NDArray, headings: NDArray, beams: int, fov: float, points: NDArray, discs: NDArray,
+    radii: NDArray,
+) -> float:  # fmt: skip
+    """m: how near any beam comes to passing exactly through a segment end (``points``) or to
+    touching a disc's rim, ahead of the robot (where rounding decides hit or miss)."""
+    angles = headings[:, None] + beam_offsets(beams, fov)[None, :]
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=-1)[:, :, None, :]  # (N, B, 1, 2)
+    nearest = np.inf
+    for targets, widths in ((points, np.zeros(len(points))), (discs, radii)):
+        if not len(targets):
+            continue
+        w = targets[None, None] - origins[:, None, None, :]  # (N, 1, P, 2)
+        ahead = (w * u).sum(-1) > 0
+        side = np.abs(w[..., 0] * u[..., 1] - w[..., 1] * u[..., 0])
+        miss = np.abs(side - widths)
+        nearest = min(nearest, float(np.where(ahead, miss, np.inf).min(initial=np.inf)))
+    return nearest
+
+
 def cast(
     lidar: Lidar, origins: NDArray, headings: NDArray, entities: NDArray, radii: NDArray
 ) -> NDArray[np.float64]:
@@ -111,6 +131,14 @@ def test_ranges_match_brute_force(
     if segs:
         assume(segment_gaps(origins, static.starts, static.ends).min() > 1e-6)
     heading = np.array(headings[:n], dtype=np.float64)
+    ends = np.concatenate([static.starts, static.ends]) if segs else np.zeros((0, 2))
+    others_of = np.ones(len(entities), dtype=bool)
+    if n == 1:
+        others_of[0] = False  # a lone robot's own disc is never seen
+    graze = closest_graze(
+        origins, heading, beams, fov, ends, entities[others_of], radii[others_of]
+    )
+    assume(graze > 1e-9)
     lidar = Lidar(LidarSpec(beams, max_range, fov, 0.0), prepare_obstacles(segs))
     got = cast(lidar, origins, heading, entities, radii)
     want = brute_force_ranges(
