@@ -135,9 +135,7 @@ def test_ranges_match_brute_force(
     others_of = np.ones(len(entities), dtype=bool)
     if n == 1:
         others_of[0] = False  # a lone robot's own disc is never seen
-    graze = closest_graze(
-        origins, heading, beams, fov, ends, entities[others_of], radii[others_of]
-    )
+    graze = closest_graze(origins, heading, beams, fov, ends, entities[others_of], radii[others_of])
     assume(graze > 1e-9)
     lidar = Lidar(LidarSpec(beams, max_range, fov, 0.0), prepare_obstacles(segs))
     got = cast(lidar, origins, heading, entities, radii)
