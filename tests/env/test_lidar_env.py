@@ -166,3 +166,13 @@ def test_a_lidar_env_pickles_mid_episode_and_goes_on_the_same() -> None:
         got = twin.step(actions)[0]
         for agent, obs in expected.items():
             np.testing.assert_array_equal(got[agent], obs)
+
+
+def test_the_single_agent_view_passes_gymnasiums_checks() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    from orca_env.env.single_agent import SingleAgentOrcaEnv
+
+    env = SingleAgentOrcaEnv("scene3", **LIDAR)
+    check_env(env, skip_render_check=True)
+    assert env.observation_space.shape == (lidar_observation_size(3, 24),)
