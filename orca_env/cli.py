@@ -48,6 +48,7 @@ from orca_env.compare import (
     compare_records,
     format_comparison,
 )
+from orca_env.env.observations import OBSERVATIONS
 from orca_env.env.parallel import parallel_env
 from orca_env.env.recording import SUFFIXES, record_episode
 from orca_env.env.rendering import trajectory_figure
@@ -60,7 +61,9 @@ from orca_env.perf import (
     VMAS_INSTALL,
     batched_scale_row,
     env_steps_per_second,
+    format_observation_figures,
     format_scale,
+    observation_figures,
     obstacle_prep_report,
     policy_steps_per_second,
     pyrvo_loop_steps_per_second,
@@ -269,6 +272,16 @@ def _cmd_example(args: argparse.Namespace) -> int:
 def _cmd_perf_env(args: argparse.Namespace) -> int:
     _check_names([args.scene], args.policy or [])
     options = scene_options(args)
+    observation = observation_options(args)
+    if observation:
+        copies = args.num_envs or [8]
+        rows = observation_figures(args.scene, copies, args.steps, args.seed, options, observation)
+        try:
+            r: float | None = pyrvo_loop_steps_per_second(12)
+        except ImportError:
+            r = None
+        print(format_observation_figures(args.scene, options, observation, rows, r))
+        return 0
     if options:
         return _perf_env_scale(args, options)
     figures = env_steps_per_second(args.scene, steps=args.steps, seed=args.seed)
@@ -407,6 +420,51 @@ def add_scene_options(parser: argparse.ArgumentParser) -> None:
             )
 
 
+OBSERVATION_FLAGS: tuple[tuple[str, str], ...] = (
+    ("--observation", "observation"),
+    ("--lidar-beams", "lidar_beams"),
+    ("--lidar-range", "lidar_range"),
+    ("--lidar-fov", "lidar_fov"),
+    ("--lidar-noise", "lidar_noise"),
+)
+"""The env's observation options as command-line flags (flag, keyword of ``parallel_env``)."""
+
+
+def add_observation_options(parser: argparse.ArgumentParser) -> None:
+    """The flags of :data:`OBSERVATION_FLAGS`, default None (the env's defaults)."""
+    parser.add_argument(
+        "--observation",
+        choices=list(OBSERVATIONS),
+        default=None,
+        help="the robots' observation: default (nearest entities and edges) or lidar",
+    )
+    parser.add_argument(
+        "--lidar-beams", type=_POSITIVE, default=None, help="lidar beams per robot (>= 1)"
+    )
+    parser.add_argument(
+        "--lidar-range", type=_number(0.0, strict=True), default=None, help="lidar range, m (> 0)"
+    )
+    parser.add_argument(
+        "--lidar-fov",
+        type=_number(0.0, strict=True, high=2.0 * math.pi),
+        default=None,
+        help="lidar field of view, rad (in (0, 2 pi])",
+    )
+    parser.add_argument(
+        "--lidar-noise",
+        type=_number(0.0),
+        default=None,
+        help="lidar range noise (standard deviation), m (>= 0)",
+    )
+
+
+def observation_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The observation options given on the command line, by keyword (unset ones left out):
+    for any parser :func:`add_observation_options` filled."""
+    given = {name: getattr(args, flag[2:].replace("-", "_")) for flag, name in OBSERVATION_FLAGS}
+    return {name: value for name, value in given.items() if value is not None}
+
+
 def _add_backend_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--backend",
@@ -507,7 +565,7 @@ REPRODUCE_FIGURES = ("orca", "orca_kf")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    options = scene_options(args)
+    options = {**scene_options(args), **observation_options(args)}
     _check_names([args.scene], [args.policy], options)
     _output_file(args.gif, "--gif", SUFFIXES)
     if args.plot is not None:
@@ -542,7 +600,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     scenes = args.scenes or list(PAPER_SCENES)
     policies = args.policies or policy_names()
-    options = scene_options(args)
+    options = {**scene_options(args), **observation_options(args)}
     _check_backend(args)
     _check_names(scenes, policies, options)
     _warn_workers(args.workers)
@@ -941,6 +999,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the summary)",
     )
     add_scene_options(run)
+    add_observation_options(run)
     run.set_defaults(func=_cmd_run)
 
     bench_cmd = sub.add_parser("bench", help="every scene x policy pair over N episodes")
@@ -993,6 +1052,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_backend_options(bench_cmd)
     add_scene_options(bench_cmd)
+    add_observation_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
 
     verify_cmd = sub.add_parser(
@@ -1226,6 +1286,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _seed_argument(perf_env)
     add_scene_options(perf_env)
+    add_observation_options(perf_env)
     perf_env.set_defaults(func=_cmd_perf_env)
 
     scenes = sub.add_parser("scenes", help="list the built-in scenes and draw each one")
