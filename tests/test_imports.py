@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
@@ -197,3 +199,27 @@ def test_the_checks_can_fail() -> None:
     assert layers[0].holds("orca_env/core/solver.py")
     assert layers[1].holds("orca_env/scene1_v2.py")
     assert not layers[1].holds("orca_env/core/x_v1.py")
+
+
+# Loaded on first use, not by ``import orca_env`` (docs/environment.md, import time):
+# numba's CPU target (``numba.np.arraymath``) loads when the first compiled kernel is called or
+# read from the cache, and brings ``scipy.linalg`` with it.
+NOT_AT_IMPORT = ("numba.np.arraymath", "scipy.linalg", "matplotlib", "tqdm", "orca_env.bench")
+
+
+def test_import_loads_no_kernel_and_no_plotting() -> None:
+    """``import orca_env`` registers every scene without calling a compiled kernel; the first
+    env step calls them."""
+    code = (
+        "import sys, orca_env\n"
+        f"print(sorted(m for m in {NOT_AT_IMPORT!r} if m in sys.modules))\n"
+        "env = orca_env.parallel_env('scene1')\n"
+        "env.reset(seed=0)\n"
+        "env.step({a: env.action_space(a).sample() for a in env.agents})\n"
+        "print('numba.np.arraymath' in sys.modules)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n")[:2] == ["[]", "True"], done.stdout

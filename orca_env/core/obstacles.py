@@ -469,7 +469,7 @@ def prepare_obstacles(
     if tree not in TREE_BUILDS:
         raise ValueError(f"tree must be one of {', '.join(map(repr, TREE_BUILDS))}, got {tree!r}")
     if type(obstacles) in (list, tuple) and not obstacles:
-        return _NO_OBSTACLES
+        return empty_obstacles()
     if isinstance(obstacles, np.ndarray) and obstacles.ndim == 2:
         raise ValueError(f"{name} must be a sequence of (K, 2) polygons, not one (K, 2) array")
     try:
@@ -582,5 +582,18 @@ def _subtree_bounds(
     return bounds
 
 
-_NO_OBSTACLES = _prepare((), "rvo2")
-"""The prepared empty obstacle set, returned for an empty list or tuple."""
+_NO_OBSTACLES: PreparedObstacles | None = None
+
+
+def empty_obstacles() -> PreparedObstacles:
+    """The prepared empty obstacle set, one object, returned for an empty list or tuple.
+
+    Built on first use rather than at import: building it loads the compiled kernels, which
+    would add about 0.3 s to ``import orca_env``.
+    """
+    global _NO_OBSTACLES
+    if _NO_OBSTACLES is None:
+        with _CACHE_LOCK:
+            if _NO_OBSTACLES is None:
+                _NO_OBSTACLES = _prepare((), "rvo2")
+    return _NO_OBSTACLES

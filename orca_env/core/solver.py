@@ -31,10 +31,8 @@ from orca_env.core.neighbors import (
     nearest_agents_unless_tied,
     query_obstacle_neighbors,
 )
-from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
+from orca_env.core.obstacles import PreparedObstacles, empty_obstacles, prepare_obstacles
 from orca_env.core.orca_lines import agent_line, obstacle_lines
-
-_NO_OBSTACLES = prepare_obstacles(())
 
 
 @compiled_leaf
@@ -573,7 +571,7 @@ def _validate_plain(
         min(max_neighbors, max(n - 1, 0)),  # _neighbor_cap
         float(time_horizon),  # type: ignore[arg-type]
         float(time_horizon_obst),  # type: ignore[arg-type]
-        prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        prepare_obstacles(obstacles) if obstacles is not None else empty_obstacles(),
         hard_noncooperative,
     )
 
@@ -683,7 +681,7 @@ def _validate_checked(
         max_neighbors=_neighbor_cap(max_neighbors, n),
         time_horizon=_time("time_horizon", time_horizon),
         time_horizon_obst=_time("time_horizon_obst", time_horizon_obst),
-        obstacles=prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        obstacles=prepare_obstacles(obstacles) if obstacles is not None else empty_obstacles(),
         hard_noncooperative=bool(hard_noncooperative),
     )
 

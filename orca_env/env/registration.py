@@ -26,32 +26,32 @@ from types import ModuleType
 import gymnasium
 import pettingzoo
 
-from orca_env.scenes import list_scenes, load_scene
-from orca_env.scenes.spec import Scene
+from orca_env.scenes import list_scenes
+from orca_env.scenes.loader import scene_header
 
 PACKAGE = "orca_env"
 _VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
 
 
-def _scene_id(scene: Scene) -> str:
-    return f"orca_env/{scene.id}-v{scene.version}"
+def _scene_id(name: str, version: int) -> str:
+    return f"orca_env/{name}-v{version}"
 
 
 def scene_ids() -> dict[str, str]:
     """Built-in scene name -> registered id."""
-    return {name: _scene_id(load_scene(name)) for name in list_scenes()}
+    return {name: _scene_id(name, scene_header(name).version) for name in list_scenes()}
 
 
 def versioned_module_names() -> dict[str, str]:
     """``{scene}_v{version}`` -> scene name, for every built-in scene at its current version."""
-    return {f"{name}_v{load_scene(name).version}": name for name in list_scenes()}
+    return {f"{name}_v{scene_header(name).version}": name for name in list_scenes()}
 
 
 def register_all() -> None:
     """Register every built-in scene (parallel, AEC and single-agent); safe to call again."""
     for name in list_scenes():
-        scene = load_scene(name)
-        env_id = _scene_id(scene)
+        header = scene_header(name)  # not load_scene: it would load the compiled kernels
+        env_id = _scene_id(name, header.version)
         if env_id not in pettingzoo.parallel_registry:
             pettingzoo.register(
                 "parallel", env_id, "orca_env.env.parallel:parallel_env", kwargs={"scene": name}
@@ -65,7 +65,7 @@ def register_all() -> None:
                 env_id,
                 entry_point="orca_env.env.single_agent:SingleAgentOrcaEnv",
                 kwargs={"scene": name},
-                max_episode_steps=scene.max_cycles,
+                max_episode_steps=header.max_cycles,
             )
 
 
@@ -76,7 +76,7 @@ def _scene_of(module_name: str) -> str | None:
     if match is None or match["scene"] not in list_scenes():
         return None
     scene = match["scene"]
-    current = load_scene(scene).version
+    current = scene_header(scene).version
     if match["version"] != str(current):
         raise ModuleNotFoundError(
             f"No module named '{PACKAGE}.{module_name}': scene {scene!r} is at version "

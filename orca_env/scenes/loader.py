@@ -20,7 +20,7 @@ import os
 import re
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from orca_env.core.constants import TIME_RANGE
 from orca_env.scenes import builders
@@ -35,8 +35,10 @@ __all__ = [
     "MAX_ROBOTS",
     "SCENE_OPTIONS",
     "NeighborCountWarning",
+    "SceneHeader",
     "list_scenes",
     "load_scene",
+    "scene_header",
 ]
 
 DATA_DIR = Path(__file__).parent / "data"
@@ -55,6 +57,33 @@ _SCENE_FIELDS = frozenset(f.name for f in dataclasses.fields(Scene))
 def list_scenes() -> list[str]:
     """Names of the built-in scenes, sorted."""
     return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
+
+
+class SceneHeader(NamedTuple):
+    """A scene file's ``version`` and ``max_cycles`` (steps), read without building the scene."""
+
+    version: int
+    max_cycles: int
+
+
+def scene_header(scene: str | os.PathLike[str]) -> SceneHeader:
+    """The ``version`` and ``max_cycles`` fields of a scene file, validated as
+    :func:`load_scene` validates them, without reading the rest of the file.
+
+    The registries need only these two; reading them alone keeps ``import orca_env`` from
+    building every scene (which validates its polygons with the compiled kernels).
+
+    Raises:
+        ValueError, FileNotFoundError, IsADirectoryError: as :func:`load_scene`.
+    """
+    path, label, _ = _resolve(scene)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{label}: invalid TOML: {exc}") from None
+    top = Table(label, data, "")
+    return SceneHeader(top.integer("version", ge=0), top.integer("max_cycles", ge=1, le=MAX_CYCLES))
 
 
 def load_scene(scene: str | os.PathLike[str], **options: Any) -> Scene:
