@@ -83,11 +83,14 @@ def orca_commands(
 
     Args:
         robots: (A,) entity indices of the robots.
-        positions, velocities: (A, E, 2) each robot's estimated entity positions (m) and
-            velocities (m/s); its own velocity estimate is ignored.
+        positions: (A, E, 2) each robot's estimated entity positions, m.
+        velocities: (A, E, 2) each robot's estimated entity velocities, m/s; its own velocity
+            estimate is ignored.
         visible: (A, E) bool, the entities each robot avoids (itself skipped).
-        radii: (A, E) m. kinds: (A, E) 0 robot, 1 dynamic obstacle, 2 parked robot.
-        own_velocities: (A, 2) m/s (the last commands). pref_velocities: (A, 2) m/s.
+        radii: (A, E) m.
+        kinds: (A, E) 0 robot, 1 dynamic obstacle, 2 parked robot.
+        own_velocities: (A, 2) m/s (the last commands).
+        pref_velocities: (A, 2) m/s.
         max_speeds: (A,) m/s. The rest: as in :func:`orca_command`.
     """
     robots = np.asarray(robots, dtype=np.int64)
@@ -143,10 +146,12 @@ def orca_command(
 
     Args:
         robot: this robot's entity index.
-        positions, velocities: (E, 2) estimated entity positions (m) and velocities (m/s);
-            ``positions[robot]`` is the robot's own estimate, ``velocities[robot]`` is ignored.
+        positions: (E, 2) estimated entity positions, m; ``positions[robot]`` is the robot's
+            own estimate.
+        velocities: (E, 2) estimated entity velocities, m/s; ``velocities[robot]`` is ignored.
         visible: (E,) bool, the entities to avoid (``robot`` itself is skipped).
-        radii: (E,) m. kinds: (E,) 0 robot, 1 dynamic obstacle, 2 parked robot (avoided with
+        radii: (E,) m.
+        kinds: (E,) 0 robot, 1 dynamic obstacle, 2 parked robot (avoided with
             full responsibility and taken to be at rest: it will not yield).
         own_velocity: (2,) m/s, the velocity the half-planes are built from (the last command).
         pref_velocity: (2,) m/s.

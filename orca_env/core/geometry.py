@@ -13,7 +13,8 @@ def point_segment_distance(
 
     Args:
         points: (N, 2).
-        seg_start, seg_end: (M, 2) segment end points.
+        seg_start: (M, 2) segment start points.
+        seg_end: (M, 2) segment end points.
 
     Returns:
         (N, M) distances.

@@ -43,9 +43,12 @@ def agent_line(
     """The ORCA line of an agent against one neighbour.
 
     Args:
-        rel_px, rel_py: neighbour position minus own position, m.
-        rel_vx, rel_vy: own velocity minus neighbour velocity, m/s.
-        vel_x, vel_y: own current velocity, m/s.
+        rel_px: x of the neighbour position minus own position, m.
+        rel_py: y of the same, m.
+        rel_vx: x of own velocity minus the neighbour velocity, m/s.
+        rel_vy: y of the same, m/s.
+        vel_x: x of own current velocity, m/s.
+        vel_y: y of the same, m/s.
         combined_radius: sum of the two radii, m.
         inv_time_horizon: 1 / time_horizon, 1/s.
         inv_time_step: 1 / time_step, 1/s (used when the discs already overlap).

@@ -1019,14 +1019,20 @@ def solve_views(
 
     Args:
         agents: (A,) int64, each view's own entity index.
-        positions: (A, E, 2) m. velocities: (A, E, 2) m/s, the lines are built from these
+        positions: (A, E, 2) m.
+        velocities: (A, E, 2) m/s, the lines are built from these
             (``velocities[a, agents[a]]`` is the agent's own velocity).
         pref_velocities: (A, 2) m/s, each view's own preferred velocity.
-        radius: (A, E) m. max_speed: (A,) m/s, each view's own speed limit.
+        radius: (A, E) m.
+        max_speed: (A,) m/s, each view's own speed limit.
         share: (A, E) float64, 0.5 (cooperative) or 1.0 per entity, as in :class:`SolverInputs`.
         visible: (A, E) bool, the entities each agent avoids.
-        time_step, neighbor_dist, max_neighbors, time_horizon, time_horizon_obst,
-            hard_noncooperative: as in :func:`orca_velocities`, shared by every view.
+        time_step: as in :func:`orca_velocities`, shared by every view; so are the next five.
+        neighbor_dist: as in :func:`orca_velocities`.
+        max_neighbors: as in :func:`orca_velocities`.
+        time_horizon: as in :func:`orca_velocities`.
+        time_horizon_obst: as in :func:`orca_velocities`.
+        hard_noncooperative: as in :func:`orca_velocities`.
         obstacles: from :func:`~orca_env.core.obstacles.prepare_obstacles`.
     """
     out = np.empty((agents.shape[0], 2))

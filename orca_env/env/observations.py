@@ -321,12 +321,16 @@ def build_observations(
     is given by name.
 
     Args:
-        measured: (N, E, 2) this step's measurements; previous: the last step's. Bounded
-            measurements: (N, S, 2), with ``entities`` and ``previous_entities`` (N, S) the
-            entity of each slot (-1 empty; see :func:`orca_env.world.sensing.measure_nearest`).
-        visible, previous_visible: (N, E) for both (N, S) when bounded.
-        kinds, radii: (E,).
-        targets, prefs: (N, 2) from the task on the measured own positions.
+        measured: (N, E, 2) this step's measurements. Bounded measurements: (N, S, 2), with
+            ``entities`` and ``previous_entities`` (N, S) the entity of each slot (-1 empty;
+            see :func:`orca_env.world.sensing.measure_nearest`).
+        previous: the last step's measurements, shaped as ``measured``.
+        visible: (N, E) bool, (N, S) when bounded.
+        previous_visible: the last step's, shaped as ``visible``.
+        kinds: (E,) entity kinds.
+        radii: (E,) m.
+        targets: (N, 2) from the task on the measured own positions.
+        prefs: (N, 2) preferred velocities from the task on the same positions.
         history: (N, H, 2) commands, newest first.
         max_speed: (N,).
         static_map: the static edges (the map is known exactly).

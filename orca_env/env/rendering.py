@@ -94,7 +94,8 @@ class Renderer:
 
     Args:
         env: the environment; read, never modified.
-        width, height: frame size, pixels.
+        width: frame width, pixels.
+        height: frame height, pixels.
         focus: one of :data:`FOCUS`.
     """
 
