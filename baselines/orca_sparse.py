@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 from baselines.helpers import measurements_of
 from baselines.orca_common import MeasuredOrcaPolicy, orca_commands
 from baselines.perturbation import draw_angles, rotate
-from orca_env.env.observations import measurement_rows
 
 
 @njit(cache=True)
@@ -122,7 +121,8 @@ def act_bounded(
         return {}
     if measurements[0].entities is None:
         raise ValueError(f"{policy.name}: expected bounded measurements (sensing_neighbors)")
-    rows = measurement_rows(measurements)
+    step_rows = policy.context.step_rows
+    rows = step_rows.rows_of(measurements) if step_rows is not None else None
     if rows is not None and rows.entities is not None:  # the env's arrays (read only)
         robots, positions, entities = rows.robots, rows.positions, rows.entities
         pref_rows, command_rows, max_speeds = rows.pref_velocity, rows.command, rows.max_speed

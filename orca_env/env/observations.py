@@ -24,7 +24,6 @@ robot measured, and "one step earlier" is the same entity (by index) in the last
 from __future__ import annotations
 
 import operator
-import weakref
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -134,7 +133,8 @@ class MeasurementRows:
 
     The parallel env's measurements of a step are row views of a few stacked arrays; a policy
     that acts for many robots at once reads these instead of stacking the rows again (about
-    half a millisecond a step at 1,000 robots). Find them with :func:`measurement_rows`. The
+    half a millisecond a step at 1,000 robots). The env leaves them in its :class:`StepRows`,
+    which a policy's :class:`~orca_env.env.policy.PolicyContext` carries (``step_rows``). The
     arrays are the env's own, not copies: read them, never write to them.
 
     Attributes (A robots, those of ``measurements`` in order; S slots, or E entities when
@@ -145,7 +145,6 @@ class MeasurementRows:
     """
 
     __slots__ = (
-        "__weakref__",
         "command",
         "entities",
         "kinds",
@@ -179,33 +178,42 @@ class MeasurementRows:
         self.target, self.max_speed, self.radius, self.kinds = target, max_speed, radius, kinds
 
 
-_STEP_ROWS: weakref.WeakValueDictionary[int, MeasurementRows] = weakref.WeakValueDictionary()
-"""The registered rows by the id of their ``kinds`` (which they keep alive, so the id is not
-reused while registered); an entry lasts as long as its env keeps it (until its next step)."""
+class StepRows:
+    """Where an env leaves the :class:`MeasurementRows` of its last step for the policies it
+    drives.
 
+    The env owns one (``OrcaParallelEnv.step_rows``) and sets ``rows`` at every reset and step
+    (None when it keeps no rows: fewer than ``ROWS_FROM`` acting robots, or another
+    ``info_format``); :func:`~orca_env.env.policy.context_of` hands it to a policy in its
+    :class:`~orca_env.env.policy.PolicyContext`, and the policy asks :meth:`rows_of` for the
+    rows of the measurements its ``act`` was given. A policy sees no more of the env than this.
+    """
 
-def register_rows(rows: MeasurementRows) -> None:
-    """Make ``rows`` findable by :func:`measurement_rows` while the caller keeps a reference to
-    it (the env keeps the rows of its last step)."""
-    _STEP_ROWS[id(rows.kinds)] = rows
+    __slots__ = ("rows",)
 
+    def __init__(self) -> None:
+        self.rows: MeasurementRows | None = None
 
-def measurement_rows(measurements: Sequence[Measurement]) -> MeasurementRows | None:
-    """The registered :class:`MeasurementRows` of exactly these measurements (the same objects,
-    in the same order: one env step's, as its infos hand them out), or None (then stack the
-    fields yourself): measurements of an earlier step, reordered, filtered or made elsewhere."""
-    if not measurements:
-        return None
-    kinds = measurements[0].kinds
-    rows = _STEP_ROWS.get(id(kinds))
-    if (
-        rows is None
-        or rows.kinds is not kinds
-        or len(rows.measurements) != len(measurements)
-        or not all(map(operator.is_, rows.measurements, measurements))
-    ):
-        return None
-    return rows
+    def __getstate__(self) -> dict[str, Any]:
+        return {"rows": None}  # a copy of the env starts without rows (a step's worth of arrays)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.rows = state["rows"]
+
+    def rows_of(self, measurements: Sequence[Measurement]) -> MeasurementRows | None:
+        """The last step's rows if they are exactly these measurements (the same objects, in
+        the same order: one env step's, as its infos hand them out), or None (then stack the
+        fields yourself): measurements of an earlier step, reordered, filtered or made
+        elsewhere."""
+        rows = self.rows
+        if (
+            not measurements
+            or rows is None
+            or len(rows.measurements) != len(measurements)
+            or not all(map(operator.is_, rows.measurements, measurements))
+        ):
+            return None
+        return rows
 
 
 _SCALAR_DTYPES: dict[str, type[np.generic]] = {

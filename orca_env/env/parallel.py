@@ -28,11 +28,11 @@ from orca_env.env.observations import (
     KIND_ROBOT,
     Measurement,
     MeasurementRows,
+    StepRows,
     build_observations,
     observation_size,
     own_slots,
     push_history,
-    register_rows,
 )
 from orca_env.env.rewards import (
     PENALTY_COLLISION,
@@ -327,7 +327,8 @@ class OrcaParallelEnv(ParallelEnv):
         self._index_of: list[str] = []
         self._index: list[int] = []
         self._index_rows = np.zeros(0, dtype=np.int64)  # _index as an array
-        self._rows: MeasurementRows | None = None  # the last step's, see _observe
+        self.step_rows = StepRows()
+        """The last step's :class:`MeasurementRows` for the policies (:func:`context_of`)."""
         self._all_index = list(range(n))
         # Frames since reset and their ring buffers (T, N, 2) / (T, M, 2), see _record_frame.
         self._frames = 0
@@ -531,7 +532,7 @@ class OrcaParallelEnv(ParallelEnv):
         ]
         if info_format == "measurement" and len(index) >= ROWS_FROM:
             # Kept until the next step: policies find these rows of the step's measurements.
-            self._rows = MeasurementRows(
+            self.step_rows.rows = MeasurementRows(
                 measurements,
                 self._index_rows,
                 measured,
@@ -544,9 +545,8 @@ class OrcaParallelEnv(ParallelEnv):
                 world.radius if full else world.radius[index],
                 kinds,
             )
-            register_rows(self._rows)
         else:
-            self._rows = None
+            self.step_rows.rows = None
         return obs, self._infos(agents, measurements)
 
     def _infos(self, agents: list[str], measurements: list[Measurement]) -> dict[str, dict]:
@@ -720,13 +720,11 @@ class OrcaParallelEnv(ParallelEnv):
             self._renderer = None
 
     def __getstate__(self) -> dict[str, Any]:
-        """Everything but the renderer (matplotlib state does not pickle) and the registered
-        measurement rows (:class:`MeasurementRows`), so the env pickles,
-        deep-copies and crosses process boundaries at any time; the copy draws anew on its
-        first ``render``."""
+        """Everything but the renderer (matplotlib state does not pickle) and the last step's
+        measurement rows (:class:`StepRows` pickles empty), so the env pickles, deep-copies and
+        crosses process boundaries at any time; the copy draws anew on its first ``render``."""
         state = self.__dict__.copy()
         state["_renderer"] = None
-        state["_rows"] = None  # registered for this env only (and a step's worth of arrays)
         return state
 
 

@@ -17,6 +17,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from orca_env.env.observations import StepRows
 from orca_env.scenes.spec import Scene
 
 
@@ -31,12 +32,16 @@ class PolicyContext:
             dynamic obstacles (``dynamic_k``).
         num_robots: N.
         world: the true state, handed only to policies with ``needs_true_state`` (the oracle).
+        step_rows: where the env leaves its last step's measurements as stacked rows
+            (:class:`~orca_env.env.observations.StepRows`; ``rows_of(measurements)``), for a
+            policy acting for many robots at once; None when the env keeps none.
     """
 
     scene: Scene
     entity_names: tuple[str, ...]
     num_robots: int
     world: Any = None
+    step_rows: StepRows | None = None
 
 
 @runtime_checkable
@@ -62,4 +67,5 @@ def context_of(env: Any, policy: Policy) -> PolicyContext:
         entity_names=tuple(env.entity_names),
         num_robots=env.scene.num_robots,
         world=env.world if policy.needs_true_state else None,
+        step_rows=getattr(env, "step_rows", None),
     )

@@ -11,7 +11,6 @@ import orca_env
 from baselines.registry import make_policy
 from baselines.rollout import run_episode
 from orca_env.bench import to_json
-from orca_env.env.observations import measurement_rows
 from orca_env.env.parallel import ROWS_FROM
 from orca_env.env.policy import context_of
 
@@ -108,8 +107,9 @@ def test_the_env_rows_give_the_commands_of_stacked_measurements() -> None:
         policy.reset(context_of(env, policy), seed=4)
     while env.agents:
         rebuilt = {a: {"measurement": i["measurement"]._replace()} for a, i in infos.items()}
-        assert measurement_rows([i["measurement"] for i in infos.values()]) is not None
-        assert measurement_rows([i["measurement"] for i in rebuilt.values()]) is None
+        rows_of = env.step_rows.rows_of
+        assert rows_of([i["measurement"] for i in infos.values()]) is not None
+        assert rows_of([i["measurement"] for i in rebuilt.values()]) is None
         want = stacked.act(observations, rebuilt)
         got = with_rows.act(observations, infos)
         for agent in want:

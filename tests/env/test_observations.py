@@ -11,7 +11,8 @@ import pytest
 
 import orca_env
 from orca_env.env import parallel
-from orca_env.env.observations import build_observations, measurement_rows, push_history
+from orca_env.env.observations import build_observations, push_history
+from orca_env.env.policy import context_of
 from orca_env.env.single_agent import orca_on_true_state
 
 
@@ -65,12 +66,12 @@ def test_own_fields_are_the_layout_columns() -> None:
 
 
 def test_env_rows_are_the_measurements_stacked() -> None:
-    """From ``ROWS_FROM`` acting robots the env registers its step's rows: each field of the
+    """From ``ROWS_FROM`` acting robots the env keeps its step's rows: each field of the
     infos' measurements, in order, is a row of them."""
     env = _env(scene="random", num_robots=parallel.ROWS_FROM, sensing_neighbors=4)
     _, infos = env.reset(seed=0)
     measurements = [infos[a]["measurement"] for a in env.agents]
-    rows = measurement_rows(measurements)
+    rows = env.step_rows.rows_of(measurements)
     assert rows is not None
     assert all(map(operator.is_, rows.measurements, measurements))
     assert rows.robots.tolist() == [m.robot for m in measurements]
@@ -93,15 +94,38 @@ def test_rows_only_for_exactly_one_steps_measurements() -> None:
     env = _env(scene="random", num_robots=parallel.ROWS_FROM, sensing_neighbors=4)
     _, infos = env.reset(seed=0)
     first = [infos[a]["measurement"] for a in env.agents]
-    assert measurement_rows(first[::-1]) is None  # reordered
-    assert measurement_rows(first[:-1]) is None  # filtered
-    assert measurement_rows([m._replace() for m in first]) is None  # rebuilt elsewhere
-    assert measurement_rows([]) is None
+    rows_of = env.step_rows.rows_of
+    assert rows_of(first) is not None
+    assert rows_of(first[::-1]) is None  # reordered
+    assert rows_of(first[:-1]) is None  # filtered
+    assert rows_of([m._replace() for m in first]) is None  # rebuilt elsewhere
+    assert rows_of([]) is None
     _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
-    assert measurement_rows(first) is None  # an earlier step's
-    assert measurement_rows([infos[a]["measurement"] for a in env.agents]) is not None
+    assert rows_of(first) is None  # an earlier step's
+    assert rows_of([infos[a]["measurement"] for a in env.agents]) is not None
     copy = pickle.loads(pickle.dumps(env))  # the rows stay with the env
-    assert env._rows is not None and copy._rows is None
+    assert env.step_rows.rows is not None and copy.step_rows.rows is None
+    assert copy.step_rows.rows_of([infos[a]["measurement"] for a in env.agents]) is None
+
+
+class _Reader:
+    name = "reader"
+    needs_true_state = False
+
+
+def test_a_policy_reaches_the_rows_through_its_context_only() -> None:
+    """``context_of`` hands a policy the env's ``StepRows``, not the env; a second env's rows
+    are its own, and fewer than ``ROWS_FROM`` robots keep none."""
+    env = _env(scene="random", num_robots=parallel.ROWS_FROM, sensing_neighbors=4)
+    other = _env(scene="random", num_robots=parallel.ROWS_FROM, sensing_neighbors=4)
+    _, infos = env.reset(seed=0)
+    _, other_infos = other.reset(seed=0)
+    context = context_of(env, _Reader())
+    assert context.step_rows is env.step_rows and context.world is None
+    mine = [infos[a]["measurement"] for a in env.agents]
+    theirs = [other_infos[a]["measurement"] for a in other.agents]
+    assert context.step_rows.rows_of(mine) is env.step_rows.rows
+    assert context.step_rows.rows_of(theirs) is None
 
 
 @pytest.mark.parametrize(
@@ -114,4 +138,4 @@ def test_rows_only_for_exactly_one_steps_measurements() -> None:
 def test_no_rows_below_the_threshold_or_without_measurements(options: dict) -> None:
     env = _env(**options)
     env.reset(seed=0)
-    assert env._rows is None
+    assert env.step_rows.rows is None
