@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.apf import PotentialFieldPolicy
-from baselines.base import PolicyContext
+from baselines.base import BatchedPolicy, PolicyContext
 from baselines.greedy import GreedyPolicy
 from baselines.helpers import clip_speeds
 from baselines.oracle import OrcaOraclePolicy
@@ -379,10 +379,6 @@ class BatchedOracle:
         return np.where(active[:, :, None], solved[:, :n], 0.0)
 
 
-BatchedPolicy = BatchedOrcaPolicy | BatchedGreedy | BatchedPotentialField | BatchedOracle
-"""What :func:`make_batched_policy` builds."""
-
-
 def has_batched_form(spec: str) -> bool:
     """Whether the policy of ``spec`` has a batched form (its name in :data:`BATCHED_POLICIES`;
     the options are not checked)."""
@@ -393,13 +389,12 @@ def has_batched_form(spec: str) -> bool:
     return name in BATCHED_POLICIES
 
 
-def make_batched_policy(spec: str, **kwargs: Any) -> Any:
+def make_batched_policy(spec: str, **kwargs: Any) -> BatchedPolicy:
     """A new batched policy of ``spec`` (``NAME`` or ``NAME:key=value[,...]``, as
     :func:`baselines.registry.make_policy` takes, for a NAME of :data:`BATCHED_POLICIES`): a
     :class:`BatchedOrcaPolicy` for the measured-state ORCA family, :class:`BatchedGreedy` for
     ``greedy``, :class:`BatchedPotentialField` for ``apf``, :class:`BatchedOracle` for
-    ``orca_oracle``. Each has ``reset(context, num_envs, seed=None)``, ``reset_copy(copy,
-    seed)`` and ``act(batch, active)``.
+    ``orca_oracle``: each a :class:`~orca_env.env.policy.BatchedPolicy`.
 
     Raises:
         ValueError: a spec of another policy (e.g. ``residual:PATH``), or one
@@ -420,6 +415,24 @@ def make_batched_policy(spec: str, **kwargs: Any) -> Any:
         return BatchedOracle(policy)
     assert isinstance(policy, MeasuredOrcaPolicy)
     return BatchedOrcaPolicy(policy)
+
+
+def make_batched_orca_policy(spec: str, **kwargs: Any) -> BatchedOrcaPolicy:
+    """:func:`make_batched_policy` for a spec of the measured-state ORCA family (``orca``,
+    ``orca_kf``, ``orca_cvkf``: the residual learner's bases), typed as the
+    :class:`BatchedOrcaPolicy` it is, with its :meth:`~BatchedOrcaPolicy.track` and
+    :meth:`~BatchedOrcaPolicy.solve`.
+
+    Raises:
+        ValueError: a spec of another policy.
+    """
+    policy = make_batched_policy(spec, **kwargs)
+    if not isinstance(policy, BatchedOrcaPolicy):
+        raise ValueError(
+            f"policy spec {spec!r}: expected a policy of the measured-state ORCA family, "
+            f"got {policy.name!r}"
+        )
+    return policy
 
 
 def policy_speed(
@@ -461,7 +474,7 @@ def policy_speed(
                 env.step(p.act(*io)) for env, p, io in zip(envs, singles, inputs, strict=True)
             )
         ]
-    batched = make_batched_policy(spec)
+    batched = make_batched_orca_policy(spec)
     active = np.ones((num_envs, envs[0].scene.num_robots), dtype=np.bool_)
     robot_steps = float(active.sum() * len(batches))
 

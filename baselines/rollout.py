@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,7 +12,13 @@ from baselines.batched import has_batched_form, make_batched_policy
 from baselines.registry import make_policy
 from baselines.user import as_policy
 from orca_env.env.metrics import EPISODE_METRICS_KEY
-from orca_env.env.policy import Policy, PolicyContext, context_of
+from orca_env.env.policy import (
+    BatchedPolicy,
+    ObservingBatchedPolicy,
+    Policy,
+    PolicyContext,
+    context_of,
+)
 from orca_env.env.vector import OrcaVectorEnv, vector_env
 from orca_env.scenes.spec import Scene
 
@@ -105,14 +111,16 @@ class BatchedPolicies:
     ``measurements`` (and its observations, for a policy with ``takes_observations``): the
     same commands as :class:`PerCopyPolicies` of that spec.
 
-    ``policy`` is a spec of :data:`baselines.batched.BATCHED_POLICIES` or a batched policy
-    already built (``reset(context, num_envs)``, ``reset_copy(k, seed)``, ``act(batch,
-    active[, observations])``), e.g. what a policy's ``batched()`` method gives.
+    ``policy`` is a spec of :data:`baselines.batched.BATCHED_POLICIES` or a
+    :class:`~orca_env.env.policy.BatchedPolicy` already built, e.g. what a policy's
+    ``batched()`` method gives.
     """
 
-    def __init__(self, policy: str | Any, env: OrcaVectorEnv) -> None:
+    def __init__(self, policy: str | BatchedPolicy, env: OrcaVectorEnv) -> None:
         self.env = env
-        self.policy = make_batched_policy(policy) if isinstance(policy, str) else policy
+        self.policy: BatchedPolicy = (
+            make_batched_policy(policy) if isinstance(policy, str) else policy
+        )
         self._observations = bool(getattr(self.policy, "takes_observations", False))
         world = env.world if getattr(self.policy, "needs_true_state", False) else None
         context = PolicyContext(env.scene, env.entity_names, env.num_robots, world)
@@ -127,7 +135,8 @@ class BatchedPolicies:
     ) -> NDArray[np.float64]:
         """(E, N, 2) commands of every active robot (zeros else)."""
         if self._observations:
-            return self.policy.act(self.env.measurements, self.env.active, observations)
+            observing = cast(ObservingBatchedPolicy, self.policy)  # takes_observations said so
+            return observing.act(self.env.measurements, self.env.active, observations)
         return self.policy.act(self.env.measurements, self.env.active)
 
 

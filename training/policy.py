@@ -301,11 +301,11 @@ class BatchedResidualPolicy:
     """Its ``act`` needs the (E, N, D) learning observations as well as the measurements."""
 
     def __init__(self, policy: ResidualPolicy) -> None:
-        from baselines.batched import make_batched_policy
+        from baselines.batched import make_batched_orca_policy
 
         self.policy = policy
         self.config = policy.config
-        self.base = make_batched_policy(self.config.base)
+        self.base = make_batched_orca_policy(self.config.base)
         self.needs_true_state = False
 
     @property

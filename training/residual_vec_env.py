@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv
 
 from baselines.base import PolicyContext
-from baselines.batched import BatchedEstimates, BatchedOrcaPolicy, make_batched_policy
+from baselines.batched import BatchedEstimates, BatchedOrcaPolicy, make_batched_orca_policy
 from orca_env.env.metrics import EPISODE_METRICS_KEY
 from orca_env.env.observations import BatchMeasurement
 from orca_env.env.parallel import check_action
@@ -79,7 +79,7 @@ class ResidualVecEnv(VecEnv):
         )
         self.config = config or ResidualConfig()
         self.reward_weights = reward or RewardWeights()
-        self.base = make_batched_policy(self.config.base)
+        self.base = make_batched_orca_policy(self.config.base)
         self.episode_seeds = episode_seeds
         env = self.env
         self.robots = env.num_robots

@@ -17,7 +17,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.env.observations import StepRows
+from orca_env.env.observations import BatchMeasurement, StepRows
 from orca_env.scenes.spec import Scene
 
 
@@ -58,6 +58,55 @@ class Policy(Protocol):
         self, observations: dict[str, NDArray[np.float32]], infos: dict[str, dict]
     ) -> dict[str, NDArray[np.float64]]:
         """One (2,) velocity command (m/s) per agent in ``observations``."""
+
+
+@runtime_checkable
+class BatchedPolicy(Protocol):
+    """A controller for every robot of E copies of a scene at once (the batched env,
+    :class:`orca_env.OrcaVectorEnv`), one call per step for all copies.
+
+    :func:`baselines.batched.make_batched_policy` builds the built-in ones; a policy's
+    ``batched()`` method may return one (the learned residual's does). Driven by
+    :class:`baselines.rollout.BatchedPolicies`: :meth:`reset` once, :meth:`reset_copy` whenever
+    a copy starts an episode, :meth:`act` every step. Two optional class attributes:
+    ``needs_true_state`` (True: ``reset``'s context carries the batched env's true state in
+    ``world``) and ``takes_observations`` (True: see :class:`ObservingBatchedPolicy`).
+    """
+
+    @property
+    def name(self) -> str:
+        """The registry name of the policy (``orca_kf``, ``greedy``, ...)."""
+        ...
+
+    def reset(self, context: PolicyContext, num_envs: int, seed: int | None = None) -> None:
+        """Prepare E = ``num_envs`` copies of the scene of ``context``; with ``seed``, copy k
+        as if by ``reset_copy(k, seed + k)``."""
+
+    def reset_copy(self, copy: int, seed: int | None = None) -> None:
+        """Start copy ``copy``'s new episode (its memories cleared, its randomness seeded with
+        ``seed``, as a single policy's ``reset(context, seed)``)."""
+
+    def act(self, batch: BatchMeasurement, active: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(E, N, 2) velocity commands (m/s) of every robot of ``active`` (E, N) bool, zeros
+        for the others, from the step's measurements ``batch`` (the env's ``measurements``)."""
+        ...
+
+
+@runtime_checkable
+class ObservingBatchedPolicy(BatchedPolicy, Protocol):
+    """A :class:`BatchedPolicy` whose ``act`` needs the env's (E, N, D) observations as well
+    (``takes_observations = True``), as the learned residual's batched form does."""
+
+    takes_observations: ClassVar[bool]
+
+    def act(
+        self,
+        batch: BatchMeasurement,
+        active: NDArray[np.bool_],
+        observations: NDArray[np.float32] | None = None,
+    ) -> NDArray[np.float64]:
+        """As :meth:`BatchedPolicy.act`, from ``observations`` too (required)."""
+        ...
 
 
 def context_of(env: Any, policy: Policy) -> PolicyContext:

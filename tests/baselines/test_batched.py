@@ -11,6 +11,7 @@ from baselines.batched import (
     BatchedGreedy,
     BatchedOrcaPolicy,
     BatchedPotentialField,
+    make_batched_orca_policy,
     make_batched_policy,
     policy_speed,
 )
@@ -18,7 +19,7 @@ from baselines.orca_common import MeasuredOrcaPolicy
 from baselines.registry import BUILTIN_POLICIES, make_policy
 from baselines.rollout import run_episode, run_episodes
 from orca_env.env.observations import BatchMeasurement, Measurement
-from orca_env.env.policy import context_of
+from orca_env.env.policy import BatchedPolicy, ObservingBatchedPolicy, context_of
 
 NUM_COPIES = 3
 STEPS = 75
@@ -152,6 +153,24 @@ def test_every_builtin_policy_has_a_batched_form() -> None:
     assert make_batched_policy("orca_oracle:margin=0.01").policy.margin == 0.01
     assert make_batched_policy("orca:dynamic_share=1.0").policy.dynamic_share == 1.0
     assert make_batched_policy("orca_cvkf:filter=none").policy.filter_name == "none"
+
+
+def test_every_batched_form_is_a_batched_policy() -> None:
+    """What ``make_batched_policy`` returns has the protocol's members (mypy checks their
+    types); only the residual's takes observations; the ORCA family's typed form refuses
+    another policy."""
+    for spec in BATCHED_POLICIES:
+        policy = make_batched_policy(spec)
+        assert isinstance(policy, BatchedPolicy), spec
+        assert policy.name == spec
+        assert not getattr(policy, "takes_observations", False), spec
+    assert not isinstance(make_policy("orca"), BatchedPolicy)  # a single policy is not one
+    assert isinstance(make_batched_orca_policy("orca_kf"), BatchedOrcaPolicy)
+    with pytest.raises(ValueError, match="measured-state ORCA family, got 'greedy'"):
+        make_batched_orca_policy("greedy")
+    residual = pytest.importorskip("training.policy")
+    batched = make_policy(f"residual:{residual.MODELS / 'circle_residual.zip'}").batched()
+    assert isinstance(batched, ObservingBatchedPolicy) and batched.takes_observations
 
 
 @pytest.mark.parametrize(
