@@ -77,6 +77,12 @@ class OrcaVectorEnv:
     """``num_envs`` copies of a scene stepped together (module docstring: seeds, autoreset,
     finished robots).
 
+    Its own API, not a ``gymnasium.vector.VectorEnv``: each copy is N robots, so rewards and
+    flags are (E, N) arrays, and ``infos`` is a list of E dicts (copy k's agent -> info dict,
+    Stable-Baselines3's convention of one dict per sub-env), not Gymnasium's dict of arrays.
+    ``metadata["autoreset_mode"]`` and the ``"final_obs"`` / ``"final_info"`` keys keep their
+    Gymnasium meaning (same-step autoreset).
+
     Attributes:
         num_envs: E, the number of copies.
         num_robots: N, robots per copy (every copy has the scene's robots).

@@ -158,6 +158,23 @@ def test_autoreset_mode_and_seed_sequence_are_reproducible() -> None:
         np.testing.assert_array_equal(a, b)
 
 
+def test_its_api_is_its_own_with_a_list_of_infos() -> None:
+    """Not a Gymnasium VectorEnv (docs/environment.md, "What API it is"): (E, N) rewards and
+    flags, infos a list of E dicts of agent -> info."""
+    import gymnasium
+
+    env = orca_env.vector_env("scene1", num_envs=3, max_cycles=2)
+    assert not isinstance(env, gymnasium.vector.VectorEnv)
+    _, infos = env.reset(seed=0)
+    _, rewards, terminations, truncations, infos = env.step(np.zeros((3, env.num_robots, 2)))
+    assert rewards.shape == terminations.shape == truncations.shape == (3, env.num_robots)
+    assert isinstance(infos, list) and len(infos) == 3
+    assert all(set(info) >= set(env.possible_agents) for info in infos)
+    _, _, _, truncations, infos = env.step(np.zeros((3, env.num_robots, 2)))
+    assert truncations.all()  # max_cycles: every copy ended and was reset in this step
+    assert all({FINAL_OBS_KEY, FINAL_INFO_KEY} <= set(info) for info in infos)
+
+
 def test_reset_without_a_seed_draws_a_base_seed() -> None:
     env = orca_env.vector_env("scene3", num_envs=2)
     obs, _ = env.reset()
