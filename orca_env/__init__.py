@@ -4,9 +4,9 @@
 ``env(...)`` build the PettingZoo environments, ``vector_env(scene, num_envs, **options)`` E
 copies of a scene as one batched environment of (E, N, ...) arrays. Importing the package
 registers every built-in scene as ``orca_env/{scene}-v{version}`` in PettingZoo's registry
-(parallel and AEC) and, as a single-agent view, in Gymnasium's, and provides the
-PettingZoo-style modules ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v2``),
-generated from the scene files (:mod:`orca_env.env.registration`). ``evaluate(policy,
+(parallel and AEC) and, as a single-agent view, in Gymnasium's; the PettingZoo-style
+modules ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v2``) are files
+generated from the scene files (:mod:`orca_env.env.scene_modules`). ``evaluate(policy,
 scenes=..., episodes=..., seed=...)`` benches your own policy (:func:`orca_env.bench.evaluate`,
 imported when first used).
 """
@@ -30,7 +30,7 @@ from orca_env.scenes import list_scenes, load_scene
 __version__ = "0.4.0"
 
 _registration.register_all()
-_registration.install_versioned_modules()
+_registration.install_version_check()
 
 __all__ = [
     "OrcaParallelEnv",

@@ -3,7 +3,9 @@
 Public, as the reference and these tests read it:
 
 - a **public module** is every module of ``orca_env``, ``baselines`` and ``training`` none of
-  whose dotted name's parts starts with ``_`` (``orca_env.core._cache`` is private);
+  whose dotted name's parts starts with ``_`` (``orca_env.core._cache`` is private), but for
+  the generated scene modules ``orca_env/{scene}_v{version}.py`` (one per scene, each two
+  names bound to its scene; :mod:`orca_env.env.registration` documents them);
 - its **public names** are its ``__all__`` where it has one, and otherwise the names it defines
   itself (not the ones it imports) that do not start with ``_``; dunder names
   (``__version__``) are left out;
@@ -29,10 +31,18 @@ from pathlib import Path
 
 import pytest
 
+from orca_env.env.registration import VERSIONED
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("orca_env", "baselines", "training")
 API = ROOT / "docs" / "api"
 _DIRECTIVE = re.compile(r"^::: ([\w.]+)\s*$", re.MULTILINE)
+
+
+def _generated(parts: list[str]) -> bool:
+    """Whether the module of these name parts is a generated scene module."""
+    return len(parts) == 2 and parts[0] == "orca_env" and VERSIONED.fullmatch(parts[1]) is not None
+
 
 griffe = pytest.importorskip("griffe", reason="the [dev] extra's mkdocstrings brings griffe")
 
@@ -44,7 +54,7 @@ def _public_modules() -> list[str]:
             parts = list(path.relative_to(ROOT).with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts.pop()
-            if not any(part.startswith("_") for part in parts):
+            if not any(part.startswith("_") for part in parts) and not _generated(parts):
                 names.append(".".join(parts))
     return names
 
@@ -81,7 +91,7 @@ def test_every_page_is_in_the_nav() -> None:
 def _walk(module: griffe.Module) -> Iterator[griffe.Module]:
     yield module
     for name, sub in module.modules.items():
-        if not name.startswith("_") and not sub.is_alias:
+        if not name.startswith("_") and not sub.is_alias and not _generated(sub.path.split(".")):
             yield from _walk(sub)
 
 

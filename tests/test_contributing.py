@@ -131,6 +131,7 @@ direction_deg = -45.0  # deg, toward the centre
 
 def add_scene(repo: Path) -> None:
     (repo / "orca_env/scenes/data/walk_scene.toml").write_text(SCENE)
+    assert "wrote walk_scene_v0.py" in run_in(repo, "-m", "orca_env.env.scene_modules")
     edit(
         repo / "docs/scenes.md",
         "| `blocks` |",

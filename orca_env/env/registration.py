@@ -7,8 +7,11 @@ Registries: ids are ``orca_env/{scene}-v{version}``: ``pettingzoo.make("parallel
 
 Modules, PettingZoo style: ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v2``,
 ``import orca_env.scene3_v2``), with ``parallel_env`` and ``env`` bound to the scene. They are
-not files: :class:`VersionedSceneFinder` makes them on import from :func:`list_scenes` and
-each file's ``version``, so a scene file dropped into ``orca_env/scenes/data/`` has its module.
+files, ``orca_env/{scene}_v{version}.py``, generated from :func:`list_scenes` and each scene
+file's ``version`` by ``python -m orca_env.env.scene_modules`` (so mypy and editors see them);
+``tests/env/test_registration.py`` fails, naming that command, when they are out of date. A
+wrong version (``orca_env.scene3_v1``) fails naming the current module
+(:class:`WrongVersionFinder`).
 """
 
 from __future__ import annotations
@@ -20,7 +23,6 @@ import importlib.util
 import re
 import sys
 from collections.abc import Sequence
-from functools import partial
 from types import ModuleType
 
 import gymnasium
@@ -30,7 +32,7 @@ from orca_env.scenes import list_scenes
 from orca_env.scenes.loader import scene_header
 
 PACKAGE = "orca_env"
-_VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
+VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
 
 
 def _scene_id(name: str, version: int) -> str:
@@ -72,7 +74,7 @@ def register_all() -> None:
 def _scene_of(module_name: str) -> str | None:
     """The built-in scene that ``module_name`` (``{scene}_v{version}``) names, or None when it
     names none; ModuleNotFoundError naming the current version when the version is wrong."""
-    match = _VERSIONED.fullmatch(module_name)
+    match = VERSIONED.fullmatch(module_name)
     if match is None or match["scene"] not in list_scenes():
         return None
     scene = match["scene"]
@@ -85,8 +87,10 @@ def _scene_of(module_name: str) -> str | None:
     return scene
 
 
-class VersionedSceneFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds and makes the modules ``orca_env.{scene}_v{version}`` (on ``sys.meta_path``)."""
+class WrongVersionFinder(importlib.abc.MetaPathFinder):
+    """Last on ``sys.meta_path``: for ``orca_env.{scene}_v{version}`` that no file provides,
+    a ModuleNotFoundError naming the scene's current module (or the command that generates
+    it). It makes no module: the files do."""
 
     def find_spec(
         self,
@@ -95,34 +99,20 @@ class VersionedSceneFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         target: ModuleType | None = None,
     ) -> importlib.machinery.ModuleSpec | None:
         package, _, name = fullname.rpartition(".")
-        if package != PACKAGE or _scene_of(name) is None:
-            return None
-        return importlib.util.spec_from_loader(fullname, self)
-
-    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
-        return None  # the default module
-
-    def exec_module(self, module: ModuleType) -> None:
-        from orca_env.env.parallel import env, parallel_env
-
-        name = module.__name__.rpartition(".")[2]
-        scene = _scene_of(name)
-        assert scene is not None  # find_spec checked it
-        version = name.rpartition("_v")[2]
-        module.__doc__ = (
-            f"The ``{scene}`` scene, version {version}, PettingZoo style: "
-            f"``from orca_env import {name}``."
-        )
-        module.parallel_env = partial(parallel_env, scene)  # type: ignore[attr-defined]
-        module.env = partial(env, scene)  # type: ignore[attr-defined]
-        module.__all__ = ["env", "parallel_env"]  # type: ignore[attr-defined]
+        scene = _scene_of(name) if package == PACKAGE else None  # raises for a wrong version
+        if scene is not None:
+            raise ModuleNotFoundError(
+                f"No module named {fullname!r}: the module of scene {scene!r} is not "
+                "generated; run python -m orca_env.env.scene_modules"
+            )
+        return None
 
 
-def install_versioned_modules() -> None:
-    """Put :class:`VersionedSceneFinder` first on ``sys.meta_path`` (once): the scene files
-    decide these names, ahead of any file a stale install may still have."""
-    if not any(isinstance(f, VersionedSceneFinder) for f in sys.meta_path):
-        sys.meta_path.insert(0, VersionedSceneFinder())
+def install_version_check() -> None:
+    """Put :class:`WrongVersionFinder` last on ``sys.meta_path`` (once): after every finder
+    of files, so that it only ever answers for a name no file has."""
+    if not any(isinstance(f, WrongVersionFinder) for f in sys.meta_path):
+        sys.meta_path.append(WrongVersionFinder())
 
 
 def versioned_module(name: str) -> ModuleType:

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 import orca_env
+from orca_env.env import scene_modules
 from orca_env.env.parallel import OrcaParallelEnv
 from orca_env.env.registration import scene_ids, versioned_module_names
 from orca_env.scenes import list_scenes, load_scene, loader
@@ -71,11 +72,38 @@ def new_scene(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
     orca_env.__dict__.pop("scene9_v4", None)
 
 
-def test_a_new_scene_file_gets_its_module(new_scene: str) -> None:
+def test_the_module_files_match_the_scene_files() -> None:
+    """``orca_env/{scene}_v{version}.py`` is generated for every scene at its version, and
+    there is no other: else run ``python -m orca_env.env.scene_modules``."""
+    stale = scene_modules.stale_module_files()
+    assert not stale, "run python -m orca_env.env.scene_modules: " + "; ".join(stale)
+    for module, scene in versioned_module_names().items():
+        path = scene_modules.PACKAGE_DIR / f"{module}.py"
+        assert importlib.import_module(f"orca_env.{module}").__file__ == str(path)
+        assert f'partial(_parallel_env, "{scene}")' in path.read_text()
+
+
+def test_a_new_scene_file_needs_its_module_generated(
+    new_scene: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Until generated, a new scene's module is reported missing and its import names the
+    command; generated (here into a copy of the package folder), the files are in sync."""
     assert load_scene("scene9").version == 4
     assert new_scene in dir(orca_env)
-    from orca_env import scene9_v4  # type: ignore[attr-defined]
-
-    assert scene9_v4.parallel_env().scene.id == "scene9"
+    assert scene_modules.stale_module_files() == ["scene9_v4.py: missing"]
+    with pytest.raises(ModuleNotFoundError, match=r"run python -m orca_env\.env\.scene_modules"):
+        importlib.import_module("orca_env.scene9_v4")
     with pytest.raises(AttributeError, match=r"scene 'scene9' is at version 4"):
         orca_env.scene9_v1  # noqa: B018
+    package = tmp_path / "package"
+    package.mkdir()
+    for path in scene_modules.PACKAGE_DIR.glob("*_v*.py"):
+        shutil.copy(path, package / path.name)
+    (package / "scene1_v1.py").write_text("")  # a left-over version
+    monkeypatch.setattr(scene_modules, "PACKAGE_DIR", package)
+    assert "scene1_v1.py: no scene file at this version" in scene_modules.stale_module_files()
+    assert scene_modules.write_module_files() == ["scene1_v1.py", "scene9_v4.py"]
+    assert scene_modules.stale_module_files() == []
+    assert not (package / "scene1_v1.py").exists()
+    text = (package / "scene9_v4.py").read_text()
+    assert 'partial(_parallel_env, "scene9")' in text and "version 4" in text

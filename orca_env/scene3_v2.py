@@ -1,0 +1,17 @@
+"""The ``scene3`` scene, version 2, PettingZoo style:
+``from orca_env import scene3_v2``.
+
+Generated from ``orca_env/scenes/data/scene3.toml`` by
+``python -m orca_env.env.scene_modules`` (``tests/env/test_registration.py`` checks that the
+files match the scene files): do not edit.
+"""
+
+from functools import partial
+
+from orca_env.env.parallel import env as _env
+from orca_env.env.parallel import parallel_env as _parallel_env
+
+__all__ = ["env", "parallel_env"]
+
+parallel_env = partial(_parallel_env, "scene3")
+env = partial(_env, "scene3")
