@@ -168,8 +168,10 @@ def test_every_batched_form_is_a_batched_policy() -> None:
     assert isinstance(make_batched_orca_policy("orca_kf"), BatchedOrcaPolicy)
     with pytest.raises(ValueError, match="measured-state ORCA family, got 'greedy'"):
         make_batched_orca_policy("greedy")
-    residual = pytest.importorskip("training.policy")
-    batched = make_policy(f"residual:{residual.MODELS / 'circle_residual.zip'}").batched()
+    pytest.importorskip("stable_baselines3", reason="the residual needs the [train] extra")
+    from training.policy import MODELS
+
+    batched = make_policy(f"residual:{MODELS / 'circle_residual.zip'}").batched()
     assert isinstance(batched, ObservingBatchedPolicy) and batched.takes_observations
 
 
