@@ -19,7 +19,6 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
-import importlib.util
 import re
 import sys
 from collections.abc import Sequence
