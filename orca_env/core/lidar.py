@@ -165,11 +165,20 @@ def cast_beams(
         entity_positions: (C, E, 2) m, robots first (entity i is robot i), then the dynamic
             obstacles.
         entity_radii: (E,) m.
-        beam_cos, beam_sin: (B,) of :func:`beam_offsets`.
-        fov: rad, in (0, 2 pi]. max_range: m, > 0.
-        points ... tree_bounds: the static edges and their tree (:class:`PreparedObstacles`).
-        stack: int64 scratch of at least ``len(tree_vertex) + 1`` entries; directions: (B, 2)
-            float64 scratch (one robot's beam directions).
+        beam_cos: (B,) the cosines of :func:`beam_offsets`.
+        beam_sin: (B,) their sines.
+        fov: rad, in (0, 2 pi].
+        max_range: m, > 0.
+        points: the static edges' vertices (:class:`PreparedObstacles`).
+        next_vertex: each vertex's successor.
+        tree_vertex: the obstacle tree's vertex per node.
+        tree_left: its left child per node.
+        tree_right: its right child per node.
+        tree_bounds: its bounding box per node.
+        stack: int64 scratch of at least ``len(tree_vertex) + 1`` entries.
+        directions: (B, 2) float64 scratch (one robot's beam directions).
+        ranges: the output ranges.
+        heading_vectors: the output heading vectors.
     """
     copies, n, beams = ranges.shape
     ent = entity_positions.shape[1]

@@ -31,10 +31,8 @@ from orca_env.core.neighbors import (
     nearest_agents_unless_tied,
     query_obstacle_neighbors,
 )
-from orca_env.core.obstacles import PreparedObstacles, prepare_obstacles
+from orca_env.core.obstacles import PreparedObstacles, empty_obstacles, prepare_obstacles
 from orca_env.core.orca_lines import agent_line, obstacle_lines
-
-_NO_OBSTACLES = prepare_obstacles(())
 
 
 @compiled_leaf
@@ -593,7 +591,7 @@ def _validate_plain(
         min(max_neighbors, max(n - 1, 0)),  # _neighbor_cap
         float(time_horizon),  # type: ignore[arg-type]
         float(time_horizon_obst),  # type: ignore[arg-type]
-        prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        prepare_obstacles(obstacles) if obstacles is not None else empty_obstacles(),
         hard_noncooperative,
     )
 
@@ -703,7 +701,7 @@ def _validate_checked(
         max_neighbors=_neighbor_cap(max_neighbors, n),
         time_horizon=_time("time_horizon", time_horizon),
         time_horizon_obst=_time("time_horizon_obst", time_horizon_obst),
-        obstacles=prepare_obstacles(obstacles) if obstacles is not None else _NO_OBSTACLES,
+        obstacles=prepare_obstacles(obstacles) if obstacles is not None else empty_obstacles(),
         hard_noncooperative=bool(hard_noncooperative),
     )
 
@@ -1054,14 +1052,20 @@ def solve_views(
 
     Args:
         agents: (A,) int64, each view's own entity index.
-        positions: (A, E, 2) m. velocities: (A, E, 2) m/s, the lines are built from these
+        positions: (A, E, 2) m.
+        velocities: (A, E, 2) m/s, the lines are built from these
             (``velocities[a, agents[a]]`` is the agent's own velocity).
         pref_velocities: (A, 2) m/s, each view's own preferred velocity.
-        radius: (A, E) m. max_speed: (A,) m/s, each view's own speed limit.
+        radius: (A, E) m.
+        max_speed: (A,) m/s, each view's own speed limit.
         share: (A, E) float64, 0.5 (cooperative) or 1.0 per entity, as in :class:`SolverInputs`.
         visible: (A, E) bool, the entities each agent avoids.
-        time_step, neighbor_dist, max_neighbors, time_horizon, time_horizon_obst,
-            hard_noncooperative: as in :func:`orca_velocities`, shared by every view.
+        time_step: as in :func:`orca_velocities`, shared by every view; so are the next five.
+        neighbor_dist: as in :func:`orca_velocities`.
+        max_neighbors: as in :func:`orca_velocities`.
+        time_horizon: as in :func:`orca_velocities`.
+        time_horizon_obst: as in :func:`orca_velocities`.
+        hard_noncooperative: as in :func:`orca_velocities`.
         obstacles: from :func:`~orca_env.core.obstacles.prepare_obstacles`.
         hard_lines: (A, P, 4) C-contiguous float64, P extra half-planes (point, unit
             direction, permitted to the left) each view's agent must keep, like its obstacle

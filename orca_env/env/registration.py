@@ -7,8 +7,11 @@ Registries: ids are ``orca_env/{scene}-v{version}``: ``pettingzoo.make("parallel
 
 Modules, PettingZoo style: ``orca_env.{scene}_v{version}`` (``from orca_env import scene3_v2``,
 ``import orca_env.scene3_v2``), with ``parallel_env`` and ``env`` bound to the scene. They are
-not files: :class:`VersionedSceneFinder` makes them on import from :func:`list_scenes` and
-each file's ``version``, so a scene file dropped into ``orca_env/scenes/data/`` has its module.
+files, ``orca_env/{scene}_v{version}.py``, generated from :func:`list_scenes` and each scene
+file's ``version`` by ``python -m orca_env.env.scene_modules`` (so mypy and editors see them);
+``tests/env/test_registration.py`` fails, naming that command, when they are out of date. A
+wrong version (``orca_env.scene3_v1``) fails naming the current module
+(:class:`WrongVersionFinder`).
 """
 
 from __future__ import annotations
@@ -16,42 +19,40 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
-import importlib.util
 import re
 import sys
 from collections.abc import Sequence
-from functools import partial
 from types import ModuleType
 
 import gymnasium
 import pettingzoo
 
-from orca_env.scenes import list_scenes, load_scene
-from orca_env.scenes.spec import Scene
+from orca_env.scenes import list_scenes
+from orca_env.scenes.loader import scene_header
 
 PACKAGE = "orca_env"
-_VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
+VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
 
 
-def _scene_id(scene: Scene) -> str:
-    return f"orca_env/{scene.id}-v{scene.version}"
+def _scene_id(name: str, version: int) -> str:
+    return f"orca_env/{name}-v{version}"
 
 
 def scene_ids() -> dict[str, str]:
     """Built-in scene name -> registered id."""
-    return {name: _scene_id(load_scene(name)) for name in list_scenes()}
+    return {name: _scene_id(name, scene_header(name).version) for name in list_scenes()}
 
 
 def versioned_module_names() -> dict[str, str]:
     """``{scene}_v{version}`` -> scene name, for every built-in scene at its current version."""
-    return {f"{name}_v{load_scene(name).version}": name for name in list_scenes()}
+    return {f"{name}_v{scene_header(name).version}": name for name in list_scenes()}
 
 
 def register_all() -> None:
     """Register every built-in scene (parallel, AEC and single-agent); safe to call again."""
     for name in list_scenes():
-        scene = load_scene(name)
-        env_id = _scene_id(scene)
+        header = scene_header(name)  # not load_scene: it would load the compiled kernels
+        env_id = _scene_id(name, header.version)
         if env_id not in pettingzoo.parallel_registry:
             pettingzoo.register(
                 "parallel", env_id, "orca_env.env.parallel:parallel_env", kwargs={"scene": name}
@@ -65,18 +66,18 @@ def register_all() -> None:
                 env_id,
                 entry_point="orca_env.env.single_agent:SingleAgentOrcaEnv",
                 kwargs={"scene": name},
-                max_episode_steps=scene.max_cycles,
+                max_episode_steps=header.max_cycles,
             )
 
 
 def _scene_of(module_name: str) -> str | None:
     """The built-in scene that ``module_name`` (``{scene}_v{version}``) names, or None when it
     names none; ModuleNotFoundError naming the current version when the version is wrong."""
-    match = _VERSIONED.fullmatch(module_name)
+    match = VERSIONED.fullmatch(module_name)
     if match is None or match["scene"] not in list_scenes():
         return None
     scene = match["scene"]
-    current = load_scene(scene).version
+    current = scene_header(scene).version
     if match["version"] != str(current):
         raise ModuleNotFoundError(
             f"No module named '{PACKAGE}.{module_name}': scene {scene!r} is at version "
@@ -85,8 +86,10 @@ def _scene_of(module_name: str) -> str | None:
     return scene
 
 
-class VersionedSceneFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Finds and makes the modules ``orca_env.{scene}_v{version}`` (on ``sys.meta_path``)."""
+class WrongVersionFinder(importlib.abc.MetaPathFinder):
+    """Last on ``sys.meta_path``: for ``orca_env.{scene}_v{version}`` that no file provides,
+    a ModuleNotFoundError naming the scene's current module (or the command that generates
+    it). It makes no module: the files do."""
 
     def find_spec(
         self,
@@ -95,34 +98,20 @@ class VersionedSceneFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         target: ModuleType | None = None,
     ) -> importlib.machinery.ModuleSpec | None:
         package, _, name = fullname.rpartition(".")
-        if package != PACKAGE or _scene_of(name) is None:
-            return None
-        return importlib.util.spec_from_loader(fullname, self)
-
-    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
-        return None  # the default module
-
-    def exec_module(self, module: ModuleType) -> None:
-        from orca_env.env.parallel import env, parallel_env
-
-        name = module.__name__.rpartition(".")[2]
-        scene = _scene_of(name)
-        assert scene is not None  # find_spec checked it
-        version = name.rpartition("_v")[2]
-        module.__doc__ = (
-            f"The ``{scene}`` scene, version {version}, PettingZoo style: "
-            f"``from orca_env import {name}``."
-        )
-        module.parallel_env = partial(parallel_env, scene)  # type: ignore[attr-defined]
-        module.env = partial(env, scene)  # type: ignore[attr-defined]
-        module.__all__ = ["env", "parallel_env"]  # type: ignore[attr-defined]
+        scene = _scene_of(name) if package == PACKAGE else None  # raises for a wrong version
+        if scene is not None:
+            raise ModuleNotFoundError(
+                f"No module named {fullname!r}: the module of scene {scene!r} is not "
+                "generated; run python -m orca_env.env.scene_modules"
+            )
+        return None
 
 
-def install_versioned_modules() -> None:
-    """Put :class:`VersionedSceneFinder` first on ``sys.meta_path`` (once): the scene files
-    decide these names, ahead of any file a stale install may still have."""
-    if not any(isinstance(f, VersionedSceneFinder) for f in sys.meta_path):
-        sys.meta_path.insert(0, VersionedSceneFinder())
+def install_version_check() -> None:
+    """Put :class:`WrongVersionFinder` last on ``sys.meta_path`` (once): after every finder
+    of files, so that it only ever answers for a name no file has."""
+    if not any(isinstance(f, WrongVersionFinder) for f in sys.meta_path):
+        sys.meta_path.append(WrongVersionFinder())
 
 
 def versioned_module(name: str) -> ModuleType:
