@@ -12,6 +12,7 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, get_args
 
 import numpy as np
@@ -20,12 +21,13 @@ from numpy.typing import NDArray
 from orca_env.core.constants import MAX_COORDINATE, MAX_RADIUS, MAX_SPEED, TIME_RANGE
 from orca_env.core.geometry import polygon_signed_distance
 from orca_env.core.obstacles import validate_polygon
-from orca_env.scenes import layouts
+from orca_env.scenes import layouts, maps
 from orca_env.scenes.motions import MOTIONS
 from orca_env.scenes.options import MAX_NOISE, MAX_ROBOTS
 from orca_env.scenes.spec import (
     DynamicObstacleSpec,
     DynamicsKind,
+    FreeRegion,
     OrcaParams,
     Scene,
     TaskKind,
@@ -41,6 +43,9 @@ LAYOUT_FIELDS: dict[str, tuple[str, ...]] = {
     "groups": ("count", "groups"),
     "random": ("count", "area", "min_gap", "seed"),
 }
+MAP_FIELDS = ("file", "tolerance", "unknown", "resolution", "origin")
+MOVINGAI_ONLY = ("resolution", "origin")
+"""The ``[map]`` fields only a Moving AI ``.map`` takes (a ROS YAML has its own)."""
 RESIZABLE_LAYOUTS = ("circle", "groups", "random")
 LAYOUT_CENTER = (0.0, 0.0)
 """m, the default ``center`` of the ``circle`` and ``grid`` layouts."""
@@ -89,6 +94,45 @@ class Robots:
     goals: NDArray[np.float64] | None  # what the layout implies, if anything
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float | None = None
+    random_region: FreeRegion | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class MapInput:
+    """What ``[map]`` gives: the grid, its polygons (m), what its unknown cells are, the file."""
+
+    grid: maps.OccupancyGrid
+    obstacles: tuple[NDArray[np.float64], ...]
+    unknown: str
+    source: str
+
+
+def read_map(t: Table, folder: Path) -> MapInput:
+    """``[map]``: the map file (relative to ``folder``, the scene file's) turned into polygons."""
+    t.reject_unknown(MAP_FIELDS)
+    name = t.string("file")
+    path = folder / name
+    movingai = path.suffix == ".map"
+    if not movingai:
+        for key in MOVINGAI_ONLY:
+            if t.has(key):
+                raise t.error(key, "is only for a Moving AI .map (a ROS map's YAML gives it)")
+    unknown = t.string("unknown", "blocked", choices=maps.UNKNOWN_CELLS)
+    try:
+        if movingai:
+            origin = t.point("origin", (0.0, 0.0))
+            grid = maps.load_map(
+                path, t.number("resolution", gt=0.0), (float(origin[0]), float(origin[1]))
+            )
+        else:
+            grid = maps.load_map(path)
+    except FileNotFoundError:
+        raise t.error("file", f"{name!r}: no such file (paths are relative to the scene file)") from None
+    except ValueError as exc:
+        raise ValueError(f"{t.label}: {t.name('file')}: {exc}") from None
+    tolerance = t.number("tolerance", grid.resolution / 2.0, ge=0.0)
+    obstacles = maps.load_map_obstacles(grid, tolerance, unknown, f"{t.label}: map {name}")
+    return MapInput(grid, obstacles, unknown, str(path.resolve()))
 
 
 class NeighborCountWarning(UserWarning):
@@ -114,9 +158,17 @@ def warn_few_neighbors(label: str, orca: OrcaParams, num_robots: int, num_dynami
 
 
 def read_robots(
-    t: Table, num_robots: int | None, obstacles: tuple[NDArray[np.float64], ...]
+    t: Table,
+    num_robots: int | None,
+    obstacles: tuple[NDArray[np.float64], ...],
+    grid_map: MapInput | None = None,
+    clearance: float | None = None,
+    keep_clear: tuple[tuple[NDArray[np.float64], float], ...] = (),
 ) -> Robots:
-    """``[robots]`` and its layout; ``num_robots`` is the option (None: the file's count)."""
+    """``[robots]`` and its layout; ``num_robots`` and ``clearance`` are the options (None: the
+    file's count and ``min_gap``). On a map (``grid_map``) a ``random`` layout draws in the
+    map's reachable free cells, its ``area`` defaults to the map's bounds and is not scaled by
+    ``num_robots``; ``keep_clear`` are the dynamic obstacles' start discs (centre m, radius m)."""
     every = {f for fields in LAYOUT_FIELDS.values() for f in fields}
     t.reject_unknown((*ROBOT_FIELDS, *sorted(every)))
     layout = t.string("layout", choices=LAYOUT_FIELDS)
@@ -181,18 +233,38 @@ def read_robots(
     else:  # random
         file_count = t.integer("count", ge=1, le=MAX_ROBOTS)
         n = file_count if num_robots is None else num_robots
-        area = t.area("area")
-        if n != file_count:
-            area = layouts.scale_area(area, math.sqrt(n / file_count))
+        region = None
+        if grid_map is None:
+            area = t.area("area")
+            if n != file_count:
+                area = layouts.scale_area(area, math.sqrt(n / file_count))
+        else:
+            area = t.area("area", grid_map.grid.bounds)
+            region = maps.free_region(grid_map.grid, radius, grid_map.unknown)
         min_gap = t.number("min_gap", scene_default("random_min_gap"), ge=0.0)
+        if clearance is not None:
+            min_gap = clearance
         seed = t.integer("seed", 0, ge=0)
         try:
             starts, goals = layouts.random_starts_goals(
-                np.random.default_rng(seed), n, area, radius, min_gap, obstacles
+                np.random.default_rng(seed),
+                n,
+                area,
+                radius,
+                min_gap,
+                obstacles,
+                region=region,
+                keep_clear=keep_clear,
             )
         except ValueError as exc:
             raise ValueError(f"{t.label}: robots: {exc}") from None
-        return Robots(layout, starts, radius, max_speed, goals, area, min_gap)
+        return Robots(layout, starts, radius, max_speed, goals, area, min_gap, region)
+
+    if clearance is not None:
+        raise ValueError(
+            f"{t.label}: option clearance applies to drawn layouts (robots.layout = 'random'), "
+            f"not to robots.layout = {layout!r}"
+        )
 
     if num_robots is not None and layout not in RESIZABLE_LAYOUTS and num_robots != len(starts):
         raise ValueError(

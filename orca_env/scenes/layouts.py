@@ -9,7 +9,7 @@ with the episode's ``np_random`` at every reset of a ``random_layout`` scene
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from orca_env.core.geometry import polygon_signed_distance
+from orca_env.scenes.spec import FreeRegion
 
 if TYPE_CHECKING:
     from orca_env.scenes.spec import Scene
@@ -166,6 +167,8 @@ def random_starts_goals(
     min_gap: float,
     obstacles: Sequence[ArrayLike] = (),
     max_attempts: int = 50,
+    region: FreeRegion | None = None,
+    keep_clear: Sequence[tuple[ArrayLike, float]] = (),
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Draw ``n`` non-overlapping starts and ``n`` non-overlapping goals inside ``area``.
 
@@ -174,20 +177,27 @@ def random_starts_goals(
     ``2 * radius + min_gap`` from every centre accepted before. A set that jams (no room left
     for the next disc within ``100 * n + 200`` candidates) is drawn again from scratch, up to
     ``max_attempts`` times. Starts are drawn first, then goals, from the same generator, so a
-    generator state gives one layout.
+    generator state gives one layout. With a ``region`` (a map's reachable free cells) the
+    candidates are uniform over the region's cells instead (those inside ``area``), and the
+    density is judged against the region's area.
 
     Args:
         rng: the episode's generator.
         n: number of robots.
         area: (4,) ``(x_min, y_min, x_max, y_max)``, m.
         radius: robot radius, m.
-        min_gap: free space between two discs, m (>= 0).
+        min_gap: free space between two discs, and between a disc and an obstacle, m (>= 0):
+            the clearance.
         obstacles: counter-clockwise polygons (K, 2), m, to keep clear of.
         max_attempts: fresh starts per set before giving up.
+        region: where to draw (None: anywhere in ``area``).
+        keep_clear: discs ``(centre (2,) m, radius m)`` the starts keep ``radius + min_gap``
+            clear of (the dynamic obstacles' starts).
 
     Raises:
         ValueError: when the density is impossible (denser than the hexagonal packing, or the
-            area narrower than one robot) or the budget runs out, saying what to relax.
+            area narrower than one robot, or a region with no cell) or the budget runs out,
+            saying what to relax.
     """
     _check_count(n, "n")
     a = np.asarray(area, dtype=np.float64).reshape(-1)
@@ -201,11 +211,22 @@ def random_starts_goals(
     hi = a[2:] - radius
     diameter = 2.0 * radius + min_gap
     span = hi - lo
-    fraction = n * math.pi * diameter**2 / 4.0 / float(np.prod(np.maximum(span, 0.0) + diameter))
-    what = (
-        f"{n} robots of radius {radius:g} m with a gap of {min_gap:g} m in the area {a.tolist()} m"
-    )
+    where = f"the area {a.tolist()} m"
+    room = float(np.prod(np.maximum(span, 0.0) + diameter))
+    if region is not None:
+        if region.centers.shape[0] == 0:
+            raise ValueError(
+                "random_starts_goals: the map has no free space where a robot fits (no free "
+                f"cell is radius {radius:g} m + half a cell from the blocked ones); use smaller "
+                "robots or another map"
+            )
+        where = f"the map's free space where a robot fits ({region.area:.4g} m^2)"
+        room = region.area
+    fraction = n * math.pi * diameter**2 / 4.0 / room if room > 0.0 else math.inf
+    what = f"{n} robots of radius {radius:g} m with a gap of {min_gap:g} m in {where}"
     advice = "use fewer robots, a larger area or a smaller min_gap"
+    if region is not None:
+        advice = "use fewer or smaller robots, or a smaller clearance (min_gap)"
     if (span < 0.0).any() or fraction > HEX_PACKING_DENSITY:
         raise ValueError(
             f"random_starts_goals: impossible density: {what} (discs of {diameter:g} m would cover "
@@ -213,11 +234,22 @@ def random_starts_goals(
         )
     budget = 100 * n + 200
     polys = [np.asarray(p, dtype=np.float64) for p in obstacles]
+    propose = _uniform(lo, hi) if region is None else _in_region(region, lo, hi)
+    discs = [(np.asarray(c, dtype=np.float64), float(r) + radius + min_gap) for c, r in keep_clear]
     sets = []
     for label in ("starts", "goals"):
         drawn = None
         for _ in range(max_attempts):
-            drawn = _draw(rng, n, lo, hi, diameter, polys, radius + min_gap, budget)
+            drawn = _draw(
+                rng,
+                n,
+                propose,
+                diameter,
+                polys,
+                radius + min_gap,
+                budget,
+                discs if label == "starts" else [],
+            )
             if drawn is not None:
                 break
         if drawn is None:
@@ -246,18 +278,43 @@ def random_scene_layout(
         scene.radius,
         scene.random_min_gap,
         scene.obstacles,
+        region=scene.random_region,
+        keep_clear=[(d.start, d.radius) for d in scene.dynamic_obstacles],
     )
+
+
+_Proposal = Callable[[np.random.Generator, int], NDArray[np.float64]]
+"""``(rng, batch) -> (batch', 2)`` candidate centres, m (``batch' <= batch``)."""
+
+
+def _uniform(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> _Proposal:
+    def propose(rng: np.random.Generator, batch: int) -> NDArray[np.float64]:
+        return rng.uniform(lo, hi, size=(batch, 2))
+
+    return propose
+
+
+def _in_region(region: FreeRegion, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> _Proposal:
+    centers = np.asarray(region.centers, dtype=np.float64)
+    half = region.cell_size / 2.0
+
+    def propose(rng: np.random.Generator, batch: int) -> NDArray[np.float64]:
+        cells = centers[rng.integers(0, centers.shape[0], size=batch)]
+        points = cells + rng.uniform(-half, half, size=(batch, 2))
+        return points[((points >= lo) & (points <= hi)).all(axis=1)]
+
+    return propose
 
 
 def _draw(
     rng: np.random.Generator,
     n: int,
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
+    propose: _Proposal,
     min_dist: float,
     polygons: list[NDArray[np.float64]],
     clearance: float,
     budget: int,
+    keep_clear: list[tuple[NDArray[np.float64], float]],
 ) -> NDArray[np.float64] | None:
     out = np.empty((n, 2))
     count = 0
@@ -265,8 +322,11 @@ def _draw(
     min_sq = min_dist * min_dist
     while count < n and draws < budget:
         batch = min(max(64, 2 * (n - count)), budget - draws)
-        candidates = rng.uniform(lo, hi, size=(batch, 2))
+        candidates = propose(rng, batch)
         draws += batch
+        for centre, gap in keep_clear:
+            d = candidates - centre
+            candidates = candidates[np.einsum("ij,ij->i", d, d) >= gap * gap]
         if polygons:
             clear = np.min([polygon_signed_distance(candidates, p) for p in polygons], axis=0)
             candidates = candidates[clear >= clearance]

@@ -45,7 +45,7 @@ DATA_DIR = Path(__file__).parent / "data"
 _ID_PATTERN = re.compile(r"[a-z][a-z0-9_]*")
 _TOP_FIELDS = (
     "id", "version", "description", "time_step", "max_cycles", "robots", "task", "orca",
-    "sensing", "dynamics", "obstacles", "dynamic_obstacles",
+    "sensing", "dynamics", "obstacles", "dynamic_obstacles", "map",
 )  # fmt: skip
 
 
@@ -122,15 +122,26 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
     file_cycles = top.integer("max_cycles", ge=1, le=MAX_CYCLES)
 
     obstacles = tuple(builders.read_obstacle(t) for t in top.tables("obstacles"))
-    robots = builders.read_robots(top.table("robots"), options.get("num_robots"), obstacles)
-    task = builders.read_task(top.table("task"), robots)
-    orca = builders.read_orca(top.table("orca"))
-    sensing = builders.read_sensing(top.optional_table("sensing"))
-    motion_model = builders.read_dynamics(top.optional_table("dynamics"))
+    grid_map = None
+    if top.has("map"):
+        grid_map = builders.read_map(top.table("map"), Path(source).parent)
+        obstacles = obstacles + grid_map.obstacles
     movers = tuple(
         builders.read_dynamic_obstacle(t, options.get("obstacle_speed"))
         for t in top.tables("dynamic_obstacles")
     )
+    robots = builders.read_robots(
+        top.table("robots"),
+        options.get("num_robots"),
+        obstacles,
+        grid_map,
+        options.get("clearance"),
+        tuple((m.start, m.radius) for m in movers),
+    )
+    task = builders.read_task(top.table("task"), robots)
+    orca = builders.read_orca(top.table("orca"))
+    sensing = builders.read_sensing(top.optional_table("sensing"))
+    motion_model = builders.read_dynamics(top.optional_table("dynamics"))
 
     time_step = options.get("time_step", file_dt)
     if "max_cycles" in options:
@@ -154,6 +165,7 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
             "random_layout": True,
             "random_area": frozen(robots.random_area),
             "random_min_gap": robots.random_min_gap,
+            "random_region": robots.random_region,
         }
     fields: dict[str, Any] = {
         "id": scene_id,
@@ -167,6 +179,7 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
         "obstacles": obstacles,
         "dynamic_obstacles": movers,
         "orca": orca,
+        "map_source": None if grid_map is None else grid_map.source,
         **sensing,
         **motion_model,
         **random_layout,

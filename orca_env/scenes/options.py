@@ -22,6 +22,8 @@ MAX_ROBOTS = 10_000
 """The most robots a scene may have (file fields and the ``num_robots`` option)."""
 MAX_CYCLES = 10_000_000
 """The most steps an episode may last (``max_cycles``, given or rescaled by ``time_step``)."""
+MAX_CLEARANCE = 1e3
+"""m: the largest ``clearance`` option."""
 MAX_NOISE = 1e3
 """m: the largest position-noise standard deviation (``noise_std``, file field and option): far
 beyond any scene's size, and small enough that measured positions stay inside the solver's
@@ -97,6 +99,12 @@ SCENE_OPTION_TABLE: tuple[SceneOption, ...] = (
         "num_robots", "--num-robots", int,
         "robot count of a generated layout (circle, groups, random); a fixed layout takes "
         "only its own count", low=1, high=MAX_ROBOTS,
+    ),
+    SceneOption(
+        "clearance", "--clearance", float,
+        "free gap between a drawn robot disc and every static obstacle, dynamic obstacle start "
+        "and other drawn disc, m (random layouts; replaces robots.min_gap)", low=0.0,
+        high=MAX_CLEARANCE,
     ),
     SceneOption(
         "noise_std", "--noise", float,

@@ -80,6 +80,25 @@ class DynamicObstacleSpec:
     params: Mapping[str, Any] = field(default_factory=dict)
 
 
+@dataclass(frozen=True, eq=False)
+class FreeRegion:
+    """Where a map scene draws random starts and goals: free cells a robot can reach.
+
+    Attributes:
+        centers: (C, 2) m, the centres of the cells, all in one connected region of the map
+            (:func:`orca_env.scenes.maps.free_region`).
+        cell_size: m, the side of a cell; a drawn point is uniform over the cells' squares.
+    """
+
+    centers: NDArray[np.float64]
+    cell_size: float
+
+    @property
+    def area(self) -> float:
+        """m², the region's area."""
+        return float(self.centers.shape[0]) * self.cell_size**2
+
+
 @dataclass(frozen=True)
 class OrcaParams:
     """The ORCA parameters the scene was designed for (used by the ``orca`` baselines).
@@ -124,8 +143,13 @@ class Scene:
             inside ``random_area`` (4,) at the density the robot count implies.
         random_area: (4,) m.
         random_min_gap: m, smallest free gap between two drawn robot discs (and between a
-            drawn disc and a static obstacle) in ``random_layout`` scenes; see
+            drawn disc and a static obstacle or a dynamic obstacle's start) in
+            ``random_layout`` scenes: the clearance; see
             :func:`orca_env.scenes.layouts.random_scene_layout`.
+        random_region: for a ``random_layout`` scene on a map: the free cells where starts and
+            goals are drawn (None: anywhere in ``random_area``).
+        map_source: the map file the scene's static obstacles came from (``[map] file``), or
+            None.
         finished_robots: what a robot does once its task is done. ``parked`` (default): it
             stops dead (velocity exactly zero from the step it finishes) and the others measure
             it as a parked entity, which the ORCA baselines avoid with full responsibility (it
@@ -158,6 +182,8 @@ class Scene:
     random_layout: bool = False
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float = 0.0
+    random_region: FreeRegion | None = None
+    map_source: str | None = None
     finished_robots: FinishedKind = "parked"
 
     @property

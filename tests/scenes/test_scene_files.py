@@ -24,7 +24,7 @@ PAPER_SPEED = 0.94  # m/s, the paper's robots
 def assert_same_scene(a: Scene, b: Scene) -> None:
     """Field-by-field equality (arrays exactly), ignoring ``source``."""
     for name in Scene.__dataclass_fields__:
-        if name == "source":
+        if name in ("source", "map_source"):
             continue
         x, y = getattr(a, name), getattr(b, name)
         if name == "task":
@@ -35,6 +35,10 @@ def assert_same_scene(a: Scene, b: Scene) -> None:
             for k, (p, q) in enumerate(zip(x, y, strict=True)):
                 for f in type(p).__dataclass_fields__:
                     _assert_equal(getattr(p, f), getattr(q, f), f"dynamic_obstacles[{k}].{f}")
+        elif name == "random_region" and x is not None:
+            assert y is not None
+            np.testing.assert_array_equal(x.centers, y.centers)
+            assert x.cell_size == y.cell_size
         elif name == "obstacles":
             assert len(x) == len(y)
             for p, q in zip(x, y, strict=True):
@@ -121,6 +125,8 @@ def test_neighbor_dist_covers_closing_distance(name: str) -> None:
 def test_user_copy_loads_identically(name: str, tmp_path: Path) -> None:
     copy = tmp_path / "mine.toml"
     shutil.copy(DATA_DIR / f"{name}.toml", copy)
+    if load_scene(name).map_source is not None:  # the map files, where the scene names them
+        shutil.copytree(DATA_DIR / "maps", tmp_path / "maps")
     mine = load_scene(copy)
     assert mine.source == str(copy.resolve())
     assert_same_scene(load_scene(name), mine)
