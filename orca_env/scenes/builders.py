@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.constants import MAX_COORDINATE, MAX_RADIUS, MAX_SPEED, TIME_RANGE
-from orca_env.core.geometry import polygon_signed_distance
+from orca_env.core.geometry import polygon_signed_distance, polygons_clearance
 from orca_env.core.obstacles import validate_polygon
 from orca_env.scenes import layouts, maps
 from orca_env.scenes.motions import MOTIONS
@@ -127,7 +127,9 @@ def read_map(t: Table, folder: Path) -> MapInput:
         else:
             grid = maps.load_map(path)
     except FileNotFoundError:
-        raise t.error("file", f"{name!r}: no such file (paths are relative to the scene file)") from None
+        raise t.error(
+            "file", f"{name!r}: no such file (paths are relative to the scene file)"
+        ) from None
     except ValueError as exc:
         raise ValueError(f"{t.label}: {t.name('file')}: {exc}") from None
     tolerance = t.number("tolerance", grid.resolution / 2.0, ge=0.0)
@@ -412,7 +414,9 @@ def check_clearances(
         targets.append(("task.goals: the goal of robot", task.goals))
     if task.waypoints is not None:
         targets.append(("task.waypoints: a waypoint of robot", task.waypoints.reshape(-1, 2)))
-    for k, poly in enumerate(obstacles):
+    limit = r - OVERLAP_TOLERANCE
+    all_clear = all((polygons_clearance(pts, obstacles) >= limit).all() for _, pts in targets)
+    for k, poly in enumerate(() if all_clear else obstacles):  # which one, for the message
         for what, pts in targets:
             clearance = polygon_signed_distance(pts, poly)
             bad = np.flatnonzero(clearance < r - OVERLAP_TOLERANCE)
@@ -432,7 +436,11 @@ def check_clearances(
                 f"{label}: {name} {mover.start.tolist()} overlaps robot {int(bad[0])} at start "
                 f"({d[bad[0]]:.4g} m apart < {r + mover.radius:g} m)"
             )
-        for k, poly in enumerate(obstacles):
+        clear = (
+            polygons_clearance(mover.start[None, :], obstacles)[0]
+            >= mover.radius - OVERLAP_TOLERANCE
+        )
+        for k, poly in enumerate(() if clear else obstacles):
             gap = float(polygon_signed_distance(mover.start[None, :], poly)[0])
             if gap < mover.radius - OVERLAP_TOLERANCE:
                 raise ValueError(

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from orca_env.core.geometry import polygon_signed_distance
+from orca_env.core.geometry import polygons_clearance
 from orca_env.scenes.spec import FreeRegion
 
 if TYPE_CHECKING:
@@ -328,8 +328,7 @@ def _draw(
             d = candidates - centre
             candidates = candidates[np.einsum("ij,ij->i", d, d) >= gap * gap]
         if polygons:
-            clear = np.min([polygon_signed_distance(candidates, p) for p in polygons], axis=0)
-            candidates = candidates[clear >= clearance]
+            candidates = candidates[polygons_clearance(candidates, polygons) >= clearance]
         for c in candidates:
             if count:
                 diff = out[:count] - c

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
+from scipy import ndimage  # type: ignore[import-untyped]
 
 from orca_env.core.obstacles import validate_polygon
 from orca_env.scenes.spec import FreeRegion
@@ -118,7 +118,7 @@ def read_ros_map(path: str | os.PathLike[str]) -> OccupancyGrid:
             cannot be read as a grid of 8-bit grey or colour pixels.
         FileNotFoundError: a missing YAML or image file.
     """
-    import yaml
+    import yaml  # type: ignore[import-untyped]
 
     yaml_path = Path(path)
     label = str(yaml_path)
@@ -152,7 +152,9 @@ def read_ros_map(path: str | os.PathLike[str]) -> OccupancyGrid:
     ):
         raise ValueError(f"{label}: origin must be [x, y, yaw] (3 finite numbers), got {origin!r}")
     if origin[2] != 0:
-        raise ValueError(f"{label}: origin yaw must be 0 (rotated maps are not read), got {origin[2]!r}")
+        raise ValueError(
+            f"{label}: origin yaw must be 0 (rotated maps are not read), got {origin[2]!r}"
+        )
     occupied = _number(label, "occupied_thresh", data["occupied_thresh"], 0.0, 1.0, open_low=False)
     free = _number(label, "free_thresh", data["free_thresh"], 0.0, 1.0, open_low=False)
     if free > occupied:
@@ -186,9 +188,11 @@ def read_grey_image(path: str | os.PathLike[str]) -> NDArray[np.float64]:
     if not Path(path).is_file():
         raise FileNotFoundError(f"map image {label!r} does not exist")
     try:
-        with Image.open(path) as img:
-            if getattr(img, "n_frames", 1) != 1:
-                raise ValueError(f"{label}: an image with {img.n_frames} frames is not a grid")
+        with Image.open(path) as opened:
+            frames = getattr(opened, "n_frames", 1)
+            if frames != 1:
+                raise ValueError(f"{label}: an image with {frames} frames is not a grid")
+            img: Image.Image = opened
             if img.mode in ("1", "P"):
                 img = img.convert("RGBA" if img.mode == "P" else "L")
             if img.mode not in ("L", "LA", "RGB", "RGBA"):
@@ -251,9 +255,7 @@ def read_movingai_map(
     cells = np.empty((height, width), dtype=np.int8)
     for i, text in enumerate(body):
         if len(text) != width:
-            raise ValueError(
-                f"{label}: line {row + i + 1} has {len(text)} cells, width = {width}"
-            )
+            raise ValueError(f"{label}: line {row + i + 1} has {len(text)} cells, width = {width}")
         for j, ch in enumerate(text):
             if ch not in MOVINGAI_FREE and ch not in MOVINGAI_BLOCKED:
                 raise ValueError(
@@ -286,7 +288,7 @@ def _pieces(blocked: NDArray[np.bool_]) -> list[tuple[int, int, NDArray[np.bool_
     stack: list[tuple[int, int, NDArray[np.bool_]]] = []
 
     def push(r0: int, c0: int, mask: NDArray[np.bool_]) -> None:
-        labels, count = ndimage.label(mask)
+        labels, _ = ndimage.label(mask)
         for k, box in enumerate(ndimage.find_objects(labels), start=1):
             if box is not None:
                 stack.append((r0 + box[0].start, c0 + box[1].start, labels[box] == k))
@@ -357,7 +359,7 @@ def grid_polygons(blocked: NDArray[np.bool_], tolerance: float = 0.0) -> list[ND
     height = mask.shape[0]
     out = []
     for r0, c0, piece in _pieces(mask):
-        exact = _outline(measure, piece) + (r0, c0)
+        exact = _outline(measure, piece) + np.array([r0, c0])
         xy = np.column_stack([exact[:, 1] + 0.5, height - 0.5 - exact[:, 0]])
         if _twice_area(xy) < 0.0:
             xy = xy[::-1]

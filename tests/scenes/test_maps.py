@@ -13,7 +13,7 @@ from orca_env.core.geometry import point_segment_distance, points_in_polygon
 from orca_env.core.obstacles import validate_polygon
 from orca_env.scenes import load_scene, maps, warehouse_map
 from orca_env.scenes.layouts import random_scene_layout
-from orca_env.scenes.loader import DATA_DIR
+from orca_env.scenes.loader import DATA_DIR, NeighborCountWarning
 
 
 def canonical(poly: np.ndarray) -> list[list[float]]:
@@ -196,7 +196,7 @@ def test_image_that_is_not_a_grid(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"m.png: image mode I;16 is not an 8-bit"):
         maps.read_ros_map(path)
     (tmp_path / "m.png").unlink()
-    with pytest.raises(FileNotFoundError, match="m.png"):
+    with pytest.raises(FileNotFoundError, match=r"m\.png"):
         maps.read_ros_map(path)
 
 
@@ -217,10 +217,16 @@ def test_movingai_parser(tmp_path: Path) -> None:
         ("height 3\nwidth 4\nmap\n", "line 1 must be 'type <value>'"),
         ("type octile\nheight x\nwidth 4\nmap\n", "height must be a positive integer"),
         ("type octile\nheight 3\nwidth 4\n.@G.\n", "line 4 must be 'map'"),
-        ("type octile\nheight 3\nwidth 4\nmap\n.@G.\n....\n", "the map has fewer than height = 3 rows"),
+        (
+            "type octile\nheight 3\nwidth 4\nmap\n.@G.\n....\n",
+            "the map has fewer than height = 3 rows",
+        ),
         ("type octile\nheight 1\nwidth 4\nmap\n.@G\n", "line 5 has 3 cells, width = 4"),
         ("type octile\nheight 1\nwidth 4\nmap\n.@x.\n", "line 5, column 3: unknown terrain 'x'"),
-        ("type octile\nheight 1\nwidth 4\nmap\n....\n....\n", "the map has more than height = 1 rows"),
+        (
+            "type octile\nheight 1\nwidth 4\nmap\n....\n....\n",
+            "the map has more than height = 1 rows",
+        ),
     ],
 )
 def test_movingai_bad_input(tmp_path: Path, text: str, message: str) -> None:
@@ -375,5 +381,23 @@ def test_warehouse_scene() -> None:
             [np.linspace(p, q, 200) for p, q in zip(ring, np.roll(ring, -1, axis=0), strict=True)]
         )
         assert point_segment_distance(path, a, b).min() >= mover.radius + 0.3
-    for n in (50, 200):
-        assert load_scene("warehouse", num_robots=n).num_robots == n
+    assert load_scene("warehouse", num_robots=50).num_robots == 50
+    with pytest.warns(NeighborCountWarning, match="max_neighbors = 103"):
+        assert load_scene("warehouse", num_robots=200).num_robots == 200
+
+
+def test_polygons_clearance_against_brute_force() -> None:
+    """One pass over every edge (used by the sampler and the loader's checks): outside every
+    polygon it is the least signed distance, inside one it is negative."""
+    from orca_env.core.geometry import polygon_signed_distance, polygons_clearance
+
+    out = polygons(np.random.default_rng(3).random((9, 9)) < 0.4) + [
+        np.array([[20.0, 0.0], [21.0, 3.0]])  # a segment
+    ]
+    points = np.random.default_rng(4).uniform(-1.0, 22.0, size=(700, 2))
+    fast = polygons_clearance(points, out, chunk=97)
+    brute = np.min([polygon_signed_distance(points, p) for p in out], axis=0)
+    outside = brute >= 0.0
+    np.testing.assert_array_equal(fast[outside], brute[outside])
+    assert (fast[~outside] < 0.0).all() and (~outside).any()
+    assert (polygons_clearance(points, []) == np.inf).all()

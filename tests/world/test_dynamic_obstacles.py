@@ -342,7 +342,7 @@ def test_obstacle_speed_option_in_the_env(name: str) -> None:
     lengths = step_lengths(env.dynamic_trajectory)
     dt = env.scene.time_step
     assert (lengths <= 1.5 * dt * (1 + 1e-9)).all()
-    assert np.median(lengths, axis=0) == pytest.approx([1.5 * dt, 1.5 * dt])
+    assert np.median(lengths, axis=0) == pytest.approx([1.5 * dt] * lengths.shape[1])
     for k, ob in enumerate(env.scene.dynamic_obstacles):
         path = env.dynamic_trajectory[:, k]
         if ob.motion == "bounce":
