@@ -14,10 +14,12 @@ polygon are contiguous); ``solid[k]`` tells whether polygon k has an inside (K >
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
-from orca_env.core._jit import compiled, compiled_inline
+from orca_env.core._jit import compiled, compiled_inline, compiled_leaf
 from orca_env.core.neighbors import (
     _insert_sorted,
     build_agent_grid,
@@ -39,6 +41,93 @@ def _closest_on_segment(
     t = min(max(t, 0.0), 1.0)
     cx, cy = ax + t * ex, ay + t * ey
     return math.sqrt((px - cx) ** 2 + (py - cy) ** 2), cx, cy
+
+
+FlatEdges = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]
+"""``(edge_start, edge_end, edge_owner, solid)``: polygons as the kernels here take them."""
+
+
+def flat_edges(polygons: Sequence[NDArray[np.float64]]) -> FlatEdges:
+    """``(edge_start, edge_end, edge_owner, solid)`` of (K, 2) polygons (m), as the kernels here
+    take them: a polygon of K >= 3 vertices has K edges and an inside, a 2-vertex one is one
+    segment with no inside."""
+    starts, ends, owner, solid = [], [], [], []
+    for k, poly in enumerate(polygons):
+        if len(poly) == 2:
+            starts.append(poly[:1])
+            ends.append(poly[1:])
+            owner.append([k])
+        else:
+            starts.append(poly)
+            ends.append(np.roll(poly, -1, axis=0))
+            owner.append([k] * len(poly))
+        solid.append(len(poly) > 2)
+    return (
+        np.concatenate(starts) if starts else np.zeros((0, 2)),
+        np.concatenate(ends) if ends else np.zeros((0, 2)),
+        np.concatenate(owner).astype(np.int64) if owner else np.zeros(0, np.int64),
+        np.array(solid, dtype=bool),
+    )
+
+
+def polygons_clearance(
+    points: NDArray[np.float64], polygons: Sequence[NDArray[np.float64]]
+) -> NDArray[np.float64]:
+    """(N,) m: the least signed distance from each (N, 2) point to the polygons (negative inside
+    one), :func:`polygon_signed_distances` over :func:`flat_edges`; ``inf`` without polygons."""
+    return edges_clearance(points, flat_edges([np.asarray(q, dtype=np.float64) for q in polygons]))
+
+
+def edges_clearance(points: NDArray[np.float64], edges: FlatEdges) -> NDArray[np.float64]:
+    """:func:`polygons_clearance` of polygons already flattened by :func:`flat_edges`."""
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    if not edges[3].shape[0]:
+        return np.full(p.shape[0], np.inf)
+    return polygon_signed_distances(p, *edges).min(axis=1)
+
+
+@compiled_inline
+def _side(px: float, py: float, qx: float, qy: float, rx: float, ry: float) -> float:
+    """Twice the signed area of p, q, r: positive when r lies left of p -> q."""
+    return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+
+
+@compiled_leaf
+def segments_clear(
+    start: np.ndarray,
+    ends: np.ndarray,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    clearance: float,
+    out: np.ndarray,
+) -> None:
+    """Into ``out`` (B,): whether the segment from ``start`` (2,) to each of the (B, 2)
+    ``ends`` stays at least ``clearance`` (m) from every edge: the segments do not cross and
+    each end of one is at least ``clearance`` from the other (the segment-to-segment
+    distance). Stops at the first edge too close."""
+    sx, sy = start[0], start[1]
+    for i in range(ends.shape[0]):
+        gx, gy = ends[i, 0], ends[i, 1]
+        ok = True
+        for e in range(edge_start.shape[0]):
+            ax, ay = edge_start[e, 0], edge_start[e, 1]
+            bx, by = edge_end[e, 0], edge_end[e, 1]
+            d1 = _side(sx, sy, gx, gy, ax, ay)
+            d2 = _side(sx, sy, gx, gy, bx, by)
+            d3 = _side(ax, ay, bx, by, sx, sy)
+            d4 = _side(ax, ay, bx, by, gx, gy)
+            if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+                ok = False
+                break
+            if (
+                _closest_on_segment(sx, sy, ax, ay, bx, by)[0] < clearance
+                or _closest_on_segment(gx, gy, ax, ay, bx, by)[0] < clearance
+                or _closest_on_segment(ax, ay, sx, sy, gx, gy)[0] < clearance
+                or _closest_on_segment(bx, by, sx, sy, gx, gy)[0] < clearance
+            ):
+                ok = False
+                break
+        out[i] = ok
 
 
 @compiled

@@ -19,8 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.constants import MAX_COORDINATE, MAX_RADIUS, MAX_SPEED, TIME_RANGE
-from orca_env.core.geometry import polygon_signed_distance, polygons_clearance
+from orca_env.core.geometry import polygon_signed_distance
 from orca_env.core.obstacles import validate_polygon
+from orca_env.core.proximity import polygons_clearance
 from orca_env.scenes import layouts, maps
 from orca_env.scenes.motions import MOTIONS
 from orca_env.scenes.options import MAX_NOISE, MAX_ROBOTS
@@ -41,7 +42,7 @@ LAYOUT_FIELDS: dict[str, tuple[str, ...]] = {
     "list": ("positions",),
     "grid": ("rows", "cols", "spacing", "center", "goal_shift"),
     "groups": ("count", "groups"),
-    "random": ("count", "area", "min_gap", "seed"),
+    "random": ("count", "area", "min_gap", "seed", "line_of_sight"),
 }
 MAP_FIELDS = ("file", "tolerance", "unknown", "resolution", "origin")
 MOVINGAI_ONLY = ("resolution", "origin")
@@ -95,6 +96,7 @@ class Robots:
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float | None = None
     random_region: FreeRegion | None = None
+    random_line_of_sight: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,12 +167,13 @@ def read_robots(
     obstacles: tuple[NDArray[np.float64], ...],
     grid_map: MapInput | None = None,
     clearance: float | None = None,
-    keep_clear: tuple[tuple[NDArray[np.float64], float], ...] = (),
+    movers: tuple[DynamicObstacleSpec, ...] = (),
 ) -> Robots:
     """``[robots]`` and its layout; ``num_robots`` and ``clearance`` are the options (None: the
     file's count and ``min_gap``). On a map (``grid_map``) a ``random`` layout draws in the
     map's reachable free cells, its ``area`` defaults to the map's bounds and is not scaled by
-    ``num_robots``; ``keep_clear`` are the dynamic obstacles' start discs (centre m, radius m)."""
+    ``num_robots``; the drawn starts keep clear of the dynamic obstacles' (``movers``) starts
+    and the goals of their lanes (:func:`~orca_env.scenes.layouts.clear_of_movers`)."""
     every = {f for fields in LAYOUT_FIELDS.values() for f in fields}
     t.reject_unknown((*ROBOT_FIELDS, *sorted(every)))
     layout = t.string("layout", choices=LAYOUT_FIELDS)
@@ -247,6 +250,7 @@ def read_robots(
         if clearance is not None:
             min_gap = clearance
         seed = t.integer("seed", 0, ge=0)
+        sight = t.boolean("line_of_sight", scene_default("random_line_of_sight"))
         try:
             starts, goals = layouts.random_starts_goals(
                 np.random.default_rng(seed),
@@ -256,11 +260,12 @@ def read_robots(
                 min_gap,
                 obstacles,
                 region=region,
-                keep_clear=keep_clear,
+                **layouts.clear_of_movers(movers),
+                line_of_sight=sight,
             )
         except ValueError as exc:
             raise ValueError(f"{t.label}: robots: {exc}") from None
-        return Robots(layout, starts, radius, max_speed, goals, area, min_gap, region)
+        return Robots(layout, starts, radius, max_speed, goals, area, min_gap, region, sight)
 
     if clearance is not None:
         raise ValueError(

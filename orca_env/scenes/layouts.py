@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from orca_env.core.geometry import polygons_clearance
+from orca_env.core.proximity import FlatEdges, edges_clearance, flat_edges, segments_clear
 from orca_env.scenes.spec import FreeRegion
 
 if TYPE_CHECKING:
-    from orca_env.scenes.spec import Scene
+    from orca_env.scenes.spec import DynamicObstacleSpec, Scene
 
 HEX_PACKING_DENSITY = math.pi / (2.0 * math.sqrt(3.0))
 """Densest packing of equal discs in the plane (about 0.9069): no layout can be denser."""
@@ -169,6 +169,8 @@ def random_starts_goals(
     max_attempts: int = 50,
     region: FreeRegion | None = None,
     keep_clear: Sequence[tuple[ArrayLike, float]] = (),
+    line_of_sight: bool = False,
+    goals_keep_off: Sequence[tuple[ArrayLike, float]] = (),
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Draw ``n`` non-overlapping starts and ``n`` non-overlapping goals inside ``area``.
 
@@ -193,6 +195,13 @@ def random_starts_goals(
         region: where to draw (None: anywhere in ``area``).
         keep_clear: discs ``(centre (2,) m, radius m)`` the starts keep ``radius + min_gap``
             clear of (the dynamic obstacles' starts).
+        line_of_sight: each robot's goal is drawn where the straight path from its start
+            keeps the robot's disc clear of every obstacle edge (the segment at least
+            ``radius`` from every edge), so that no obstacle stands between start and goal;
+            the goals are then drawn one robot at a time, with ``1000 * n + 200`` candidates.
+        goals_keep_off: paths ``(points (P, 2) m, radius m)``, each a polyline through its
+            points, that the goals keep ``radius + min_gap`` (plus their own radius) off: the
+            lanes of the dynamic obstacles, so that no robot parks in one.
 
     Raises:
         ValueError: when the density is impossible (denser than the hexagonal packing, or the
@@ -234,21 +243,28 @@ def random_starts_goals(
         )
     budget = 100 * n + 200
     polys = [np.asarray(p, dtype=np.float64) for p in obstacles]
+    edges = flat_edges(polys)
     propose = _uniform(lo, hi) if region is None else _in_region(region, lo, hi)
-    discs = [(np.asarray(c, dtype=np.float64), float(r) + radius + min_gap) for c, r in keep_clear]
-    sets = []
+    discs = [_path(np.reshape(c, (1, 2)), float(r) + radius + min_gap) for c, r in keep_clear]
+    lanes = [_path(np.reshape(p, (-1, 2)), float(r) + radius + min_gap) for p, r in goals_keep_off]
+    sets: list[NDArray[np.float64]] = []
     for label in ("starts", "goals"):
         drawn = None
+        sight = None
+        if label == "goals" and line_of_sight and edges[3].shape[0]:
+            sight = _Sight(sets[0], edges[0], edges[1], radius)
+            budget = 1000 * n + 200
         for _ in range(max_attempts):
             drawn = _draw(
                 rng,
                 n,
                 propose,
                 diameter,
-                polys,
+                edges,
                 radius + min_gap,
                 budget,
-                discs if label == "starts" else [],
+                discs if label == "starts" else lanes,
+                sight,
             )
             if drawn is not None:
                 break
@@ -279,8 +295,36 @@ def random_scene_layout(
         scene.random_min_gap,
         scene.obstacles,
         region=scene.random_region,
-        keep_clear=[(d.start, d.radius) for d in scene.dynamic_obstacles],
+        line_of_sight=scene.random_line_of_sight,
+        **clear_of_movers(scene.dynamic_obstacles),
     )
+
+
+def clear_of_movers(movers: Sequence[DynamicObstacleSpec]) -> dict[str, list]:
+    """The ``keep_clear`` (the start discs) and ``goals_keep_off`` (the lanes) arguments of
+    :func:`random_starts_goals` for these dynamic obstacles."""
+    return {
+        "keep_clear": [(d.start, d.radius) for d in movers],
+        "goals_keep_off": [(lane, d.radius) for d in movers for lane in _lane(d)],
+    }
+
+
+def _lane(mover: DynamicObstacleSpec) -> list[NDArray[np.float64]]:
+    """The path a dynamic obstacle that follows points drives, as polylines (m): from its start
+    through its ``points`` (a ``waypoints`` loop closed); only its start for other motions."""
+    start = np.asarray(mover.start, dtype=np.float64)[None, :]
+    if mover.points is None or mover.motion not in ("back_and_forth", "waypoints"):
+        return [start]
+    points = np.asarray(mover.points, dtype=np.float64)
+    loop = mover.motion == "waypoints"
+    return [np.concatenate([start, points, points[:1]] if loop else [start, points])]
+
+
+def _path(points: NDArray[np.float64], gap: float) -> tuple[FlatEdges, float]:
+    """A polyline (P, 2) m (P = 1: a point) as flat segments, and the distance to keep, m."""
+    ends = points[1:] if points.shape[0] > 1 else points
+    segments = [np.stack([a, b]) for a, b in zip(points[: ends.shape[0]], ends, strict=True)]
+    return flat_edges(segments), gap
 
 
 _Proposal = Callable[[np.random.Generator, int], NDArray[np.float64]]
@@ -306,15 +350,41 @@ def _in_region(region: FreeRegion, lo: NDArray[np.float64], hi: NDArray[np.float
     return propose
 
 
+@dataclass(frozen=True)
+class _Sight:
+    """What a goal must see: the starts (N, 2) m, the obstacle edges (E, 2) from ``a`` to ``b``
+    m, and the robot radius m the straight path must keep from every edge."""
+
+    starts: NDArray[np.float64]
+    a: NDArray[np.float64]
+    b: NDArray[np.float64]
+    radius: float
+
+    def clear(self, robot: int, goals: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(B,) whether the segment from ``robot``'s start to each of the (B, 2) goals is at
+        least ``radius`` from every edge (:func:`orca_env.core.proximity.segments_clear`)."""
+        out = np.empty(goals.shape[0], dtype=bool)
+        segments_clear(
+            np.ascontiguousarray(self.starts[robot]),
+            np.ascontiguousarray(goals),
+            self.a,
+            self.b,
+            self.radius,
+            out,
+        )
+        return out
+
+
 def _draw(
     rng: np.random.Generator,
     n: int,
     propose: _Proposal,
     min_dist: float,
-    polygons: list[NDArray[np.float64]],
+    edges: FlatEdges,
     clearance: float,
     budget: int,
-    keep_clear: list[tuple[NDArray[np.float64], float]],
+    keep_clear: list[tuple[FlatEdges, float]],
+    sight: _Sight | None = None,
 ) -> NDArray[np.float64] | None:
     out = np.empty((n, 2))
     count = 0
@@ -322,13 +392,24 @@ def _draw(
     min_sq = min_dist * min_dist
     while count < n and draws < budget:
         batch = min(max(64, 2 * (n - count)), budget - draws)
+        if sight is not None:
+            batch = min(64, budget - draws)  # one robot per batch: its start decides
         candidates = propose(rng, batch)
         draws += batch
-        for centre, gap in keep_clear:
-            d = candidates - centre
-            candidates = candidates[np.einsum("ij,ij->i", d, d) >= gap * gap]
-        if polygons:
-            candidates = candidates[polygons_clearance(candidates, polygons) >= clearance]
+        for path, gap in keep_clear:
+            candidates = candidates[edges_clearance(candidates, path) >= gap]
+        if edges[3].shape[0]:
+            candidates = candidates[edges_clearance(candidates, edges) >= clearance]
+        if sight is not None:
+            candidates = candidates[sight.clear(count, candidates)]
+            if count:
+                diff = candidates[:, None, :] - out[None, :count]
+                far = np.einsum("ijk,ijk->ij", diff, diff).min(axis=1) >= min_sq
+                candidates = candidates[far]
+            if candidates.shape[0]:
+                out[count] = candidates[0]
+                count += 1
+            continue
         for c in candidates:
             if count:
                 diff = out[:count] - c

@@ -136,7 +136,7 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
         obstacles,
         grid_map,
         options.get("clearance"),
-        tuple((m.start, m.radius) for m in movers),
+        movers,
     )
     task = builders.read_task(top.table("task"), robots)
     orca = builders.read_orca(top.table("orca"))
@@ -166,6 +166,7 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
             "random_area": frozen(robots.random_area),
             "random_min_gap": robots.random_min_gap,
             "random_region": robots.random_region,
+            "random_line_of_sight": robots.random_line_of_sight,
         }
     fields: dict[str, Any] = {
         "id": scene_id,

@@ -148,6 +148,8 @@ class Scene:
             :func:`orca_env.scenes.layouts.random_scene_layout`.
         random_region: for a ``random_layout`` scene on a map: the free cells where starts and
             goals are drawn (None: anywhere in ``random_area``).
+        random_line_of_sight: in ``random_layout`` scenes, each goal is drawn where the
+            straight path from the robot's start keeps its disc clear of every static edge.
         map_source: the map file the scene's static obstacles came from (``[map] file``), or
             None.
         finished_robots: what a robot does once its task is done. ``parked`` (default): it
@@ -183,6 +185,7 @@ class Scene:
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float = 0.0
     random_region: FreeRegion | None = None
+    random_line_of_sight: bool = False
     map_source: str | None = None
     finished_robots: FinishedKind = "parked"
 

@@ -155,6 +155,13 @@ class Table:
             raise self.error(key, f"must be <= {le:,} (the maximum), got {value!r}")
         return value
 
+    def boolean(self, key: str, default: Any = MISSING) -> bool:
+        """A TOML boolean (``true`` / ``false``)."""
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, got {describe(value)}")
+        return value
+
     def string(
         self, key: str, default: Any = MISSING, *, choices: Iterable[str] | None = None
     ) -> str:

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.proximity import (
+    flat_edges,
     polygon_signed_distances,
     update_contacts,
     update_contacts_sparse,
@@ -52,22 +53,8 @@ class StaticMap:
 
     def __init__(self, polygons: Sequence[NDArray[np.float64]]) -> None:
         self.polygons = tuple(np.asarray(p, dtype=np.float64) for p in polygons)
-        starts, ends, owner, solid = [], [], [], []
-        for k, poly in enumerate(self.polygons):
-            if len(poly) == 2:
-                starts.append(poly[:1])
-                ends.append(poly[1:])
-                owner.append([k])
-            else:
-                starts.append(poly)
-                ends.append(np.roll(poly, -1, axis=0))
-                owner.append([k] * len(poly))
-            solid.append(len(poly) > 2)
         self.num_polygons = len(self.polygons)
-        self.starts = np.concatenate(starts) if starts else np.zeros((0, 2))
-        self.ends = np.concatenate(ends) if ends else np.zeros((0, 2))
-        self.owner = np.concatenate(owner).astype(np.int64) if owner else np.zeros(0, np.int64)
-        self.solid = np.array(solid, dtype=bool)
+        self.starts, self.ends, self.owner, self.solid = flat_edges(self.polygons)
 
     def signed_distances(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """(N, K) signed distance from each point to each polygon, negative inside."""

@@ -251,7 +251,7 @@ ROOM_MAP = "\n".join(
 )
 
 
-def write_map_scene(folder: Path, count: int = 6, extra: str = "") -> Path:
+def write_map_scene(folder: Path, count: int = 6, extra: str = "", robots: str = "") -> Path:
     (folder / "room.map").write_text(ROOM_MAP + "\n")
     scene = folder / "room.toml"
     scene.write_text(
@@ -270,6 +270,7 @@ max_speed = 1.0
 layout = "random"
 count = {count}
 min_gap = 0.1
+{robots}
 [task]
 kind = "goto"
 goals = "layout"
@@ -381,23 +382,85 @@ def test_warehouse_scene() -> None:
             [np.linspace(p, q, 200) for p, q in zip(ring, np.roll(ring, -1, axis=0), strict=True)]
         )
         assert point_segment_distance(path, a, b).min() >= mover.radius + 0.3
+    # goals keep off the forklifts' lanes, starts off their start discs, at every reset
+    keep = scene.radius + scene.random_min_gap
+    lanes = [
+        (np.concatenate([[m.start], m.points, m.points[:1]] if m.motion == "waypoints" else
+                        [[m.start], m.points]), m)
+        for m in scene.dynamic_obstacles
+        if m.points is not None
+    ]  # fmt: skip
+    for seed in range(2):
+        starts, goals = random_scene_layout(scene, np.random.default_rng(seed))
+        for lane, m in lanes:
+            gap = point_segment_distance(goals, lane[:-1], lane[1:]).min()
+            assert gap >= m.radius + keep
+            assert np.linalg.norm(starts - m.start, axis=1).min() >= m.radius + keep
     assert load_scene("warehouse", num_robots=50).num_robots == 50
     with pytest.warns(NeighborCountWarning, match="max_neighbors = 103"):
         assert load_scene("warehouse", num_robots=200).num_robots == 200
 
 
 def test_polygons_clearance_against_brute_force() -> None:
-    """One pass over every edge (used by the sampler and the loader's checks): outside every
-    polygon it is the least signed distance, inside one it is negative."""
-    from orca_env.core.geometry import polygon_signed_distance, polygons_clearance
+    """The compiled pass over every edge (the sampler's and the loader's checks) is the least
+    signed distance over the polygons."""
+    from orca_env.core.geometry import polygon_signed_distance
+    from orca_env.core.proximity import polygons_clearance
 
-    out = polygons(np.random.default_rng(3).random((9, 9)) < 0.4) + [
-        np.array([[20.0, 0.0], [21.0, 3.0]])  # a segment
-    ]
+    segment = np.array([[20.0, 0.0], [21.0, 3.0]])
+    out = [*polygons(np.random.default_rng(3).random((9, 9)) < 0.4), segment]
     points = np.random.default_rng(4).uniform(-1.0, 22.0, size=(700, 2))
-    fast = polygons_clearance(points, out, chunk=97)
+    fast = polygons_clearance(points, out)
     brute = np.min([polygon_signed_distance(points, p) for p in out], axis=0)
-    outside = brute >= 0.0
-    np.testing.assert_array_equal(fast[outside], brute[outside])
-    assert (fast[~outside] < 0.0).all() and (~outside).any()
+    np.testing.assert_allclose(fast, brute, rtol=0.0, atol=1e-12)
+    assert (brute < 0.0).any()
     assert (polygons_clearance(points, []) == np.inf).all()
+
+
+def test_line_of_sight_goals(tmp_path: Path) -> None:
+    """Each goal is drawn where the straight path from its start keeps the robot's disc clear
+    of every edge: checked on 400 points along every path."""
+    scene = load_scene(write_map_scene(tmp_path, count=8, robots="line_of_sight = true"))
+    assert scene.random_line_of_sight
+    a, b = edges_of(scene.obstacles)
+    t = np.linspace(0.0, 1.0, 400)[:, None]
+    for seed in range(6):
+        starts, goals = random_scene_layout(scene, np.random.default_rng(seed))
+        for s, g in zip(starts, goals, strict=True):
+            path = s + t * (g - s)
+            assert point_segment_distance(path, a, b).min() >= scene.radius - 1e-12
+    plain = load_scene(write_map_scene(tmp_path, count=8))
+    blocked = 0
+    for seed in range(6):  # without it, some paths run into the pillar or the room
+        starts, goals = random_scene_layout(plain, np.random.default_rng(seed))
+        for s, g in zip(starts, goals, strict=True):
+            blocked += point_segment_distance(s + t * (g - s), a, b).min() < plain.radius
+    assert blocked > 0
+    path = write_map_scene(tmp_path, robots="line_of_sight = 1")
+    with pytest.raises(ValueError, match=r"room.toml: robots.line_of_sight must be true or false"):
+        load_scene(path)
+
+
+def test_segments_clear_against_sampling() -> None:
+    """The compiled segment-to-edges test against the distance of 2,001 points along each
+    segment (cases within the sampling error of the clearance are skipped)."""
+    from orca_env.core.proximity import segments_clear
+
+    rng = np.random.default_rng(5)
+    a = rng.uniform(0.0, 10.0, size=(30, 2))
+    b = a + rng.normal(0.0, 1.0, size=(30, 2))
+    start = np.array([5.0, 5.0])
+    ends = rng.uniform(0.0, 10.0, size=(300, 2))
+    out = np.empty(300, dtype=bool)
+    segments_clear(start, ends, a, b, 0.3, out)
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    checked = 0
+    for k, end in enumerate(ends):
+        seg = start + t * (end - start)
+        # sample the edges too: distance between the two segments, up to the sampling step
+        step = np.linalg.norm(end - start) / 2000 + np.linalg.norm(b - a, axis=1).max() / 2000
+        d = point_segment_distance(seg, a, b).min()
+        if abs(d - 0.3) > step:
+            assert out[k] == (d >= 0.3), k
+            checked += 1
+    assert checked > 250 and out.any() and not out.all()
