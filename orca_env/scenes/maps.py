@@ -431,14 +431,18 @@ def free_region(grid: OccupancyGrid, radius: float, unknown: str = "blocked") ->
     return FreeRegion(centers, grid.resolution)
 
 
-@functools.lru_cache(maxsize=8)
-def _cached_map(
-    path: str, stamp: tuple[int, int], resolution: float | None, origin: tuple[float, float]
-) -> OccupancyGrid:
-    if path.endswith(".map"):
-        assert resolution is not None
-        return read_movingai_map(path, resolution, origin)
-    return read_ros_map(path)
+_MAP_CACHE: dict[tuple[str, float | None, tuple[float, float]], tuple[tuple, OccupancyGrid]] = {}
+"""Recently read maps by (path, resolution, origin), with the size and modification time of
+their files (the YAML and its image) when read."""
+_MAP_CACHE_SIZE = 8
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    try:
+        stat = path.stat()
+    except OSError:
+        return None
+    return stat.st_size, stat.st_mtime_ns
 
 
 def load_map(
@@ -447,16 +451,29 @@ def load_map(
     origin: tuple[float, float] = (0.0, 0.0),
 ) -> OccupancyGrid:
     """The map at ``path``: a ``.map`` file (Moving AI; needs ``resolution``, m per cell, and
-    takes ``origin``, m) or a ROS ``map_server`` YAML (any other name). Cached by the file's
-    path, size and modification time."""
+    takes ``origin``, m) or a ROS ``map_server`` YAML (any other name). A map read before is
+    served again while its files (the YAML and its image) keep their size and modification
+    time."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"map file {str(p)!r} does not exist")
-    if p.suffix == ".map" and resolution is None:
+    movingai = p.suffix == ".map"
+    if movingai and resolution is None:
         raise ValueError(f"{p}: a Moving AI map needs a resolution (m per cell)")
-    stat = p.stat()
-    key = str(p.resolve())
-    return _cached_map(key, (stat.st_size, stat.st_mtime_ns), resolution, origin)
+    key = (str(p.resolve()), resolution if movingai else None, origin if movingai else (0.0, 0.0))
+    hit = _MAP_CACHE.get(key)
+    if hit is not None and all(_stamp(f) == stamp for f, stamp in hit[0]):
+        return hit[1]
+    if movingai:
+        assert resolution is not None
+        grid = read_movingai_map(p, resolution, origin)
+    else:
+        grid = read_ros_map(p)
+    files = (p,) if movingai else (p, Path(grid.source))
+    while len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
+        del _MAP_CACHE[next(iter(_MAP_CACHE))]
+    _MAP_CACHE[key] = (tuple((f, _stamp(f)) for f in files), grid)
+    return grid
 
 
 @functools.lru_cache(maxsize=8)

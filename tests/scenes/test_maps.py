@@ -464,3 +464,17 @@ def test_segments_clear_against_sampling() -> None:
             assert out[k] == (d >= 0.3), k
             checked += 1
     assert checked > 250 and out.any() and not out.all()
+
+
+def test_load_map_rereads_a_changed_image(tmp_path: Path) -> None:
+    import os
+
+    path = write_ros_map(tmp_path, PIXELS)
+    first = maps.load_map(path)
+    assert maps.load_map(path) is first  # served from the cache
+    write_ros_map(tmp_path, 254 - PIXELS)  # the same YAML, another image
+    stat = (tmp_path / "m.png").stat()
+    os.utime(tmp_path / "m.png", ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    again = maps.load_map(path)
+    assert again is not first
+    np.testing.assert_array_equal(again.cells, [[0, -1, 100], [100, 100, 0]])
