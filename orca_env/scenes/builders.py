@@ -173,7 +173,7 @@ def read_robots(
     file's count and ``min_gap``). On a map (``grid_map``) a ``random`` layout draws in the
     map's reachable free cells, its ``area`` defaults to the map's bounds and is not scaled by
     ``num_robots``; the drawn starts keep clear of the dynamic obstacles' (``movers``) starts
-    and the goals of their lanes (:func:`~orca_env.scenes.layouts.clear_of_movers`)."""
+    and the goals of their lanes (:func:`~orca_env.scenes.layouts.goals_keep_off`)."""
     every = {f for fields in LAYOUT_FIELDS.values() for f in fields}
     t.reject_unknown((*ROBOT_FIELDS, *sorted(every)))
     layout = t.string("layout", choices=LAYOUT_FIELDS)
@@ -260,7 +260,8 @@ def read_robots(
                 min_gap,
                 obstacles,
                 region=region,
-                **layouts.clear_of_movers(movers),
+                keep_clear=layouts.starts_keep_off(movers),
+                goals_keep_off=layouts.goals_keep_off(movers),
                 line_of_sight=sight,
             )
         except ValueError as exc:

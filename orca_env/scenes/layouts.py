@@ -296,17 +296,19 @@ def random_scene_layout(
         scene.obstacles,
         region=scene.random_region,
         line_of_sight=scene.random_line_of_sight,
-        **clear_of_movers(scene.dynamic_obstacles),
+        keep_clear=starts_keep_off(scene.dynamic_obstacles),
+        goals_keep_off=goals_keep_off(scene.dynamic_obstacles),
     )
 
 
-def clear_of_movers(movers: Sequence[DynamicObstacleSpec]) -> dict[str, list]:
-    """The ``keep_clear`` (the start discs) and ``goals_keep_off`` (the lanes) arguments of
-    :func:`random_starts_goals` for these dynamic obstacles."""
-    return {
-        "keep_clear": [(d.start, d.radius) for d in movers],
-        "goals_keep_off": [(lane, d.radius) for d in movers for lane in _lane(d)],
-    }
+def starts_keep_off(movers: Sequence[DynamicObstacleSpec]) -> list[tuple[ArrayLike, float]]:
+    """The ``keep_clear`` of :func:`random_starts_goals`: the dynamic obstacles' start discs."""
+    return [(d.start, d.radius) for d in movers]
+
+
+def goals_keep_off(movers: Sequence[DynamicObstacleSpec]) -> list[tuple[ArrayLike, float]]:
+    """The ``goals_keep_off`` of :func:`random_starts_goals`: the dynamic obstacles' lanes."""
+    return [(lane, d.radius) for d in movers for lane in _lane(d)]
 
 
 def _lane(mover: DynamicObstacleSpec) -> list[NDArray[np.float64]]:
