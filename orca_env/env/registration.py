@@ -26,31 +26,33 @@ from types import ModuleType
 import gymnasium
 import pettingzoo
 
-from orca_env.scenes import list_scenes, load_scene
-from orca_env.scenes.spec import Scene
+from orca_env.scenes import list_scenes
+from orca_env.scenes.loader import SceneHeader, read_header
 
 PACKAGE = "orca_env"
 _VERSIONED = re.compile(r"(?P<scene>[a-z][a-z0-9_]*)_v(?P<version>[0-9]+)")
 
 
-def _scene_id(scene: Scene) -> str:
+def _scene_id(scene: SceneHeader) -> str:
     return f"orca_env/{scene.id}-v{scene.version}"
 
 
 def scene_ids() -> dict[str, str]:
     """Built-in scene name -> registered id."""
-    return {name: _scene_id(load_scene(name)) for name in list_scenes()}
+    return {name: _scene_id(read_header(name)) for name in list_scenes()}
 
 
 def versioned_module_names() -> dict[str, str]:
     """``{scene}_v{version}`` -> scene name, for every built-in scene at its current version."""
-    return {f"{name}_v{load_scene(name).version}": name for name in list_scenes()}
+    return {f"{name}_v{read_header(name).version}": name for name in list_scenes()}
 
 
 def register_all() -> None:
-    """Register every built-in scene (parallel, AEC and single-agent); safe to call again."""
+    """Register every built-in scene (parallel, AEC and single-agent); safe to call again. Reads
+    each file's header only (:func:`~orca_env.scenes.loader.read_header`): a map scene's map is
+    converted when the scene is first loaded, not on ``import orca_env``."""
     for name in list_scenes():
-        scene = load_scene(name)
+        scene = read_header(name)
         env_id = _scene_id(scene)
         if env_id not in pettingzoo.parallel_registry:
             pettingzoo.register(
@@ -76,7 +78,7 @@ def _scene_of(module_name: str) -> str | None:
     if match is None or match["scene"] not in list_scenes():
         return None
     scene = match["scene"]
-    current = load_scene(scene).version
+    current = read_header(scene).version
     if match["version"] != str(current):
         raise ModuleNotFoundError(
             f"No module named '{PACKAGE}.{module_name}': scene {scene!r} is at version "

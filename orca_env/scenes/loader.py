@@ -87,6 +87,32 @@ def load_scene(scene: str | os.PathLike[str], **options: Any) -> Scene:
     return _build(Table(label, data, ""), str(path.resolve()), builtin_id, checked)
 
 
+@dataclasses.dataclass(frozen=True)
+class SceneHeader:
+    """A scene file's ``id``, ``version`` and ``max_cycles`` (steps), read without building
+    the scene (no obstacles, no map, no layout): what registering it needs."""
+
+    id: str
+    version: int
+    max_cycles: int
+
+
+def read_header(scene: str | os.PathLike[str]) -> SceneHeader:
+    """The :class:`SceneHeader` of a built-in name or a TOML file (errors as :func:`load_scene`'s,
+    for those three fields only)."""
+    path, label, _ = _resolve(scene)
+    try:
+        with open(path, "rb") as f:
+            top = Table(label, tomllib.load(f), "")
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{label}: invalid TOML: {exc}") from None
+    return SceneHeader(
+        id=top.string("id"),
+        version=top.integer("version", ge=0),
+        max_cycles=top.integer("max_cycles", ge=1, le=MAX_CYCLES),
+    )
+
+
 def _resolve(scene: str | os.PathLike[str]) -> tuple[Path, str, str | None]:
     """(path, label for messages, built-in id or None)."""
     if isinstance(scene, str) and not scene.endswith(".toml") and not re.search(r"[/\\]", scene):

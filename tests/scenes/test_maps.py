@@ -478,3 +478,25 @@ def test_load_map_rereads_a_changed_image(tmp_path: Path) -> None:
     again = maps.load_map(path)
     assert again is not first
     np.testing.assert_array_equal(again.cells, [[0, -1, 100], [100, 100, 0]])
+
+
+def test_import_converts_no_map() -> None:
+    """Registering the scenes reads their headers only: ``import orca_env`` neither imports
+    scikit-image nor converts the warehouse map."""
+    import subprocess
+    import sys
+
+    code = "import sys, orca_env; assert 'skimage' not in sys.modules, 'skimage imported'"
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_read_header() -> None:
+    from orca_env.scenes.loader import read_header
+
+    header = read_header("warehouse")
+    scene = load_scene("warehouse")
+    assert (header.id, header.version, header.max_cycles) == (
+        scene.id,
+        scene.version,
+        scene.max_cycles,
+    )
