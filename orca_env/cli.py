@@ -54,8 +54,11 @@ from orca_env.env.rendering import trajectory_figure
 from orca_env.env.single_agent import orca_on_true_state
 from orca_env.files import atomic_path, check_writable, write_atomic
 from orca_env.journal import Interrupted, Journal, JournalError
+from orca_env.leaderboard import Board, board_html, board_json, board_markdown, build_board
 from orca_env.perf import (
+    BATCHED_SCALE_COPIES,
     VMAS_INSTALL,
+    batched_scale_row,
     env_steps_per_second,
     format_scale,
     obstacle_prep_report,
@@ -74,6 +77,13 @@ from orca_env.reference.rvo2_examples import EXAMPLES, RunResult, SolverName, ru
 from orca_env.scenes import list_scenes, load_scene
 from orca_env.scenes.loader import NeighborCountWarning
 from orca_env.scenes.options import SCENE_OPTION_TABLE, SCENE_OPTIONS, SceneOption
+from orca_env.submission import (
+    file_hashes,
+    read_submission,
+    submission_document,
+    submission_to_json,
+    verify,
+)
 
 
 class CliError(Exception):
@@ -297,13 +307,23 @@ def _cmd_perf_env(args: argparse.Namespace) -> int:
 
 def _perf_env_scale(args: argparse.Namespace, options: dict[str, Any]) -> int:
     """``perf-env`` with scene options: each ``--policy`` (default orca) driving the scene with
-    those options for ``--steps`` steps, against R (pyrvo, 12 agents) timed in the same run."""
-    if args.num_envs:
-        raise ValueError("perf-env: --num-envs does not take scene options")
+    those options for ``--steps`` steps, and each one with a batched form driving
+    ``vector_env`` with them (``--num-envs`` copies, default 64, ``--steps // E`` batched
+    steps, at least 20; not with ``sensing_neighbors``, which the batched env does not take),
+    against R (pyrvo, 12 agents) timed in the same run."""
+    specs = args.policy or ["orca"]
     rows = [
-        scale_steps_per_second(args.scene, spec, args.steps, args.seed, **options)
-        for spec in args.policy or ["orca"]
+        scale_steps_per_second(args.scene, spec, args.steps, args.seed, **options) for spec in specs
     ]
+    if "sensing_neighbors" not in options:
+        for copies in args.num_envs or [BATCHED_SCALE_COPIES]:
+            rows += [
+                batched_scale_row(
+                    args.scene, spec, copies, max(20, args.steps // copies), args.seed, **options
+                )
+                for spec in specs
+                if has_batched_form(spec)
+            ]
     try:
         loop: float | None = pyrvo_loop_steps_per_second(12)
     except ImportError:
@@ -417,8 +437,8 @@ def _add_wide_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--wide",
         action="store_true",
-        help="print the whole table (13 columns, as in the markdown files) instead of the "
-        "compact one (8 columns: > 1 mm rate, any contact, success, time, stuck)",
+        help="print the whole table (14 columns, as in the markdown files) instead of the "
+        "compact one (9 columns: > 1 mm rate, any contact, success, safe success, time, stuck)",
     )
 
 
@@ -529,7 +549,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     json_out = _output_file(args.json, "--json")
     markdown_out = _output_file(args.markdown, "--markdown")
     episodes_out = _output_file(args.episodes_json, "--episodes-json")
-    journal = _journal(args, (json_out, episodes_out, markdown_out))
+    submission_out = _output_file(args.submission, "--submission")
+    if submission_out is not None:
+        try:
+            file_hashes(policies)  # every file the policies depend on is there
+        except ValueError as err:
+            raise CliError(f"--submission: {err}") from None
+    journal = _journal(args, (json_out, episodes_out, markdown_out, submission_out))
     result = _run_bench(args, scenes, policies, options, journal)
     rows = result.rows
     table = reporting.format_markdown(rows)
@@ -543,9 +569,90 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         command = _command_line(args)
         header = f"Made by `{command}` (orca-env {__version__}).\n\n"
         write_atomic(markdown_out, header + table + "\n")
+    if submission_out is not None:
+        submission = submission_document(
+            rows, result.cells, scenes=scenes, policies=policies, seed=args.seed,
+            episodes=args.episodes, options=options, command=_command_line(args),
+            version=__version__,
+        )  # fmt: skip
+        write_atomic(submission_out, submission_to_json(submission))
+        print(f"wrote {submission_out} (check it with: orca-env verify {submission_out})")
     if journal is not None:
         journal.remove()
     return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    failed = 0
+    for path in args.submissions:
+        document = _read_submission(path)
+        verdict = verify(document, workers=args.workers, progress=not args.no_progress)
+        if verdict.identical:
+            print(
+                f"{path}: verified, byte-identical ({verdict.cells} cells, "
+                f"{verdict.episodes} episodes)"
+            )
+        else:
+            failed += 1
+            print(f"{path}: differs: {verdict.difference}")
+    return 1 if failed else 0
+
+
+def _cmd_leaderboard(args: argparse.Namespace) -> int:
+    outputs = {
+        "--markdown": _output_file(args.markdown, "--markdown"),
+        "--html": _output_file(args.html, "--html", (".html", ".htm")),
+        "--json": _output_file(args.json, "--json"),
+    }
+    for picture in args.pictures:
+        if not Path(picture).is_file():
+            raise CliError(f"--pictures: {picture} is not a file")
+    try:
+        board = build_board(args.submissions, reference=args.reference)
+    except (ValueError, OSError) as err:
+        raise CliError(str(err)) from None
+    verified = _verify_board(board, args)
+    command = _command_line(args)
+    markdown = board_markdown(board, command, verified)
+    print(reporting.format_compact(board.rows))
+    if outputs["--markdown"] is not None:
+        write_atomic(outputs["--markdown"], markdown)
+        print(f"wrote {outputs['--markdown']}")
+    if outputs["--html"] is not None:
+        page = board_html(board, command, verified, args.pictures, fronts=not args.no_fronts)
+        write_atomic(outputs["--html"], page)
+        print(f"wrote {outputs['--html']}")
+    if outputs["--json"] is not None:
+        write_atomic(outputs["--json"], board_json(board))
+        print(f"wrote {outputs['--json']}")
+    return 0
+
+
+def _verify_board(board: Board, args: argparse.Namespace) -> set[str]:
+    """Rerun the submissions ``--verify`` names (all of them when it names none); the paths
+    verified. CliError on one that is not among the submissions or that differs."""
+    if args.verify is None:
+        return set()
+    paths = [path for path, _ in board.sources]
+    chosen = list(args.verify) or paths
+    for name in chosen:
+        if name not in paths:
+            raise CliError(f"--verify: {name} is not among the submissions {paths}")
+    for path, document in board.sources:
+        if path not in chosen:
+            continue
+        verdict = verify(document, workers=args.workers, progress=not args.no_progress)
+        if not verdict.identical:
+            raise CliError(f"{path}: differs: {verdict.difference}")
+        print(f"{path}: verified ({verdict.cells} cells, {verdict.episodes} episodes)")
+    return set(chosen)
+
+
+def _read_submission(path: str) -> dict[str, Any]:
+    try:
+        return read_submission(path)
+    except (ValueError, OSError) as err:
+        raise CliError(str(err)) from None
 
 
 def _run_bench(
@@ -871,6 +978,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="write every episode's record here (strict JSON, one record a line: the input "
         "of 'orca-env compare --records'); missing folders are made before the run",
     )
+    bench_cmd.add_argument(
+        "--submission",
+        default=None,
+        metavar="FILE",
+        help="write a leaderboard submission here: the rows, every episode's record, the "
+        "command, and the SHA-256 of the files the policies depend on (checked by 'orca-env "
+        "verify FILE', read by 'orca-env leaderboard' and 'compare --records')",
+    )
     bench_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_wide_option(bench_cmd)
     _add_journal_options(
@@ -879,6 +994,50 @@ def build_parser() -> argparse.ArgumentParser:
     _add_backend_options(bench_cmd)
     add_scene_options(bench_cmd)
     bench_cmd.set_defaults(func=_cmd_bench)
+
+    verify_cmd = sub.add_parser(
+        "verify",
+        help="rerun submissions (orca-env bench --submission) and check that they give the "
+        "same bytes",
+    )
+    verify_cmd.add_argument("submissions", nargs="+", metavar="SUBMISSION", help="submission files")
+    verify_cmd.add_argument(
+        "--workers", type=_POSITIVE, default=1, help="worker processes (>= 1; same result)"
+    )
+    verify_cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+    verify_cmd.set_defaults(func=_cmd_verify)
+
+    board = sub.add_parser(
+        "leaderboard",
+        help="the leaderboard's tables (markdown, one HTML page, JSON) from submissions",
+    )
+    board.add_argument("submissions", nargs="+", metavar="SUBMISSION", help="submission files")
+    board.add_argument(
+        "--verify",
+        nargs="*",
+        default=None,
+        metavar="SUBMISSION",
+        help="rerun these submissions first (all of them when none is named) and refuse any "
+        "that does not give the same bytes",
+    )
+    board.add_argument(
+        "--reference",
+        default=None,
+        help="the policy the paired comparisons are against (default: orca_cvkf where a "
+        "scene has it, else the scene's first policy)",
+    )
+    board.add_argument("--markdown", default=None, help="write the board as markdown here")
+    board.add_argument("--html", default=None, help="write the board as one static HTML page here")
+    board.add_argument("--json", default=None, help="write the rows and comparisons here")
+    board.add_argument(
+        "--pictures", nargs="+", default=[], metavar="PNG", help="PNG files the page shows"
+    )
+    board.add_argument("--no-fronts", action="store_true", help="no trade-off figures on the page")
+    board.add_argument(
+        "--workers", type=_POSITIVE, default=1, help="worker processes of --verify (>= 1)"
+    )
+    board.add_argument("--no-progress", action="store_true", help="no progress bar")
+    board.set_defaults(func=_cmd_leaderboard)
 
     compare_cmd = sub.add_parser(
         "compare",

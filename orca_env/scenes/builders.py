@@ -26,6 +26,7 @@ from orca_env.scenes import layouts, maps
 from orca_env.scenes.motions import MOTIONS
 from orca_env.scenes.options import MAX_NOISE, MAX_ROBOTS
 from orca_env.scenes.spec import (
+    ActionMode,
     DynamicObstacleSpec,
     DynamicsKind,
     FreeRegion,
@@ -60,7 +61,10 @@ TASK_FIELDS: dict[str, tuple[str, ...]] = {
 }  # fmt: skip
 ORCA_FIELDS = ("neighbor_dist", "max_neighbors", "time_horizon", "time_horizon_obst")
 SENSING_FIELDS = ("noise_std", "range", "neighbors")
-DYNAMICS_FIELDS = ("model", "max_accel", "max_angular_speed")
+DYNAMICS_FIELDS = (
+    "model", "max_accel", "max_angular_speed", "axle_length", "max_wheel_accel", "tracking_time",
+    "action_mode",
+)  # fmt: skip
 OBSTACLE_FIELDS = ("vertices",)
 DYNAMIC_FIELDS = ("motion", "radius", "max_speed", "start")
 """The fields of every dynamic obstacle; each motion adds its own (``Motion.fields``)."""
@@ -157,6 +161,32 @@ def warn_few_neighbors(label: str, orca: OrcaParams, num_robots: int, num_dynami
             f"entities a robot can meet ({num_robots - 1} robots, {num_dynamic} dynamic "
             "obstacles): ORCA ignores all but the nearest max_neighbors",
             NeighborCountWarning,
+            stacklevel=4,
+        )
+
+
+DENSE_SENSING_LIMIT = 1000
+"""Robots plus dynamic obstacles above which a scene that measures every entity (no
+``sensing_neighbors``) warns: the dense measurement is N x (N + M). Measured with ``random``
+on 2 cores: 1,000 robots 0.11 s and 230 MB a step, 2,000 robots 0.35 s and 380 MB, 10,000
+robots 11 s and 5 GB."""
+
+
+class DenseSensingWarning(UserWarning):
+    """A scene of many robots measures every entity: ``sensing_neighbors`` bounds it."""
+
+
+def warn_dense_sensing(
+    label: str, num_robots: int, num_dynamic: int, sensing_neighbors: int | None
+) -> None:
+    """Warn when more than :data:`DENSE_SENSING_LIMIT` entities are measured densely."""
+    entities = num_robots + num_dynamic
+    if sensing_neighbors is None and entities > DENSE_SENSING_LIMIT:
+        warnings.warn(
+            f"{label}: each of {num_robots} robots measures all {entities} entities (the dense "
+            "measurement grows with the square of the count: 10,000 robots take 11 s and 5 GB "
+            "a step); the option sensing_neighbors=K (e.g. 16) measures the K nearest instead",
+            DenseSensingWarning,
             stacklevel=4,
         )
 
@@ -361,13 +391,24 @@ def read_sensing(t: Table) -> dict[str, Any]:
 
 def read_dynamics(t: Table) -> dict[str, Any]:
     """``[dynamics]``: the :class:`Scene` fields ``dynamics``, ``max_accel``,
-    ``max_angular_speed``."""
+    ``max_angular_speed``, ``axle_length`` (absent: the robot's diameter), ``max_wheel_accel``,
+    ``tracking_time`` and ``action_mode``."""
     t.reject_unknown(DYNAMICS_FIELDS)
     return {
         "dynamics": t.string("model", scene_default("dynamics"), choices=get_args(DynamicsKind)),
         "max_accel": t.number("max_accel", scene_default("max_accel"), gt=0.0),
         "max_angular_speed": t.number(
             "max_angular_speed", scene_default("max_angular_speed"), gt=0.0
+        ),
+        "axle_length": (
+            t.number("axle_length", gt=0.0, le=MAX_RADIUS) if "axle_length" in t.data else None
+        ),
+        "max_wheel_accel": t.number("max_wheel_accel", scene_default("max_wheel_accel"), gt=0.0),
+        "tracking_time": t.number(
+            "tracking_time", scene_default("tracking_time"), gt=0.0, le=TIME_RANGE[1]
+        ),
+        "action_mode": t.string(
+            "action_mode", scene_default("action_mode"), choices=get_args(ActionMode)
         ),
     }
 

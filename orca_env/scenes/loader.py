@@ -24,7 +24,7 @@ from typing import Any
 
 from orca_env.core.constants import TIME_RANGE
 from orca_env.scenes import builders
-from orca_env.scenes.builders import NeighborCountWarning, frozen
+from orca_env.scenes.builders import DenseSensingWarning, NeighborCountWarning, frozen
 from orca_env.scenes.options import MAX_CYCLES, MAX_ROBOTS, SCENE_OPTIONS, check_scene_options
 from orca_env.scenes.spec import Scene
 from orca_env.scenes.toml_table import Table, did_you_mean
@@ -34,6 +34,7 @@ __all__ = [
     "MAX_CYCLES",
     "MAX_ROBOTS",
     "SCENE_OPTIONS",
+    "DenseSensingWarning",
     "NeighborCountWarning",
     "list_scenes",
     "load_scene",
@@ -65,7 +66,7 @@ def load_scene(scene: str | os.PathLike[str], **options: Any) -> Scene:
         **options: the scene options, each a row of
             :data:`~orca_env.scenes.options.SCENE_OPTION_TABLE` (``num_robots``,
             ``noise_std``, ``sensing_range``, ``sensing_neighbors``, ``dynamics``,
-            ``obstacle_speed``, ``time_step``,
+            ``axle_length``, ``action_mode``, ``obstacle_speed``, ``time_step``,
             ``max_cycles``, ``finished_robots``; docs/scenes.md, options). None means the
             scene's own value. A ``time_step`` without ``max_cycles`` rescales the step budget
             so that the episode keeps its duration in seconds.
@@ -214,4 +215,12 @@ def _build(top: Table, source: str, builtin_id: str | None, options: dict[str, A
     # An option named like a Scene field replaces the file's value (or the field's default).
     fields.update((k, v) for k, v in options.items() if k in _SCENE_FIELDS)
     fields.update(time_step=time_step, max_cycles=max_cycles)
+    if fields["action_mode"] == "wheels" and fields["dynamics"] != "differential_drive":
+        raise ValueError(
+            f"{top.label}: action_mode = 'wheels' needs dynamics = 'differential_drive' (the "
+            f"only model with wheels), got dynamics = {fields['dynamics']!r}"
+        )
+    builders.warn_dense_sensing(
+        top.label, robots.starts.shape[0], len(movers), fields.get("sensing_neighbors")
+    )
     return Scene(**fields)
