@@ -181,7 +181,7 @@ def test_main_table_has_every_scene_but_blocks_and_every_builtin_policy() -> Non
     from orca_env.scenes import list_scenes
 
     rows = json.loads(ROWS.read_text())
-    # warehouse: not benched yet (100 robots, 3,000 steps an episode); its command is in
+    # warehouse: not benched yet (100 robots, up to 1,500 steps an episode); its command is in
     # docs/benchmark.md
     assert {r["scene"] for r in rows} == set(list_scenes()) - {"blocks", "warehouse"}
     assert {r["policy"] for r in rows} == set(BUILTIN_POLICIES)
