@@ -158,8 +158,8 @@ class Scene:
             inside ``random_area`` (4,) at the density the robot count implies.
         random_area: (4,) m.
         random_min_gap: m, smallest free gap between two drawn robot discs (and between a
-            drawn disc and a static obstacle or a dynamic obstacle's start) in
-            ``random_layout`` scenes: the clearance; see
+            drawn disc and a static obstacle, a dynamic obstacle's start disc for starts, its lane
+            for goals) in ``random_layout`` scenes: the clearance; see
             :func:`orca_env.scenes.layouts.random_scene_layout`.
         random_region: for a ``random_layout`` scene on a map: the free cells where starts and
             goals are drawn (None: anywhere in ``random_area``).

@@ -2,8 +2,8 @@
 ``orca_env/scenes/data/maps/warehouse.png`` and ``warehouse.yaml`` (a ROS ``map_server`` map).
 
 A 64 m x 40 m hall at 0.1 m per cell (640 x 400 cells): outer walls with ten truck bays in the
-south wall; a docking area along it with two rows of pallets, a dock office and a row of
-building columns; and the storage area, three blocks of 18 double racks (1.0 m deep, 5.2 m long,
+south wall; a docking area along it with two rows of pallets and a row of building columns;
+and the storage area, three blocks of 18 double racks (1.0 m deep, 5.2 m long,
 each four 1.15 m shelf units with 0.2 m gaps between their frames, narrower than a robot)
 between 2.3 m aisles running north-south, with 2.4 m cross aisles between the blocks. Nothing is
 downloaded: the numbers below are the map. ``tests/scenes/test_maps.py`` checks that the files in
@@ -87,8 +87,8 @@ def warehouse_grid() -> NDArray[np.bool_]:
     edges.append(WIDTH - WALL)
     for left, right in zip(edges[0::2], edges[1::2], strict=True):
         _fill(grid, left - WALL, DOCK_WALL_Y - WALL, right + WALL, DOCK_WALL_Y)
-    # Docking area: two rows of 1.2 m pallets in front of the bays, a dock office in the
-    # south-west corner, building columns along the main aisle north of it.
+    # Docking area: two rows of 1.2 m pallets in front of the bays, building columns along the
+    # main aisle north of them.
     for b in range(BAYS):
         centre = WALL + (b + 0.5) * pitch
         for y in (4.2, 6.6):
