@@ -49,7 +49,9 @@ def versioned_module_names() -> dict[str, str]:
 
 
 def register_all() -> None:
-    """Register every built-in scene (parallel, AEC and single-agent); safe to call again."""
+    """Register every built-in scene (parallel, AEC and single-agent); safe to call again. Reads
+    each file's header only (:func:`~orca_env.scenes.loader.scene_header`): a map scene's map is
+    converted when the scene is first loaded, not on ``import orca_env``."""
     for name in list_scenes():
         header = scene_header(name)  # not load_scene: it would load the compiled kernels
         env_id = _scene_id(name, header.version)

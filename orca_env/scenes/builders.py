@@ -12,6 +12,7 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, get_args
 
 import numpy as np
@@ -20,13 +21,15 @@ from numpy.typing import NDArray
 from orca_env.core.constants import MAX_COORDINATE, MAX_RADIUS, MAX_SPEED, TIME_RANGE
 from orca_env.core.geometry import polygon_signed_distance
 from orca_env.core.obstacles import validate_polygon
-from orca_env.scenes import layouts
+from orca_env.core.proximity import polygons_clearance
+from orca_env.scenes import layouts, maps
 from orca_env.scenes.motions import MOTIONS
 from orca_env.scenes.options import MAX_NOISE, MAX_ROBOTS
 from orca_env.scenes.spec import (
     ActionMode,
     DynamicObstacleSpec,
     DynamicsKind,
+    FreeRegion,
     OrcaParams,
     Scene,
     TaskKind,
@@ -40,8 +43,11 @@ LAYOUT_FIELDS: dict[str, tuple[str, ...]] = {
     "list": ("positions",),
     "grid": ("rows", "cols", "spacing", "center", "goal_shift"),
     "groups": ("count", "groups"),
-    "random": ("count", "area", "min_gap", "seed"),
+    "random": ("count", "area", "min_gap", "seed", "line_of_sight"),
 }
+MAP_FIELDS = ("file", "tolerance", "unknown", "resolution", "origin")
+MOVINGAI_ONLY = ("resolution", "origin")
+"""The ``[map]`` fields only a Moving AI ``.map`` takes (a ROS YAML has its own)."""
 RESIZABLE_LAYOUTS = ("circle", "groups", "random")
 LAYOUT_CENTER = (0.0, 0.0)
 """m, the default ``center`` of the ``circle`` and ``grid`` layouts."""
@@ -93,6 +99,48 @@ class Robots:
     goals: NDArray[np.float64] | None  # what the layout implies, if anything
     random_area: NDArray[np.float64] | None = None
     random_min_gap: float | None = None
+    random_region: FreeRegion | None = None
+    random_line_of_sight: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class MapInput:
+    """What ``[map]`` gives: the grid, its polygons (m), what its unknown cells are, the file."""
+
+    grid: maps.OccupancyGrid
+    obstacles: tuple[NDArray[np.float64], ...]
+    unknown: str
+    source: str
+
+
+def read_map(t: Table, folder: Path) -> MapInput:
+    """``[map]``: the map file (relative to ``folder``, the scene file's) turned into polygons."""
+    t.reject_unknown(MAP_FIELDS)
+    name = t.string("file")
+    path = folder / name
+    movingai = path.suffix == ".map"
+    if not movingai:
+        for key in MOVINGAI_ONLY:
+            if t.has(key):
+                raise t.error(key, "is only for a Moving AI .map (a ROS map's YAML gives it)")
+    unknown = t.string("unknown", "blocked", choices=maps.UNKNOWN_CELLS)
+    try:
+        if movingai:
+            origin = t.point("origin", (0.0, 0.0))
+            grid = maps.load_map(
+                path, t.number("resolution", gt=0.0), (float(origin[0]), float(origin[1]))
+            )
+        else:
+            grid = maps.load_map(path)
+    except FileNotFoundError:
+        raise t.error(
+            "file", f"{name!r}: no such file (paths are relative to the scene file)"
+        ) from None
+    except ValueError as exc:
+        raise ValueError(f"{t.label}: {t.name('file')}: {exc}") from None
+    tolerance = t.number("tolerance", grid.resolution / 2.0, ge=0.0)
+    obstacles = maps.load_map_obstacles(grid, tolerance, unknown, f"{t.label}: map {name}")
+    return MapInput(grid, obstacles, unknown, str(path.resolve()))
 
 
 class NeighborCountWarning(UserWarning):
@@ -144,9 +192,18 @@ def warn_dense_sensing(
 
 
 def read_robots(
-    t: Table, num_robots: int | None, obstacles: tuple[NDArray[np.float64], ...]
+    t: Table,
+    num_robots: int | None,
+    obstacles: tuple[NDArray[np.float64], ...],
+    grid_map: MapInput | None = None,
+    clearance: float | None = None,
+    movers: tuple[DynamicObstacleSpec, ...] = (),
 ) -> Robots:
-    """``[robots]`` and its layout; ``num_robots`` is the option (None: the file's count)."""
+    """``[robots]`` and its layout; ``num_robots`` and ``clearance`` are the options (None: the
+    file's count and ``min_gap``). On a map (``grid_map``) a ``random`` layout draws in the
+    map's reachable free cells, its ``area`` defaults to the map's bounds and is not scaled by
+    ``num_robots``; the drawn starts keep clear of the dynamic obstacles' (``movers``) starts
+    and the goals of their lanes (:func:`~orca_env.scenes.layouts.goals_keep_off`)."""
     every = {f for fields in LAYOUT_FIELDS.values() for f in fields}
     t.reject_unknown((*ROBOT_FIELDS, *sorted(every)))
     layout = t.string("layout", choices=LAYOUT_FIELDS)
@@ -211,18 +268,41 @@ def read_robots(
     else:  # random
         file_count = t.integer("count", ge=1, le=MAX_ROBOTS)
         n = file_count if num_robots is None else num_robots
-        area = t.area("area")
-        if n != file_count:
-            area = layouts.scale_area(area, math.sqrt(n / file_count))
+        region = None
+        if grid_map is None:
+            area = t.area("area")
+            if n != file_count:
+                area = layouts.scale_area(area, math.sqrt(n / file_count))
+        else:
+            area = t.area("area", grid_map.grid.bounds)
+            region = maps.free_region(grid_map.grid, radius, grid_map.unknown)
         min_gap = t.number("min_gap", scene_default("random_min_gap"), ge=0.0)
+        if clearance is not None:
+            min_gap = clearance
         seed = t.integer("seed", 0, ge=0)
+        sight = t.boolean("line_of_sight", scene_default("random_line_of_sight"))
         try:
             starts, goals = layouts.random_starts_goals(
-                np.random.default_rng(seed), n, area, radius, min_gap, obstacles
+                np.random.default_rng(seed),
+                n,
+                area,
+                radius,
+                min_gap,
+                obstacles,
+                region=region,
+                keep_clear=layouts.starts_keep_off(movers),
+                goals_keep_off=layouts.goals_keep_off(movers),
+                line_of_sight=sight,
             )
         except ValueError as exc:
             raise ValueError(f"{t.label}: robots: {exc}") from None
-        return Robots(layout, starts, radius, max_speed, goals, area, min_gap)
+        return Robots(layout, starts, radius, max_speed, goals, area, min_gap, region, sight)
+
+    if clearance is not None:
+        raise ValueError(
+            f"{t.label}: option clearance applies to drawn layouts (robots.layout = 'random'), "
+            f"not to robots.layout = {layout!r}"
+        )
 
     if num_robots is not None and layout not in RESIZABLE_LAYOUTS and num_robots != len(starts):
         raise ValueError(
@@ -381,7 +461,9 @@ def check_clearances(
         targets.append(("task.goals: the goal of robot", task.goals))
     if task.waypoints is not None:
         targets.append(("task.waypoints: a waypoint of robot", task.waypoints.reshape(-1, 2)))
-    for k, poly in enumerate(obstacles):
+    limit = r - OVERLAP_TOLERANCE
+    all_clear = all((polygons_clearance(pts, obstacles) >= limit).all() for _, pts in targets)
+    for k, poly in enumerate(() if all_clear else obstacles):  # which one, for the message
         for what, pts in targets:
             clearance = polygon_signed_distance(pts, poly)
             bad = np.flatnonzero(clearance < r - OVERLAP_TOLERANCE)
@@ -401,7 +483,11 @@ def check_clearances(
                 f"{label}: {name} {mover.start.tolist()} overlaps robot {int(bad[0])} at start "
                 f"({d[bad[0]]:.4g} m apart < {r + mover.radius:g} m)"
             )
-        for k, poly in enumerate(obstacles):
+        clear = (
+            polygons_clearance(mover.start[None, :], obstacles)[0]
+            >= mover.radius - OVERLAP_TOLERANCE
+        )
+        for k, poly in enumerate(() if clear else obstacles):
             gap = float(polygon_signed_distance(mover.start[None, :], poly)[0])
             if gap < mover.radius - OVERLAP_TOLERANCE:
                 raise ValueError(
