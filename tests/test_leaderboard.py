@@ -41,6 +41,7 @@ SECTIONS = {
         "bounded_seed0",
         "bounded_seed1",
         "bounded_seed2",
+        "diffdrive",
         "generalist_fast_grid",
         "generalist_fast_learned",
         "generalist_grid",
