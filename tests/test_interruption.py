@@ -38,8 +38,16 @@ def _cli(args: list[str], cwd: Path, **popen: object) -> subprocess.Popen[str]:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
         **popen,  # type: ignore[call-overload]
     )
+
+
+def _default_sigint() -> None:
+    """In the child: SIGINT back to its default, which Python turns into KeyboardInterrupt. A
+    shell without job control starts background commands with SIGINT ignored, and an ignored
+    signal stays ignored across exec."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _wait_for(condition: object, timeout: float = 120.0) -> None:

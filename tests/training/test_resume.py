@@ -37,6 +37,7 @@ def interrupted(tmp_path_factory: pytest.TempPathFactory) -> Path:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # not ignored if inherited
     )
     checkpoints = folder / "R" / "checkpoints"
     deadline = time.monotonic() + 300
