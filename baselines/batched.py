@@ -249,6 +249,7 @@ class BatchedOrcaPolicy:
         commands = views(np.asarray(batch.command, dtype=np.float64))
         max_speeds = np.asarray(batch.max_speed, dtype=np.float64)[robots]
         hard_lines = headings = None
+        own_radii = radii[np.arange(robots.size), robots]
         if policy.nh is not None:
             if batch.heading is None:
                 raise ValueError(f"{self.name}: kinematics=nh needs the robots' headings")
@@ -275,7 +276,10 @@ class BatchedOrcaPolicy:
         )
         if policy.nh is not None:
             assert headings is not None
-            velocities = policy.nh.commands(velocities, headings, max_speeds)
+            own_positions = views(estimates.positions)[np.arange(robots.size), robots]
+            velocities = policy.nh.commands(
+                velocities, headings, max_speeds, own_positions, own_radii
+            )
         out[copies, robots] = velocities
         return out
 
@@ -400,7 +404,11 @@ class BatchedOracle:
         if policy.nh is not None:
             rows = solved.reshape(e * n, 2)
             solved = policy.nh.commands(
-                rows, world.headings.reshape(-1), np.tile(world.max_speed, e)
+                rows,
+                world.headings.reshape(-1),
+                np.tile(world.max_speed, e),
+                world.positions.reshape(e * n, 2),
+                np.tile(world.radius, e) + policy.margin,
             ).reshape(e, n, 2)
         return np.where(active[:, :, None], solved, 0.0)
 

@@ -15,7 +15,13 @@ controller follows within ``epsilon`` m (option, default half the robot's radius
   ``heading``), entered as hard half-planes beside the static edges;
 * the robot's own velocity in the half-planes is its last holonomic command (the paper's
   choice), or with ``action_mode = "wheels"`` its forward speed along its heading;
-* the chosen velocity is the command; with ``action_mode = "wheels"`` it is turned into the
+* the chosen velocity is shortened where the controller's next step (the exact arc, from the
+  robot's position and heading) would take the robot's disc deeper into the ``epsilon`` band
+  around a static obstacle than it is (or into it deeper than ``epsilon``), down to turning
+  in place (:func:`orca_env.core.nonholonomic.guard_static`): the ORCA lines bound only the
+  holonomic path, and the trackable set bounds the error of one plan, so replanned every
+  step the sideways error would add up along a wall;
+* that velocity is the command; with ``action_mode = "wheels"`` it is turned into the
   controller's wheel speeds (:func:`orca_env.core.differential_drive.wheel_targets`).
 
 ``kinematics=holonomic`` (default) is the plain baseline. ``kinematics=nh`` on a scene whose
@@ -32,7 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from orca_env.core.differential_drive import wheel_targets
-from orca_env.core.nonholonomic import polygon_lines, trackable_polygon
+from orca_env.core.nonholonomic import guard_static, polygon_lines, trackable_polygon
+from orca_env.core.proximity import FlatEdges, flat_edges
 from orca_env.scenes.spec import Scene
 
 KINEMATICS: tuple[str, ...] = ("holonomic", "nh")
@@ -75,6 +82,8 @@ class NhPlan(NamedTuple):
         epsilon: m, the tracking error bound (added to the robots' radii).
         polygon: (P, 2) m/s, the trackable velocities in the robot's frame (x forward).
         axle: m. tracking_time: s (at least one step). wheels: the action is wheel speeds.
+        time_step: s. walls: the static polygons as
+            :func:`orca_env.core.proximity.flat_edges` gives them.
     """
 
     epsilon: float
@@ -82,6 +91,8 @@ class NhPlan(NamedTuple):
     axle: float
     tracking_time: float
     wheels: bool
+    time_step: float
+    walls: FlatEdges
 
     def hard_lines(self, headings: NDArray[np.float64]) -> NDArray[np.float64]:
         """(A, P, 4) the trackable polygon's half-planes at each of the (A,) headings, rad."""
@@ -103,9 +114,25 @@ class NhPlan(NamedTuple):
         velocities: NDArray[np.float64],
         headings: NDArray[np.float64],
         max_speeds: NDArray[np.float64],
+        positions: NDArray[np.float64],
+        radii: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """(A, 2) the actions for the chosen (A, 2) holonomic velocities (m/s): themselves, or
-        with wheel commands the controller's (left, right) wheel speeds."""
+        """(A, 2) the actions for the chosen (A, 2) holonomic velocities (m/s) of robots at
+        (A, 2) ``positions`` (m) with (A,) ``radii`` (m, without epsilon): the velocities
+        shortened next to static obstacles (:func:`orca_env.core.nonholonomic.guard_static`),
+        or with wheel commands the controller's (left, right) wheel speeds for those."""
+        velocities = guard_static(
+            np.ascontiguousarray(velocities, dtype=np.float64),
+            np.ascontiguousarray(positions, dtype=np.float64),
+            np.ascontiguousarray(headings, dtype=np.float64),
+            np.ascontiguousarray(max_speeds, dtype=np.float64),
+            np.ascontiguousarray(radii, dtype=np.float64),
+            self.epsilon,
+            self.axle,
+            self.tracking_time,
+            self.time_step,
+            *self.walls,
+        )
         if not self.wheels:
             return velocities
         return wheel_targets(velocities, headings, max_speeds, self.axle, self.tracking_time)
@@ -140,4 +167,5 @@ def nh_plan(scene: Scene, kinematics: str, epsilon: float | None, label: str) ->
     tracking_time = max(float(scene.tracking_time), dt)
     axle = scene.wheel_axle
     polygon = trackable_polygon(eps, float(scene.max_speed), axle, tracking_time, dt)
-    return NhPlan(eps, polygon, axle, tracking_time, scene.action_mode == "wheels")
+    walls = flat_edges([np.asarray(p, dtype=np.float64) for p in scene.obstacles])
+    return NhPlan(eps, polygon, axle, tracking_time, scene.action_mode == "wheels", dt, walls)

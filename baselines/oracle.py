@@ -117,7 +117,9 @@ class OrcaOraclePolicy:
             inputs = oracle_nh_inputs(self.nh, inputs, world.commands, world.headings, n)
         out = solve(inputs)[:n]
         if self.nh is not None:
-            out = self.nh.commands(out, world.headings, world.max_speed)
+            out = self.nh.commands(
+                out, world.headings, world.max_speed, world.positions, world.radius + self.margin
+            )
         index = {name: i for i, name in enumerate(self.context.entity_names[:n])}
         commands = {}
         for agent in observations:

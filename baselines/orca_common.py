@@ -417,6 +417,7 @@ class MeasuredOrcaPolicy:
         commands = np.array([m.command for m in measurements], dtype=np.float64)
         max_speeds = np.array([m.max_speed for m in measurements], dtype=np.float64)
         hard_lines = headings = None
+        own_radii = radii[np.arange(robots.size), robots]
         if self.nh is not None:
             headings = np.array([m.heading for m in measurements], dtype=np.float64)
             radii, commands, hard_lines = nh_solver_inputs(
@@ -441,7 +442,10 @@ class MeasuredOrcaPolicy:
         )
         if self.nh is not None:
             assert headings is not None
-            velocities = self.nh.commands(velocities, headings, max_speeds)
+            own_positions = estimates.positions[robots, robots]
+            velocities = self.nh.commands(
+                velocities, headings, max_speeds, own_positions, own_radii
+            )
         return dict(zip([agent for (agent, _), _ in solved], velocities, strict=True))
 
     def act(

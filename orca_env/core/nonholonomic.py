@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from orca_env.core._jit import compiled_leaf
+from orca_env.core._jit import compiled, compiled_inline, compiled_leaf
 from orca_env.core.differential_drive import arc_step, tracking_wheels
 
 FINE_ANGLES = 361
@@ -188,3 +188,167 @@ def polygon_lines(
     lines[:, :, 2] = cos * directions[:, 0] - sin * directions[:, 1]
     lines[:, :, 3] = sin * directions[:, 0] + cos * directions[:, 1]
     return lines
+
+
+GUARD_BISECTIONS = 30
+"""Bisection steps of :func:`guard_static` on the share of a command it keeps."""
+TURN_SPEED = 1e-6
+"""m/s: the speed :func:`guard_static` leaves a command it must stop, so that the controller
+still turns toward it (in place: at most this speed forward)."""
+GUARD_TOLERANCE = 1e-9
+"""m: the rounding :func:`guard_static` forgives in a step's predicted clearance."""
+
+
+@compiled_inline
+def _least_clearance(
+    px: float,
+    py: float,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    edge_owner: np.ndarray,
+    solid: np.ndarray,
+    distances: np.ndarray,
+    crossings: np.ndarray,
+) -> float:
+    """m: the least signed distance from (px, py) to the polygons (negative inside a solid
+    one), as :func:`orca_env.core.proximity.polygon_signed_distances` computes it; scratch
+    ``distances`` and ``crossings`` (K,), one per polygon."""
+    for p in range(solid.shape[0]):
+        distances[p] = math.inf
+        crossings[p] = 0
+    for s in range(edge_start.shape[0]):
+        owner = edge_owner[s]
+        ax, ay = edge_start[s, 0], edge_start[s, 1]
+        ex, ey = edge_end[s, 0] - ax, edge_end[s, 1] - ay
+        length_sq = ex * ex + ey * ey
+        t = ((px - ax) * ex + (py - ay) * ey) / length_sq if length_sq > 0.0 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        d = math.sqrt((px - ax - t * ex) ** 2 + (py - ay - t * ey) ** 2)
+        distances[owner] = min(distances[owner], d)
+        if (ay > py) != (ay + ey > py) and px < ax + (py - ay) * ex / ey:
+            crossings[owner] += 1
+    least = math.inf
+    for p in range(solid.shape[0]):
+        least = min(least, -distances[p] if solid[p] and crossings[p] % 2 == 1 else distances[p])
+    return least
+
+
+@compiled_inline
+def _step_clearance(
+    share: float,
+    vx: float,
+    vy: float,
+    px: float,
+    py: float,
+    heading: float,
+    max_speed: float,
+    axle: float,
+    tracking_time: float,
+    dt: float,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    edge_owner: np.ndarray,
+    solid: np.ndarray,
+    distances: np.ndarray,
+    crossings: np.ndarray,
+) -> float:
+    """m: the centre's least signed distance to the polygons after one step of ``dt`` s in
+    which the controller tracks ``share`` times (vx, vy) m/s from (px, py), ``heading``."""
+    left, right = tracking_wheels(share * vx, share * vy, heading, max_speed, axle, tracking_time)
+    dx, dy, _ = arc_step(left, right, heading, axle, dt)
+    return _least_clearance(
+        px + dx, py + dy, edge_start, edge_end, edge_owner, solid, distances, crossings
+    )
+
+
+@compiled
+def guard_static(
+    velocities: np.ndarray,
+    positions: np.ndarray,
+    headings: np.ndarray,
+    max_speed: np.ndarray,
+    radius: np.ndarray,
+    epsilon: float,
+    axle: float,
+    tracking_time: float,
+    dt: float,
+    edge_start: np.ndarray,
+    edge_end: np.ndarray,
+    edge_owner: np.ndarray,
+    solid: np.ndarray,
+) -> np.ndarray:
+    """(A, 2) m/s: the (A, 2) holonomic ``velocities`` chosen by NH-ORCA, each shortened so that
+    the controller's next step (exact arc from the robot's (A, 2) position, m, and (A,)
+    heading, rad) leaves its disc of (A,) ``radius`` m no deeper in the ``epsilon`` m band
+    around the static polygons (``edge_*``, ``solid``:
+    :func:`orca_env.core.proximity.flat_edges`) than it is, nor deeper than ``epsilon`` in it
+    when it is outside. A command that must stop keeps :data:`TURN_SPEED` (the robot turns in
+    place toward it, at most ``TURN_SPEED * dt`` m forward). The ORCA lines only bound the holonomic path; replanned each step, the
+    controller's sideways error, which the trackable set bounds per plan only, would
+    otherwise add up along a wall.
+    """
+    out = velocities.copy()
+    distances = np.empty(solid.shape[0])
+    crossings = np.empty(solid.shape[0], dtype=np.int64)
+    if edge_start.shape[0] == 0:
+        return out
+    for i in range(velocities.shape[0]):
+        vx, vy = velocities[i, 0], velocities[i, 1]
+        speed = math.sqrt(vx * vx + vy * vy)
+        if speed <= TURN_SPEED:
+            continue
+        px, py, heading = positions[i, 0], positions[i, 1], headings[i]
+        now = _least_clearance(
+            px, py, edge_start, edge_end, edge_owner, solid, distances, crossings
+        )
+        floor = min(now - radius[i], epsilon) + radius[i] - GUARD_TOLERANCE
+        if (
+            _step_clearance(
+                1.0,
+                vx,
+                vy,
+                px,
+                py,
+                heading,
+                max_speed[i],
+                axle,
+                tracking_time,
+                dt,
+                edge_start,
+                edge_end,
+                edge_owner,
+                solid,
+                distances,
+                crossings,
+            )
+            >= floor
+        ):
+            continue
+        low, high = 0.0, 1.0
+        for _ in range(GUARD_BISECTIONS):
+            mid = 0.5 * (low + high)
+            reached = _step_clearance(
+                mid,
+                vx,
+                vy,
+                px,
+                py,
+                heading,
+                max_speed[i],
+                axle,
+                tracking_time,
+                dt,
+                edge_start,
+                edge_end,
+                edge_owner,
+                solid,
+                distances,
+                crossings,
+            )
+            if reached >= floor:
+                low = mid
+            else:
+                high = mid
+        share = max(low, TURN_SPEED / speed)
+        out[i, 0], out[i, 1] = share * vx, share * vy
+    return out

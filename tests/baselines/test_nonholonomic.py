@@ -11,8 +11,16 @@ import pytest
 
 from baselines.registry import make_policy
 from baselines.rollout import run_episode, run_episodes
+from orca_env.bench import EpisodeJob
+from orca_env.bench import run_episode as run_job
 from orca_env.core.constants import PAPER_MAX_WHEEL_ACCEL
-from orca_env.core.nonholonomic import radial_extent, trackable_polygon
+from orca_env.core.nonholonomic import (
+    TURN_SPEED,
+    guard_static,
+    radial_extent,
+    trackable_polygon,
+)
+from orca_env.core.proximity import edges_clearance, flat_edges
 from orca_env.env.parallel import parallel_env
 from orca_env.scenes.loader import DATA_DIR
 from orca_env.world import dynamics as dyn
@@ -144,6 +152,78 @@ def test_wheel_actions() -> None:
     m = run_episode(env, policy, seed=0)
     assert m["min_clearance"] >= 0.0
     assert np.all(np.abs(env.world.wheel_speeds) <= env.scene.max_speed + 1e-12)
+
+
+WALL = np.array([[0.0, -5.0], [1.0, -5.0], [1.0, 5.0], [0.0, 5.0]])
+"""A box whose face x = 0 is the wall the robots below drive along (they are at x < 0)."""
+RADIUS, EPSILON = 0.1, 0.05
+
+
+def _guarded(velocities: np.ndarray, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    """:func:`guard_static` of these rows against :data:`WALL`, for the paper's robot."""
+    count = velocities.shape[0]
+    return guard_static(
+        velocities,
+        positions,
+        headings,
+        np.full(count, MAX_SPEED),
+        np.full(count, RADIUS),
+        EPSILON,
+        AXLE,
+        TRACKING_TIME,
+        DT,
+        *flat_edges([WALL]),
+    )
+
+
+def test_guard_keeps_the_world_step_out_of_the_band() -> None:
+    """From random poses in and near the epsilon band of a wall, with random commands, the
+    world's differential-drive step of the guarded command never takes the disc deeper into the
+    band (nor into it deeper than epsilon from outside) by more than the creep TURN_SPEED
+    allows; the guard only shortens commands, and those that must stop still turn the robot."""
+    rng = np.random.default_rng(3)
+    count = 2000
+    gaps = rng.uniform(0.0, 2.0 * EPSILON, count)  # m between the disc and the wall
+    positions = np.column_stack([-(RADIUS + gaps), rng.uniform(-1.0, 1.0, count)])
+    headings = rng.uniform(-np.pi, np.pi, count)
+    speeds, angles = rng.uniform(0.0, MAX_SPEED, count), rng.uniform(-np.pi, np.pi, count)
+    commands = speeds[:, None] * np.column_stack([np.cos(angles), np.sin(angles)])
+    guarded = _guarded(commands, positions, headings)
+    shares = np.hypot(*guarded.T) / np.maximum(speeds, 1e-300)
+    assert np.all(shares <= 1.0 + 1e-12)
+    assert np.allclose(guarded * speeds[:, None], commands * np.hypot(*guarded.T)[:, None])
+    wheels, edges = np.zeros((count, 2)), flat_edges([WALL])
+    for name, sent in (("guarded", guarded), ("raw", commands)):
+        vel, turned, _ = dyn.differential_drive(
+            sent, headings, wheels, np.full(count, MAX_SPEED), AXLE, TRACKING_TIME,
+            PAPER_MAX_WHEEL_ACCEL, DT,
+        )  # fmt: skip
+        after = edges_clearance(positions + vel * DT, edges) - RADIUS
+        # A stopped command keeps TURN_SPEED: at most TURN_SPEED * DT forward.
+        kept = after >= np.minimum(gaps, EPSILON) - TURN_SPEED * DT - 1e-12
+        if name == "raw":
+            assert not kept.all()  # the test can fail: unguarded, some steps go deeper
+        else:
+            assert kept.all()
+            stopped = shares < 1e-3
+            assert stopped.any() and np.all(np.abs(turned - headings)[stopped] > 0.0)
+    # Away from the wall (beyond the band and a step's reach) the commands are untouched.
+    far = _guarded(commands, positions - [[1.0, 0.0]], headings)
+    assert np.array_equal(far, commands)
+
+
+@pytest.mark.parametrize(
+    ("scene", "spec", "seed"),
+    [
+        ("scene2", "orca_kf:kinematics=nh", 619111638),
+        ("scene3", "orca_oracle:kinematics=nh", 2220699211),
+    ],
+)
+def test_no_static_overlap_along_walls(scene: str, spec: str, seed: int) -> None:
+    """Benchmark episodes (noise on) whose robots crept into a wall while turning along it
+    (one drove 0.66 m into a box): no static overlap deeper than 1 mm."""
+    m = run_job(EpisodeJob(scene, spec, seed, {"dynamics": "differential_drive"}))
+    assert m["max_penetration"]["static"] < 1e-3, m["max_penetration"]
 
 
 @pytest.mark.parametrize(
