@@ -283,9 +283,9 @@ def guard_static(
     around the static polygons (``edge_*``, ``solid``:
     :func:`orca_env.core.proximity.flat_edges`) than it is, nor deeper than ``epsilon`` in it
     when it is outside. A command that must stop keeps :data:`TURN_SPEED` (the robot turns in
-    place toward it, at most ``TURN_SPEED * dt`` m forward). The ORCA lines only bound the holonomic path; replanned each step, the
-    controller's sideways error, which the trackable set bounds per plan only, would
-    otherwise add up along a wall.
+    place toward it, at most ``TURN_SPEED * dt`` m forward). The ORCA lines only bound the
+    holonomic path; replanned each step, the controller's sideways error, which the trackable
+    set bounds per plan only, would otherwise add up along a wall.
     """
     out = velocities.copy()
     distances = np.empty(solid.shape[0])

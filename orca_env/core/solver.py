@@ -194,10 +194,17 @@ def _solve_agents(
             direction_opt=False,
         )
         if fail < num_lines:
+            keep_hard = num_hard
+            if num_hard_lines > 0 and num_obst <= fail < num_hard:
+                # The hard set itself is infeasible (typically an enlarged disc already
+                # overlapping a non-cooperative one, whose escape the trackable set cannot
+                # reach): linearProgram3 with it hard would keep a velocity that breaks it;
+                # the lines against the non-cooperative entities become soft instead.
+                keep_hard = num_obst
             rx, ry = linear_program3(
                 lines=lines,
                 num_lines=num_lines,
-                num_obstacle_lines=num_hard,
+                num_obstacle_lines=keep_hard,
                 begin_line=fail,
                 radius=max_speed[i],
                 rx=rx,

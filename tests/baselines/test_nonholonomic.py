@@ -226,6 +226,18 @@ def test_no_static_overlap_along_walls(scene: str, spec: str, seed: int) -> None
     assert m["max_penetration"]["static"] < 1e-3, m["max_penetration"]
 
 
+def test_no_overlap_with_a_robot_that_parks_in_the_way() -> None:
+    """A benchmark episode in which a robot parked at its goal right in front of another, whose
+    enlarged disc then overlapped it: the escape the hard line against the parked robot asked
+    for lay outside the trackable set, and with that hard set infeasible the robot drove on
+    through it (0.15 m deep). Now the lines against the parked robot turn soft there."""
+    job = EpisodeJob(
+        "scene2", "orca_oracle:kinematics=nh", 1520845628, {"dynamics": "differential_drive"}
+    )
+    m = run_job(job)
+    assert m["max_penetration"]["robot"] < 1e-3, m["max_penetration"]
+
+
 @pytest.mark.parametrize(
     ("spec", "options", "match"),
     [
