@@ -45,7 +45,7 @@ if [ -n "$missing" ]; then
   spec="."
   [ -n "$union" ] && spec=".[$union]"
   echo "installing orca-env$([ -n "$union" ] && echo "[$union]") with pinned dependencies into $VENV" \
-    "(first time: about 1 minute for the package, 4 to 5 with the test extras, on 2 cores)"
+    "(first time, on 2 cores: about 0.5 to 1.5 minutes for the package, 2 to 3 with the test extras)"
   started=$SECONDS
   # pip's own lines, less the packages already there (pip's exit status is kept: pipefail)
   "$VENV/bin/python" -m pip install --disable-pip-version-check --progress-bar off \
