@@ -608,9 +608,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     markdown_out = _output_file(args.markdown, "--markdown")
     episodes_out = _output_file(args.episodes_json, "--episodes-json")
     submission_out = _output_file(args.submission, "--submission")
+    hashes = None
     if submission_out is not None:
         try:
-            file_hashes(policies)  # every file the policies depend on is there
+            hashes = file_hashes(policies)  # of the files as they run; each must be there
         except ValueError as err:
             raise CliError(f"--submission: {err}") from None
     journal = _journal(args, (json_out, episodes_out, markdown_out, submission_out))
@@ -631,7 +632,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         submission = submission_document(
             rows, result.cells, scenes=scenes, policies=policies, seed=args.seed,
             episodes=args.episodes, options=options, command=_command_line(args),
-            version=__version__,
+            version=__version__, files=hashes,
         )  # fmt: skip
         write_atomic(submission_out, submission_to_json(submission))
         print(f"wrote {submission_out} (check it with: orca-env verify {submission_out})")

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from orca_env.compare import compare_cells, format_comparison
-from orca_env.records import merge_records
+from orca_env.records import merge_documents
 from orca_env.reporting import format_markdown
 from orca_env.submission import read_submission
 
@@ -64,7 +64,7 @@ def build_board(paths: Sequence[str | Path], reference: str | None = None) -> Bo
     if not paths:
         raise ValueError("leaderboard: no submission files")
     sources = [(str(p), read_submission(p)) for p in paths]
-    merged = merge_records(paths)  # the same episodes, no scene x policy twice
+    merged = merge_documents(sources)  # the same episodes, no scene x policy twice
     first = sources[0][1]
     scenes = list(dict.fromkeys(s for _, d in sources for s in d["scenes"]))
     rows = [r for s in scenes for _, d in sources for r in d["rows"] if r["scene"] == s]

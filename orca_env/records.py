@@ -188,18 +188,26 @@ def merge_records(paths: Sequence[str | Path]) -> dict[str, Any]:
 
     Raises:
         ValueError: a file with another bench seed, episode count or options than the first,
-            a scene x policy cell in two files, or cells of one scene whose episode seeds
-            differ (the message names the file).
+            a scene x policy cell in two files, cells of one scene whose episode seeds
+            differ (the message names the file), or no files.
     """
-    if not paths:
+    return merge_documents([(str(p), read_records(p)) for p in paths])
+
+
+def merge_documents(sources: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[str, Any]:
+    """:func:`merge_records` of documents already read: ``(path, document)`` pairs, the path
+    for the messages.
+
+    Raises:
+        ValueError: as :func:`merge_records`, or no documents.
+    """
+    if not sources:
         raise ValueError("merge_records: no files")
-    first_path, *rest = paths
-    merged = read_records(first_path)
-    merged = {**merged, "cells": list(merged["cells"])}
+    (first_path, first), *rest = sources
+    merged = {**first, "cells": list(first["cells"])}
     seen = {(c["scene"], c["policy"]) for c in merged["cells"]}
     seeds = {c["scene"]: [r["seed"] for r in c["episodes"]] for c in merged["cells"]}
-    for path in rest:
-        document = read_records(path)
+    for path, document in rest:
         for key in ("seed", "episodes", "options"):
             if document[key] != merged[key]:
                 raise ValueError(

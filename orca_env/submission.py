@@ -142,9 +142,11 @@ def submission_document(
     options: Mapping[str, Any],
     command: str,
     version: str,
+    files: Mapping[str, Mapping[str, str]] | None = None,
 ) -> dict[str, Any]:
     """A submission's content (fields :data:`SUBMISSION_FIELDS`) of a bench's ``rows`` and
-    ``cells`` (:class:`orca_env.bench.BenchResult`) run with these arguments."""
+    ``cells`` (:class:`orca_env.bench.BenchResult`) run with these arguments; ``files``: the
+    policies' :func:`file_hashes` taken before the run (None: taken now)."""
     return {
         "format": SUBMISSION_FORMAT,
         "version": SUBMISSION_VERSION,
@@ -153,7 +155,7 @@ def submission_document(
         "platform": platform_fields(),
         "scenes": list(scenes),
         "policies": list(policies),
-        "files": file_hashes(policies),
+        "files": file_hashes(policies) if files is None else {k: dict(v) for k, v in files.items()},
         "seed": int(seed),
         "episodes": int(episodes),
         "options": dict(options),
@@ -283,19 +285,25 @@ def first_difference(
     for submitted, rerun in zip(document["cells"], cells, strict=True):
         where = f"{submitted['scene']} x {submitted['policy']}"
         for a, b in zip(submitted["episodes"], rerun["episodes"], strict=True):
-            if dumps(a) != dumps(b):
-                field = next(k for k in {**a, **b} if dumps(a.get(k)) != dumps(b.get(k)))
-                return (
-                    f"{where}, episode {a['episode']}: field {field!r} was "
-                    f"{dumps(a.get(field))}, the rerun gives {dumps(b.get(field))}"
-                )
-    for submitted_row, rerun_row in zip(document["rows"], rows, strict=True):
-        if dumps(submitted_row) != dumps(rerun_row):
-            keys = {**submitted_row, **rerun_row}
-            field = next(k for k in keys if dumps(submitted_row.get(k)) != dumps(rerun_row.get(k)))
-            return (
-                f"row {submitted_row['scene']} x {submitted_row['policy']}: field {field!r} was "
-                f"{dumps(submitted_row.get(field))}, the rerun gives "
-                f"{dumps(rerun_row.get(field))}"
-            )
+            field = _differing_field(a, b)
+            if field is not None:
+                return f"{where}, episode {a['episode']}: {field}"
+    for a, b in zip(document["rows"], rows, strict=True):
+        field = _differing_field(a, b)
+        if field is not None:
+            return f"row {a['scene']} x {a['policy']}: {field}"
     return None
+
+
+def _differing_field(submitted: Mapping[str, Any], rerun: Mapping[str, Any]) -> str | None:
+    """``field 'K' was A, the rerun gives B`` for the first key whose JSON differs, or None
+    when the two dicts' JSON texts are the same."""
+    if dumps(submitted) == dumps(rerun):
+        return None
+    field = next(
+        k for k in {**submitted, **rerun} if dumps(submitted.get(k)) != dumps(rerun.get(k))
+    )
+    return (
+        f"field {field!r} was {dumps(submitted.get(field))}, the rerun gives "
+        f"{dumps(rerun.get(field))}"
+    )
